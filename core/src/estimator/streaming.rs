@@ -1,0 +1,434 @@
+//! The streaming estimator: push one sample, read the estimates of every order from one window.
+//!
+//! Memory is fixed at construction; `push` allocates nothing. Before the window has been filled
+//! the history is taken to be constant and equal to the first sample (the buffer is pre-filled
+//! with it), so a controller starting up sees y_f = y(0) and zero derivatives that move smoothly
+//! as real samples arrive; [`Estimator::is_warm`] tells when the window holds only real samples.
+//!
+//! Two evaluation engines give the same numbers (to rounding): the direct FIR (cost ∝ window)
+//! and, for polynomial kernels (integer κ - n, μ - n), sliding power moments (cost independent
+//! of the window). Moments are updated by a binomial shift; to stop rounding from accumulating,
+//! two accumulators run staggered by one window and each restarts from zero every two windows,
+//! so the one read has always summed at most 2L samples since its restart.
+
+use super::discrete::{Correction, Rule, Taps};
+use super::kernel::{Kernel, KernelSpec};
+use super::special::binomial;
+use super::EstimatorError;
+use alloc::vec;
+use alloc::vec::Vec;
+
+/// How the FIR sums are evaluated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Evaluation {
+    /// Sliding moments when the kernel is polynomial and the window long enough to gain.
+    #[default]
+    Auto,
+    /// Always the direct dot product.
+    Direct,
+    /// Sliding moments, refused if the taps are not polynomial.
+    SlidingMoments,
+}
+
+/// Everything that defines a streaming estimator (besides Ts).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EstimatorSpec {
+    /// The kernel: (κ, μ, N, θ, window).
+    pub kernel: KernelSpec,
+    /// Highest derivative order estimated (all orders 0..=max_order come from one window).
+    pub max_order: usize,
+    /// Quadrature rule.
+    pub rule: Rule,
+    /// Discretisation correction.
+    pub correction: Correction,
+    /// Evaluation engine.
+    #[serde(default)]
+    pub evaluation: Evaluation,
+}
+
+impl EstimatorSpec {
+    /// Paper kernel for derivatives up to n, mid-point rule, moment-corrected taps.
+    pub fn paper(n: usize, window_s: f64) -> Self {
+        EstimatorSpec {
+            kernel: KernelSpec::paper(n, window_s),
+            max_order: n,
+            rule: Rule::MidPoint,
+            correction: Correction::Moments,
+            evaluation: Evaluation::Auto,
+        }
+    }
+}
+
+/// Returned by [`Estimator::push`] for a NaN or infinite sample; the estimator is unchanged.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NonFiniteSample;
+
+/// A streaming algebraic estimator of y, y', ..., y^(max_order).
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    taps: Vec<Taps>,
+    len: usize,
+    /// Ring buffer stored twice, so that the window is always the contiguous slice buf[pos..pos+len].
+    buf: Vec<f64>,
+    pos: usize,
+    pushed: u64,
+    out: Vec<f64>,
+    moments: Option<Moments>,
+}
+
+impl Estimator {
+    /// Build the estimator for sampling period `ts` (s); every setting is validated.
+    pub fn new(spec: &EstimatorSpec, ts: f64) -> Result<Self, EstimatorError> {
+        let kernel = Kernel::new(spec.kernel, spec.max_order, ts)?;
+        let taps: Vec<Taps> = (0..=spec.max_order)
+            .map(|n| Taps::new(&kernel, n, ts, spec.rule, spec.correction))
+            .collect::<Result<_, _>>()?;
+        let len = taps[0].len();
+        let moments = match spec.evaluation {
+            Evaluation::Direct => None,
+            Evaluation::Auto => Moments::fit(&taps).filter(|m| m.cost() * 2 < len * taps.len()),
+            Evaluation::SlidingMoments => Some(Moments::fit(&taps).ok_or_else(|| {
+                EstimatorError::new(
+                    "evaluation",
+                    f64::NAN,
+                    "direct or auto: sliding moments need polynomial taps (integer kappa - n and mu - n, no Simpson rule)",
+                )
+            })?),
+        };
+        Ok(Estimator {
+            out: vec![0.0; taps.len()],
+            buf: vec![0.0; 2 * len],
+            pos: 0,
+            pushed: 0,
+            len,
+            taps,
+            moments,
+        })
+    }
+
+    /// Taps of derivative order n (0 = denoised signal).
+    pub fn taps(&self, n: usize) -> &Taps {
+        &self.taps[n]
+    }
+    /// Window length in samples (number of taps).
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// Never true: an estimator has at least one tap.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    /// Highest derivative order estimated.
+    pub fn max_order(&self) -> usize {
+        self.taps.len() - 1
+    }
+    /// Delay (s) of the estimates (the same for every order of one kernel).
+    pub fn delay(&self) -> f64 {
+        self.taps[0].delay()
+    }
+    /// Whether the sliding-moment engine is in use.
+    pub fn uses_sliding_moments(&self) -> bool {
+        self.moments.is_some()
+    }
+    /// True once the window holds only real samples (no start-up padding).
+    pub fn is_warm(&self) -> bool {
+        self.pushed >= self.len as u64
+    }
+    /// The latest estimates, index = derivative order. All zero before the first push.
+    pub fn estimates(&self) -> &[f64] {
+        &self.out
+    }
+    /// The current window, newest sample first.
+    pub fn window(&self) -> &[f64] {
+        &self.buf[self.pos..self.pos + self.len]
+    }
+
+    /// Forget every sample (back to the state after construction).
+    pub fn reset(&mut self) {
+        self.pushed = 0;
+        self.pos = 0;
+        self.buf.iter_mut().for_each(|v| *v = 0.0);
+        self.out.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// Push one sample and return the estimates (index = derivative order). A NaN or infinite
+    /// sample is refused and changes nothing.
+    pub fn push(&mut self, y: f64) -> Result<&[f64], NonFiniteSample> {
+        if !y.is_finite() {
+            return Err(NonFiniteSample);
+        }
+        let len = self.len;
+        if self.pushed == 0 {
+            self.buf.iter_mut().for_each(|v| *v = y);
+            self.pos = 0;
+            if let Some(m) = self.moments.as_mut() {
+                m.start(&self.buf[..len]);
+            }
+        } else {
+            let new_pos = if self.pos == 0 { len - 1 } else { self.pos - 1 };
+            // The slot the new sample takes holds the oldest one, which leaves the window.
+            let oldest = self.buf[new_pos];
+            if let Some(m) = self.moments.as_mut() {
+                m.push(y, oldest);
+            }
+            self.buf[new_pos] = y;
+            self.buf[new_pos + len] = y;
+            self.pos = new_pos;
+        }
+        self.pushed = self.pushed.saturating_add(1);
+        let window = &self.buf[self.pos..self.pos + len];
+        match &self.moments {
+            None => {
+                for (o, t) in self.out.iter_mut().zip(&self.taps) {
+                    *o = t.apply(window);
+                }
+            }
+            Some(m) => m.evaluate(window, &mut self.out),
+        }
+        Ok(&self.out)
+    }
+
+    /// Serialise the dynamic state (window, counters, moment accumulators) as f64 words.
+    pub fn save_state(&self, out: &mut Vec<f64>) {
+        out.push(self.pushed as f64);
+        out.push(self.pos as f64);
+        out.extend_from_slice(&self.buf[..self.len]);
+        out.extend_from_slice(&self.out);
+        if let Some(m) = &self.moments {
+            for a in &m.acc {
+                out.push(a.age as f64);
+                out.extend_from_slice(&a.m);
+            }
+        }
+    }
+
+    /// Number of f64 words [`Estimator::save_state`] writes.
+    pub fn state_len(&self) -> usize {
+        2 + self.len + self.out.len() + self.moments.as_ref().map_or(0, |m| 2 * (1 + m.k))
+    }
+
+    /// Restore a state written by [`Estimator::save_state`] of an identically configured
+    /// estimator. Returns the number of words read, or None if `words` is too short or invalid.
+    pub fn restore_state(&mut self, words: &[f64]) -> Option<usize> {
+        let need = self.state_len();
+        if words.len() < need {
+            return None;
+        }
+        let pushed = words[0];
+        let pos = words[1];
+        if !(pushed >= 0.0 && pos >= 0.0 && (pos as usize) < self.len)
+            || libm::trunc(pushed) != pushed
+            || libm::trunc(pos) != pos
+        {
+            return None;
+        }
+        let len = self.len;
+        let mut i = 2;
+        self.buf[..len].copy_from_slice(&words[i..i + len]);
+        let (a, b) = self.buf.split_at_mut(len);
+        b.copy_from_slice(a);
+        i += len;
+        let n_out = self.out.len();
+        self.out.copy_from_slice(&words[i..i + n_out]);
+        i += n_out;
+        if let Some(m) = self.moments.as_mut() {
+            for acc in m.acc.iter_mut() {
+                acc.age = words[i] as usize;
+                i += 1;
+                acc.m.copy_from_slice(&words[i..i + m.k]);
+                i += m.k;
+            }
+        }
+        self.pushed = pushed as u64;
+        self.pos = pos as usize;
+        Some(i)
+    }
+}
+
+/// One moment accumulator: M_k = Σ_j x_j^k y_j over the samples since its restart.
+#[derive(Clone, Debug)]
+struct Accumulator {
+    m: Vec<f64>,
+    age: usize,
+}
+
+/// Sliding power moments in the centred, scaled age x_j = (j - c)/h ∈ [-1, 1].
+#[derive(Clone, Debug)]
+struct Moments {
+    /// Number of moments (polynomial degree + 1).
+    k: usize,
+    len: usize,
+    /// coef[order][k]: taps of that order = Σ_k coef x^k (+ sparse end corrections).
+    coef: Vec<Vec<f64>>,
+    /// (order, age, residual tap) not captured by the polynomial (e.g. halved trapezoidal ends).
+    sparse: Vec<(usize, usize, f64)>,
+    /// shift[k][r] = C(k, r) δ^{k-r}, δ = 1/h: (x + δ)^k = Σ_r shift[k][r] x^r.
+    shift: Vec<Vec<f64>>,
+    /// x_0^k (newest) and x_{L-1}^k (oldest).
+    x_new: Vec<f64>,
+    x_old: Vec<f64>,
+    acc: [Accumulator; 2],
+    scratch: Vec<f64>,
+}
+
+impl Moments {
+    const MAX_DEGREE: usize = 8;
+
+    fn x(len: usize, j: usize) -> f64 {
+        let c = (len as f64 - 1.0) / 2.0;
+        (j as f64 - c) / c.max(1.0)
+    }
+
+    /// Represent every order's taps as one polynomial in x (interior taps) plus sparse end
+    /// corrections; None if some order's taps are not polynomial of degree <= 8.
+    fn fit(taps: &[Taps]) -> Option<Self> {
+        let len = taps[0].len();
+        let mut coefs = Vec::new();
+        let mut degree = 0;
+        for t in taps {
+            let (c, d) = fit_poly(t.taps(), Self::MAX_DEGREE)?;
+            degree = degree.max(d);
+            coefs.push(c);
+        }
+        let k = degree + 1;
+        if len < 2 * k + 8 {
+            return None;
+        }
+        let mut sparse = Vec::new();
+        for (o, (t, c)) in taps.iter().zip(coefs.iter_mut()).enumerate() {
+            c.resize(k, 0.0);
+            for j in [0, len - 1] {
+                let r = t.taps()[j] - horner(c, Self::x(len, j));
+                if r != 0.0 {
+                    sparse.push((o, j, r));
+                }
+            }
+        }
+        let delta = 1.0 / ((len as f64 - 1.0) / 2.0).max(1.0);
+        let shift = (0..k)
+            .map(|p| {
+                (0..=p)
+                    .map(|r| binomial(p, r) * libm::pow(delta, (p - r) as f64))
+                    .collect()
+            })
+            .collect();
+        let powers = |x: f64| (0..k).map(|p| libm::pow(x, p as f64)).collect::<Vec<_>>();
+        Some(Moments {
+            k,
+            len,
+            coef: coefs,
+            sparse,
+            shift,
+            x_new: powers(Self::x(len, 0)),
+            x_old: powers(Self::x(len, len - 1)),
+            acc: [
+                Accumulator {
+                    m: vec![0.0; k],
+                    age: 0,
+                },
+                Accumulator {
+                    m: vec![0.0; k],
+                    age: 0,
+                },
+            ],
+            scratch: vec![0.0; k],
+        })
+    }
+
+    /// Multiply-adds per sample, to decide whether the engine pays.
+    fn cost(&self) -> usize {
+        2 * self.k * (self.k + 1) / 2 + self.coef.len() * self.k + self.sparse.len()
+    }
+
+    /// Start on a full window (the pre-filled buffer): accumulator 0 computed exactly,
+    /// accumulator 1 empty, so that their ages differ by one window.
+    fn start(&mut self, window: &[f64]) {
+        let len = self.len;
+        let a0 = &mut self.acc[0];
+        for (p, m) in a0.m.iter_mut().enumerate() {
+            *m = window
+                .iter()
+                .enumerate()
+                .map(|(j, y)| libm::pow(Self::x(len, j), p as f64) * y)
+                .sum();
+        }
+        a0.age = len;
+        self.acc[1].m.iter_mut().for_each(|m| *m = 0.0);
+        self.acc[1].age = 0;
+    }
+
+    fn push(&mut self, y_new: f64, y_oldest: f64) {
+        let len = self.len;
+        for a in self.acc.iter_mut() {
+            if a.age >= 2 * len {
+                a.m.iter_mut().for_each(|m| *m = 0.0);
+                a.age = 0;
+            }
+            let full = a.age >= len;
+            for p in 0..self.k {
+                let mut s = 0.0;
+                for r in 0..=p {
+                    let mr = if full {
+                        a.m[r] - self.x_old[r] * y_oldest
+                    } else {
+                        a.m[r]
+                    };
+                    s += self.shift[p][r] * mr;
+                }
+                self.scratch[p] = s + self.x_new[p] * y_new;
+            }
+            a.m.copy_from_slice(&self.scratch);
+            a.age += 1;
+        }
+    }
+
+    fn evaluate(&self, window: &[f64], out: &mut [f64]) {
+        let a = if self.acc[0].age >= self.len {
+            &self.acc[0]
+        } else {
+            &self.acc[1]
+        };
+        for (o, c) in out.iter_mut().zip(&self.coef) {
+            *o = c.iter().zip(&a.m).map(|(c, m)| c * m).sum();
+        }
+        for &(o, j, r) in &self.sparse {
+            out[o] += r * window[j];
+        }
+    }
+}
+
+fn horner(c: &[f64], x: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, ci| acc * x + ci)
+}
+
+/// Least-squares polynomial (monomials in x ∈ [-1, 1]) through the interior taps; accepted when
+/// the largest interior residual is below 1e-12 of the largest tap.
+fn fit_poly(taps: &[f64], max_degree: usize) -> Option<(Vec<f64>, usize)> {
+    let len = taps.len();
+    if len < 2 * max_degree + 8 {
+        return None;
+    }
+    let scale = taps.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    if scale == 0.0 {
+        return None;
+    }
+    let interior = 1..len - 1;
+    for d in 0..=max_degree {
+        let a = nalgebra::DMatrix::from_fn(len - 2, d + 1, |i, p| {
+            libm::pow(Moments::x(len, i + 1), p as f64)
+        });
+        let b = nalgebra::DVector::from_iterator(len - 2, taps[interior.clone()].iter().copied());
+        let qr = a.clone().qr();
+        let qtb = qr.q().transpose() * &b;
+        let c = qr.r().solve_upper_triangular(&qtb)?;
+        let worst = interior
+            .clone()
+            .map(|j| (taps[j] - horner(c.as_slice(), Moments::x(len, j))).abs())
+            .fold(0.0, f64::max);
+        if worst <= 1e-12 * scale {
+            return Some((c.as_slice().to_vec(), d));
+        }
+    }
+    None
+}
