@@ -224,13 +224,13 @@ impl Taps {
 /// Composite Simpson weights (times h) for `l` intervals, on l + 1 nodes.
 fn simpson_weights(l: usize) -> Vec<f64> {
     let mut w = alloc::vec![0.0; l + 1];
-    let simpson_intervals = if l % 2 == 0 { l } else { l - 3 };
+    let simpson_intervals = if l.is_multiple_of(2) { l } else { l - 3 };
     for j in (0..simpson_intervals).step_by(2) {
         w[j] += 1.0 / 3.0;
         w[j + 1] += 4.0 / 3.0;
         w[j + 2] += 1.0 / 3.0;
     }
-    if l % 2 == 1 {
+    if !l.is_multiple_of(2) {
         let s = simpson_intervals;
         for (k, c) in [3.0 / 8.0, 9.0 / 8.0, 9.0 / 8.0, 3.0 / 8.0]
             .iter()

@@ -1,0 +1,601 @@
+//! The controller configuration: one serde structure (TOML on disk), validated with errors that
+//! name the key, the value and what is allowed. This is the single source of truth for the
+//! schema; the FMU's variable table and documentation are derived from it.
+
+use crate::estimator::{Correction, EstimatorSpec, KernelSpec, Rule, Theta, Window};
+use alloc::format;
+use alloc::string::{String, ToString};
+use alloc::vec::Vec;
+use core::fmt;
+use serde::{Deserialize, Serialize};
+
+/// How the unknown term F of the ultra-local model is estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FForm {
+    /// The paper's F(k) = [y^(n)]_e(k) - α u(k-1) - β.
+    #[default]
+    Derivative,
+    /// Fliess & Join 2013: α·u smoothed by the window that differentiates y, so both are aligned.
+    Integral,
+}
+
+/// Which output the tracking error is computed from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorFrom {
+    /// The raw measurement y.
+    #[default]
+    Raw,
+    /// The denoised output y_f (the estimator's order-0 output), as the paper does for the tanks.
+    Denoised,
+}
+
+/// Where the reference trajectory y* and its derivatives come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceSource {
+    /// Given from outside at every sample: y_ref, dy_ref, ddy_ref.
+    #[default]
+    External,
+    /// Built-in generator: smooth transitions to a setpoint, derivatives exact.
+    Generator,
+}
+
+/// Anti-windup strategy for the integral terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AntiWindup {
+    /// No protection.
+    None,
+    /// Freeze an integrator while the inputs it drives are saturated in the direction it pushes.
+    #[default]
+    Conditional,
+    /// Feed the saturation excess back into the integrator with tracking time `tracking_time`.
+    BackCalculation,
+}
+
+/// Operating mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Intelligent PID (model-free control).
+    #[default]
+    Automatic,
+    /// u follows the manual value; the controller keeps estimating for a bumpless return.
+    Manual,
+    /// Classical PID: F ≡ 0 and no feedforward of y*^(n), for side-by-side studies.
+    ClassicalPid,
+}
+
+/// Derivative estimator of one output channel.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Window length T (s).
+    pub window: f64,
+    /// κ: weight exponent at the newest end (default: the paper's kernel, κ = n).
+    pub kappa: Option<f64>,
+    /// μ: weight exponent at the oldest end (default: μ = n).
+    pub mu: Option<f64>,
+    /// N: truncation order (default 0).
+    #[serde(rename = "N", default)]
+    pub n_trunc: usize,
+    /// Evaluation point: "minimal_delay" (default), "delay_free", or a number in [-1, 1].
+    #[serde(default)]
+    pub theta: Option<ThetaConfig>,
+    /// Quadrature rule (default mid_point).
+    #[serde(default = "default_rule")]
+    pub rule: Rule,
+    /// Discretisation correction (default moments).
+    #[serde(default = "default_correction")]
+    pub correction: Correction,
+}
+
+/// θ in the configuration: a keyword or a number.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ThetaConfig {
+    /// "minimal_delay" or "delay_free".
+    Named(String),
+    /// θ in [-1, 1].
+    Value(f64),
+}
+
+fn default_rule() -> Rule {
+    Rule::MidPoint
+}
+fn default_correction() -> Correction {
+    Correction::Moments
+}
+fn default_order() -> usize {
+    1
+}
+fn neg_inf() -> f64 {
+    f64::NEG_INFINITY
+}
+fn pos_inf() -> f64 {
+    f64::INFINITY
+}
+fn default_bad_limit() -> u32 {
+    10
+}
+fn default_transition() -> f64 {
+    1.0
+}
+fn default_margin() -> f64 {
+    2.0
+}
+
+/// One output channel j: its ultra-local model order, offset, gains, estimator and reference.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelConfig {
+    /// Channel name (used in documentation only).
+    #[serde(default)]
+    pub name: String,
+    /// n_j: order of the ultra-local model y^(n) = F + α u + β (1 or 2).
+    #[serde(default = "default_order")]
+    pub order: usize,
+    /// β_j: offset of the ultra-local model (nonzero only when u enters nonlinearly).
+    #[serde(default)]
+    pub beta: f64,
+    /// K_P: proportional gain (1/s^n).
+    #[serde(rename = "Kp", default)]
+    pub kp: f64,
+    /// K_I: integral gain (1/s^(n+1)).
+    #[serde(rename = "Ki", default)]
+    pub ki: f64,
+    /// K_D: derivative gain (1/s^(n-1)).
+    #[serde(rename = "Kd", default)]
+    pub kd: f64,
+    /// Back-calculation tracking time T_t (s); default: the estimator window.
+    pub tracking_time: Option<f64>,
+    /// Derivative estimator.
+    pub estimator: EstimatorConfig,
+    /// Transition time (s) of the built-in reference generator.
+    #[serde(default = "default_transition")]
+    pub transition_time: f64,
+    /// Initial setpoint / reference value.
+    #[serde(default)]
+    pub initial_reference: f64,
+    /// Expected true control gain of this channel (optional): enables the margin warning.
+    pub expected_plant_gain: Option<f64>,
+}
+
+/// One control input i: limits and start value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputConfig {
+    /// Input name (used in documentation only).
+    #[serde(default)]
+    pub name: String,
+    /// u_min: lower limit of u_i.
+    #[serde(default = "neg_inf")]
+    pub u_min: f64,
+    /// u_max: upper limit of u_i.
+    #[serde(default = "pos_inf")]
+    pub u_max: f64,
+    /// Largest rate of change of u_i (units/s); infinite = none.
+    #[serde(default = "pos_inf")]
+    pub rate_max: f64,
+    /// Initial value u_i(0).
+    #[serde(default)]
+    pub u0: f64,
+}
+
+/// The whole controller configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Name; the FMU's model identifier is derived from it.
+    pub name: String,
+    /// Free-text description.
+    #[serde(default)]
+    pub description: String,
+    /// Ts (s): sampling period; 0 = sample at every communication point (then `nominal_step` is
+    /// the period the estimators are designed for).
+    pub sample_period: f64,
+    /// Communication step (s) the host is expected to use; default = sample_period.
+    pub nominal_step: Option<f64>,
+    /// α: m×m control-gain matrix of the ultra-local model, row j = output channel.
+    pub alpha: Vec<Vec<f64>>,
+    /// Form of the F estimate.
+    #[serde(default)]
+    pub f_form: FForm,
+    /// Error computed from the raw or denoised output.
+    #[serde(default)]
+    pub error_from: ErrorFrom,
+    /// Reference source.
+    #[serde(default)]
+    pub reference: ReferenceSource,
+    /// Anti-windup strategy.
+    #[serde(default)]
+    pub anti_windup: AntiWindup,
+    /// Whether `u_applied` inputs exist (F computed from what the plant really received).
+    #[serde(default)]
+    pub u_applied: bool,
+    /// Initial mode.
+    #[serde(default)]
+    pub mode: Mode,
+    /// Consecutive bad (NaN/inf) samples tolerated before an error is reported.
+    #[serde(default = "default_bad_limit")]
+    pub bad_sample_limit: u32,
+    /// Warn when the F-loop gain margin (r_max over the expected gain ratio) is below this.
+    #[serde(default = "default_margin")]
+    pub margin_warning: f64,
+    /// Output channels j = 1..m.
+    pub channel: Vec<ChannelConfig>,
+    /// Control inputs i = 1..m.
+    pub input: Vec<InputConfig>,
+}
+
+/// A configuration refused: which key, its value, and what is allowed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfigError {
+    /// Dotted key path, e.g. `channel[2].estimator.window`.
+    pub key: String,
+    /// The refused value, as text.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: String,
+}
+
+impl ConfigError {
+    /// Build an error for `key`.
+    pub fn new(
+        key: impl Into<String>,
+        value: impl fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        ConfigError {
+            key: key.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "configuration key `{}` = {}: {}",
+            self.key, self.value, self.allowed
+        )
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for ConfigError {}
+
+fn finite(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(key, v, "must be a finite number"))
+    }
+}
+
+impl EstimatorConfig {
+    /// The estimator this channel runs, for a model of order n.
+    pub fn spec(&self, n: usize) -> Result<EstimatorSpec, ConfigError> {
+        let theta = match &self.theta {
+            None => Theta::MinimalDelay,
+            Some(ThetaConfig::Named(s)) if s == "minimal_delay" => Theta::MinimalDelay,
+            Some(ThetaConfig::Named(s)) if s == "delay_free" => Theta::DelayFree,
+            Some(ThetaConfig::Named(s)) => {
+                return Err(ConfigError::new(
+                    "theta",
+                    s,
+                    "\"minimal_delay\", \"delay_free\" or a number in [-1, 1]",
+                ))
+            }
+            Some(ThetaConfig::Value(v)) => Theta::Given(*v),
+        };
+        Ok(EstimatorSpec {
+            kernel: KernelSpec {
+                kappa: self.kappa.unwrap_or(n as f64),
+                mu: self.mu.unwrap_or(n as f64),
+                n_trunc: self.n_trunc,
+                theta,
+                window: Window::Length(self.window),
+            },
+            max_order: n,
+            rule: self.rule,
+            correction: self.correction,
+            evaluation: Default::default(),
+        })
+    }
+}
+
+impl ControllerConfig {
+    /// Number of channels m.
+    pub fn m(&self) -> usize {
+        self.channel.len()
+    }
+
+    /// Ts (s) the estimators are designed for.
+    pub fn design_period(&self) -> f64 {
+        if self.sample_period > 0.0 {
+            self.sample_period
+        } else {
+            self.nominal_step.unwrap_or(0.0)
+        }
+    }
+
+    /// Parse TOML text and validate it.
+    #[cfg(feature = "std")]
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let cfg: ControllerConfig = toml::from_str(text).map_err(|e| {
+            let msg = e.message().to_string();
+            let at = e.span().map(|s| key_at(text, s.start));
+            let (key, value) = match at {
+                Some((k, v)) if !msg.starts_with("missing field") => (k, v),
+                Some((table, _)) => {
+                    let field = toml_error_key(&msg);
+                    let prefix = table
+                        .rsplit_once('.')
+                        .map(|(t, _)| t.to_string())
+                        .filter(|_| !table.contains('='))
+                        .unwrap_or_default();
+                    let table_only = if text[..e.span().map(|s| s.start).unwrap_or(0)]
+                        .trim_end()
+                        .ends_with(']')
+                    {
+                        table.clone()
+                    } else {
+                        prefix
+                    };
+                    (
+                        if table_only.is_empty() {
+                            field
+                        } else {
+                            format!("{table_only}.{field}")
+                        },
+                        String::from("(missing)"),
+                    )
+                }
+                None => (toml_error_key(&msg), String::from("-")),
+            };
+            ConfigError::new(key, value, msg)
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// TOML text of this configuration.
+    #[cfg(feature = "std")]
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Check every key; the first problem found is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let m = self.m();
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_')
+            || self.name.starts_with(|c: char| c.is_ascii_digit())
+        {
+            return Err(ConfigError::new(
+                "name",
+                &self.name,
+                "a non-empty identifier: letters, digits and _, not starting with a digit",
+            ));
+        }
+        if m == 0 || m > 16 {
+            return Err(ConfigError::new("channel", m, "1 to 16 [[channel]] tables"));
+        }
+        if self.input.len() != m {
+            return Err(ConfigError::new("input", self.input.len(), format!("as many [[input]] tables as [[channel]] tables ({m}): the system must be square")));
+        }
+        finite("sample_period", self.sample_period)?;
+        if self.sample_period < 0.0 {
+            return Err(ConfigError::new(
+                "sample_period",
+                self.sample_period,
+                "must be >= 0 s (0 = every communication point)",
+            ));
+        }
+        if let Some(h) = self.nominal_step {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(ConfigError::new(
+                    "nominal_step",
+                    h,
+                    "must be a finite number > 0 s",
+                ));
+            }
+        }
+        if self.design_period() <= 0.0 {
+            return Err(ConfigError::new(
+                "nominal_step",
+                "missing",
+                "required (> 0 s) when sample_period = 0",
+            ));
+        }
+        if self.alpha.len() != m {
+            return Err(ConfigError::new(
+                "alpha",
+                format!("{} rows", self.alpha.len()),
+                format!("an {m}x{m} matrix (one row per channel)"),
+            ));
+        }
+        for (j, row) in self.alpha.iter().enumerate() {
+            if row.len() != m {
+                return Err(ConfigError::new(
+                    format!("alpha[{}]", j + 1),
+                    format!("{} entries", row.len()),
+                    format!("{m} entries (one per input)"),
+                ));
+            }
+            for (i, v) in row.iter().enumerate() {
+                finite(&format!("alpha[{},{}]", j + 1, i + 1), *v)?;
+            }
+        }
+        crate::controller::linalg::Factored::new(&self.alpha)
+            .map_err(|why| ConfigError::new("alpha", format!("{:?}", self.alpha), why))?;
+        if self.bad_sample_limit == 0 {
+            return Err(ConfigError::new("bad_sample_limit", 0, "must be >= 1"));
+        }
+        finite("margin_warning", self.margin_warning)?;
+        let ts = self.design_period();
+        for (j, c) in self.channel.iter().enumerate() {
+            let key = |k: &str| format!("channel[{}].{k}", j + 1);
+            if !(1..=2).contains(&c.order) {
+                return Err(ConfigError::new(key("order"), c.order, "1 or 2"));
+            }
+            for (k, v) in [
+                ("beta", c.beta),
+                ("Kp", c.kp),
+                ("Ki", c.ki),
+                ("Kd", c.kd),
+                ("initial_reference", c.initial_reference),
+            ] {
+                finite(&key(k), v)?;
+            }
+            if !(c.transition_time.is_finite() && c.transition_time > 0.0) {
+                return Err(ConfigError::new(
+                    key("transition_time"),
+                    c.transition_time,
+                    "must be a finite number > 0 s",
+                ));
+            }
+            if let Some(t) = c.tracking_time {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(ConfigError::new(
+                        key("tracking_time"),
+                        t,
+                        "must be a finite number > 0 s",
+                    ));
+                }
+            }
+            if let Some(g) = c.expected_plant_gain {
+                finite(&key("expected_plant_gain"), g)?;
+            }
+            let spec = c.estimator.spec(c.order).map_err(|e| {
+                ConfigError::new(key(&format!("estimator.{}", e.key)), e.value, e.allowed)
+            })?;
+            for order_spec in [
+                spec,
+                EstimatorSpec {
+                    max_order: 0,
+                    rule: Rule::Analytic,
+                    ..spec
+                },
+            ] {
+                crate::estimator::Estimator::new(&order_spec, ts).map_err(|e| {
+                    let k = match e.setting {
+                        "Ts" => "sample_period".to_string(),
+                        "order" => key("order"),
+                        s => key(&format!("estimator.{s}")),
+                    };
+                    ConfigError::new(k, e.value, e.allowed)
+                })?;
+            }
+        }
+        for (i, u) in self.input.iter().enumerate() {
+            let key = |k: &str| format!("input[{}].{k}", i + 1);
+            for (k, v) in [
+                ("u_min", u.u_min),
+                ("u_max", u.u_max),
+                ("rate_max", u.rate_max),
+            ] {
+                if v.is_nan() {
+                    return Err(ConfigError::new(
+                        key(k),
+                        v,
+                        "must be a number (inf allowed)",
+                    ));
+                }
+            }
+            finite(&key("u0"), u.u0)?;
+            if u.u_min >= u.u_max {
+                return Err(ConfigError::new(
+                    key("u_max"),
+                    u.u_max,
+                    format!("must be > u_min = {}", u.u_min),
+                ));
+            }
+            if u.rate_max <= 0.0 {
+                return Err(ConfigError::new(
+                    key("rate_max"),
+                    u.rate_max,
+                    "must be > 0 (units/s)",
+                ));
+            }
+            if u.u0 < u.u_min || u.u0 > u.u_max {
+                return Err(ConfigError::new(
+                    key("u0"),
+                    u.u0,
+                    format!("must lie in [u_min, u_max] = [{}, {}]", u.u_min, u.u_max),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The dotted key (with `[[array]]` indices, 1-based) and raw value text at byte `pos` of a TOML
+/// document, so that type errors name the key as the user wrote it.
+#[cfg(feature = "std")]
+fn key_at(text: &str, pos: usize) -> (String, String) {
+    let pos = pos.min(text.len());
+    let line_start = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[pos..].find('\n').map_or(text.len(), |i| pos + i);
+    let line = text[line_start..line_end].trim();
+    let mut table = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for l in text[..line_start].lines() {
+        let l = l.trim();
+        if let Some(name) = l.strip_prefix("[[").and_then(|r| r.strip_suffix("]]")) {
+            let name = name.trim().to_string();
+            let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, c)) => {
+                    *c += 1;
+                    *c
+                }
+                None => {
+                    counts.push((name.clone(), 1));
+                    1
+                }
+            };
+            table = format!("{name}[{n}]");
+        } else if let Some(name) = l.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
+            let name = name.trim();
+            // A sub-table of the current array element, e.g. [channel.estimator].
+            table = match name.split_once('.') {
+                Some((head, tail)) => match counts.iter().find(|(k, _)| k == head) {
+                    Some((_, c)) => format!("{head}[{c}].{tail}"),
+                    None => name.to_string(),
+                },
+                None => name.to_string(),
+            };
+        }
+    }
+    match line.split_once('=') {
+        Some((k, v)) => {
+            let k = k.trim().trim_matches('"');
+            let key = if table.is_empty() {
+                k.to_string()
+            } else {
+                format!("{table}.{k}")
+            };
+            (key, v.trim().to_string())
+        }
+        None => (table.clone(), String::from("(table)")),
+    }
+}
+
+/// Best-effort key name from a TOML/serde message such as "missing field `alpha`".
+#[cfg(feature = "std")]
+fn toml_error_key(msg: &str) -> String {
+    if let Some(start) = msg.find('`') {
+        if let Some(len) = msg[start + 1..].find('`') {
+            return msg[start + 1..start + 1 + len].to_string();
+        }
+    }
+    "(document)".to_string()
+}

@@ -1,0 +1,791 @@
+//! The model-free controller: ultra-local model y_j^(n_j) = F_j + Σ_i α_{j,i} u_i + β_j, F
+//! re-estimated at every sample, and the intelligent PID
+//!
+//! α u = y*^(n) - F - β + K_P e + K_I ∫e + K_D de/dt,   e = y* - y,
+//!
+//! solved for u with α factorised once. Actuator limits with anti-windup, an optional applied
+//! input, manual mode with bumpless transfer, a classical-PID mode for comparisons, and guards
+//! against bad samples. No allocation per sample.
+
+pub mod config;
+pub mod linalg;
+pub mod reference;
+pub mod stability;
+
+pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
+
+use crate::estimator::{Estimator, EstimatorSpec, Rule};
+use alloc::string::String;
+use alloc::vec;
+use alloc::vec::Vec;
+use core::fmt;
+use linalg::Factored;
+use reference::Generator;
+
+/// The reference for one sample.
+#[derive(Clone, Copy, Debug)]
+pub enum Reference<'a> {
+    /// y*, y*', y*'' given from outside (slices of length m; `ddy` used where n_j = 2).
+    External {
+        /// y*_j.
+        y: &'a [f64],
+        /// dy*_j/dt.
+        dy: &'a [f64],
+        /// d²y*_j/dt².
+        ddy: &'a [f64],
+    },
+    /// Setpoints for the built-in generator (length m).
+    Setpoint(&'a [f64]),
+}
+
+/// One sample's inputs.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<'a> {
+    /// Time of the sample (s).
+    pub t: f64,
+    /// Measured outputs y_j (length m).
+    pub y: &'a [f64],
+    /// The reference.
+    pub reference: Reference<'a>,
+    /// What the plant really received over the last interval (length m), if known.
+    pub u_applied: Option<&'a [f64]>,
+}
+
+/// What a step did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepStatus {
+    /// A normal sample.
+    Ok,
+    /// A measurement was NaN or infinite: u held, the sample replaced by the last good one.
+    BadSampleHeld,
+}
+
+/// A run-time error; the controller state is unchanged by the failing call.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ControllerError {
+    /// More consecutive bad samples than `bad_sample_limit`.
+    TooManyBadSamples {
+        /// Consecutive bad samples so far.
+        count: u32,
+    },
+    /// An input slice has the wrong length.
+    Dimension {
+        /// Which input.
+        what: &'static str,
+        /// Its length.
+        len: usize,
+        /// The expected length.
+        expected: usize,
+    },
+    /// A new α was refused (singular or ill-conditioned); the previous α is kept.
+    Alpha(String),
+    /// A non-finite reference or applied input.
+    NonFiniteInput(&'static str),
+    /// A tunable value out of range.
+    Parameter(String),
+}
+
+impl fmt::Display for ControllerError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ControllerError::TooManyBadSamples { count } => {
+                write!(f, "{count} consecutive NaN/infinite measurements: the controller cannot go on holding u")
+            }
+            ControllerError::Dimension {
+                what,
+                len,
+                expected,
+            } => write!(f, "`{what}` has {len} values, expected {expected}"),
+            ControllerError::Alpha(why) => write!(f, "alpha {why}; the previous alpha is kept"),
+            ControllerError::NonFiniteInput(what) => write!(f, "`{what}` is NaN or infinite"),
+            ControllerError::Parameter(why) => f.write_str(why),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for ControllerError {}
+
+/// Per-channel tunables.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    /// K_P (1/s^n).
+    pub kp: f64,
+    /// K_I (1/s^(n+1)).
+    pub ki: f64,
+    /// K_D (1/s^(n-1)).
+    pub kd: f64,
+    /// β: offset of the ultra-local model.
+    pub beta: f64,
+}
+
+/// Per-input limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// u_min.
+    pub u_min: f64,
+    /// u_max.
+    pub u_max: f64,
+    /// Largest |du/dt| (units/s).
+    pub rate_max: f64,
+}
+
+/// The controller.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    m: usize,
+    ts: f64,
+    order: Vec<usize>,
+    y_est: Vec<Estimator>,
+    /// u_est[j*m + i]: u_i smoothed by channel j's kernel (integral form only).
+    u_est: Vec<Estimator>,
+    alpha: Vec<f64>,
+    alpha_pending: Vec<f64>,
+    alpha_dirty: bool,
+    factored: Factored,
+    /// inv_cols[i*m + j] = (α⁻¹)_{i,j}.
+    alpha_inv: Vec<f64>,
+    gains: Vec<Gains>,
+    limits: Vec<Limits>,
+    tracking: Vec<f64>,
+    mode: Mode,
+    // dynamic state
+    integ: Vec<f64>,
+    u: Vec<f64>,
+    u_last: Vec<f64>,
+    manual: Vec<f64>,
+    f: Vec<f64>,
+    est: Vec<[f64; 3]>,
+    refs: Vec<[f64; 3]>,
+    last_good_y: Vec<f64>,
+    gen: Vec<Generator>,
+    bad_count: u32,
+    samples: u64,
+    last_t: f64,
+    // scratch
+    v: Vec<f64>,
+    u_unc: Vec<f64>,
+    e: Vec<f64>,
+    de: Vec<f64>,
+}
+
+impl Controller {
+    /// Build a controller from a configuration (validated here too).
+    pub fn new(cfg: &ControllerConfig) -> Result<Self, config::ConfigError> {
+        cfg.validate()?;
+        let m = cfg.m();
+        let ts = cfg.design_period();
+        let specs: Vec<EstimatorSpec> = cfg
+            .channel
+            .iter()
+            .map(|c| c.estimator.spec(c.order))
+            .collect::<Result<_, _>>()?;
+        let mk = |s: &EstimatorSpec| {
+            Estimator::new(s, ts)
+                .map_err(|e| config::ConfigError::new(e.setting, e.value, e.allowed))
+        };
+        let y_est = specs.iter().map(mk).collect::<Result<Vec<_>, _>>()?;
+        let u_est = if cfg.f_form == FForm::Integral {
+            let mut v = Vec::with_capacity(m * m);
+            for s in &specs {
+                let smoother = EstimatorSpec {
+                    max_order: 0,
+                    rule: Rule::Analytic,
+                    ..*s
+                };
+                for _ in 0..m {
+                    v.push(mk(&smoother)?);
+                }
+            }
+            v
+        } else {
+            Vec::new()
+        };
+        let factored =
+            Factored::new(&cfg.alpha).map_err(|why| config::ConfigError::new("alpha", "", why))?;
+        let alpha: Vec<f64> = cfg.alpha.iter().flat_map(|r| r.iter().copied()).collect();
+        let mut c = Controller {
+            m,
+            ts,
+            order: cfg.channel.iter().map(|c| c.order).collect(),
+            y_est,
+            u_est,
+            alpha_pending: alpha.clone(),
+            alpha,
+            alpha_dirty: false,
+            factored,
+            alpha_inv: vec![0.0; m * m],
+            gains: cfg
+                .channel
+                .iter()
+                .map(|c| Gains {
+                    kp: c.kp,
+                    ki: c.ki,
+                    kd: c.kd,
+                    beta: c.beta,
+                })
+                .collect(),
+            limits: cfg
+                .input
+                .iter()
+                .map(|u| Limits {
+                    u_min: u.u_min,
+                    u_max: u.u_max,
+                    rate_max: u.rate_max,
+                })
+                .collect(),
+            tracking: cfg
+                .channel
+                .iter()
+                .map(|c| c.tracking_time.unwrap_or(c.estimator.window))
+                .collect(),
+            mode: cfg.mode,
+            integ: vec![0.0; m],
+            u: vec![0.0; m],
+            u_last: vec![0.0; m],
+            manual: vec![0.0; m],
+            f: vec![0.0; m],
+            est: vec![[0.0; 3]; m],
+            refs: vec![[0.0; 3]; m],
+            last_good_y: vec![0.0; m],
+            gen: cfg
+                .channel
+                .iter()
+                .map(|c| Generator::new(c.initial_reference, c.transition_time))
+                .collect(),
+            bad_count: 0,
+            samples: 0,
+            last_t: f64::NAN,
+            v: vec![0.0; m],
+            u_unc: vec![0.0; m],
+            e: vec![0.0; m],
+            de: vec![0.0; m],
+            cfg: cfg.clone(),
+        };
+        c.update_inverse();
+        c.reset();
+        Ok(c)
+    }
+
+    fn update_inverse(&mut self) {
+        let m = self.m;
+        let mut col = [0.0; 16];
+        let mut out = [0.0; 16];
+        for j in 0..m {
+            col[..m]
+                .iter_mut()
+                .enumerate()
+                .for_each(|(i, v)| *v = if i == j { 1.0 } else { 0.0 });
+            self.factored.solve(&col[..m], &mut out[..m]);
+            for i in 0..m {
+                self.alpha_inv[i * m + j] = out[i];
+            }
+        }
+    }
+
+    /// Back to the initial state (estimators empty, u = u0, integrators zero, initial mode).
+    pub fn reset(&mut self) {
+        self.y_est.iter_mut().for_each(Estimator::reset);
+        self.u_est.iter_mut().for_each(Estimator::reset);
+        for (i, inp) in self.cfg.input.iter().enumerate() {
+            self.u[i] = inp.u0;
+            self.u_last[i] = inp.u0;
+            self.manual[i] = inp.u0;
+        }
+        self.integ.iter_mut().for_each(|v| *v = 0.0);
+        self.f.iter_mut().for_each(|v| *v = 0.0);
+        self.est.iter_mut().for_each(|v| *v = [0.0; 3]);
+        for (j, c) in self.cfg.channel.iter().enumerate() {
+            self.gen[j] = Generator::new(c.initial_reference, c.transition_time);
+            self.refs[j] = [c.initial_reference, 0.0, 0.0];
+        }
+        self.mode = self.cfg.mode;
+        self.bad_count = 0;
+        self.samples = 0;
+        self.last_t = f64::NAN;
+    }
+
+    /// The configuration this controller was built from.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+    /// Number of channels m.
+    pub fn m(&self) -> usize {
+        self.m
+    }
+    /// Ts (s) the estimators are designed for.
+    pub fn design_period(&self) -> f64 {
+        self.ts
+    }
+    /// u_i: the latest control (what the plant should receive now).
+    pub fn u(&self) -> &[f64] {
+        &self.u
+    }
+    /// F_j: the latest estimate of the unknown term.
+    pub fn f(&self) -> &[f64] {
+        &self.f
+    }
+    /// (y_f, dy, ddy) of channel j: denoised output and estimated derivatives (ddy = 0 if n_j = 1).
+    pub fn estimates(&self, j: usize) -> [f64; 3] {
+        self.est[j]
+    }
+    /// (y*, y*', y*'') of channel j used at the latest sample.
+    pub fn reference(&self, j: usize) -> [f64; 3] {
+        self.refs[j]
+    }
+    /// ∫ terms K_I ∫e_j.
+    pub fn integrators(&self) -> &[f64] {
+        &self.integ
+    }
+    /// Consecutive bad samples so far.
+    pub fn bad_samples(&self) -> u32 {
+        self.bad_count
+    }
+    /// Samples processed since reset.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    /// The estimator of channel j.
+    pub fn estimator(&self, j: usize) -> &Estimator {
+        &self.y_est[j]
+    }
+    /// Current α (row-major m×m, including a pending change not yet applied).
+    pub fn alpha_requested(&self) -> &[f64] {
+        &self.alpha_pending
+    }
+    /// Gains of channel j.
+    pub fn gains(&self, j: usize) -> Gains {
+        self.gains[j]
+    }
+    /// Limits of input i.
+    pub fn limits(&self, i: usize) -> Limits {
+        self.limits[i]
+    }
+    /// Manual value of input i.
+    pub fn manual(&self, i: usize) -> f64 {
+        self.manual[i]
+    }
+
+    /// Set the gains of channel j (tunable between samples).
+    pub fn set_gains(&mut self, j: usize, g: Gains) -> Result<(), ControllerError> {
+        if [g.kp, g.ki, g.kd, g.beta].iter().any(|v| !v.is_finite()) {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "gains of channel {} must be finite",
+                j + 1
+            )));
+        }
+        self.gains[j] = g;
+        Ok(())
+    }
+
+    /// Set the limits of input i (tunable); u_min < u_max, rate_max > 0.
+    pub fn set_limits(&mut self, i: usize, l: Limits) -> Result<(), ControllerError> {
+        if l.u_min.is_nan()
+            || l.u_max.is_nan()
+            || l.rate_max.is_nan()
+            || l.u_min >= l.u_max
+            || l.rate_max <= 0.0
+        {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "limits of input {}: need u_min < u_max and rate_max > 0, got [{}, {}] rate {}",
+                i + 1,
+                l.u_min,
+                l.u_max,
+                l.rate_max
+            )));
+        }
+        self.limits[i] = l;
+        Ok(())
+    }
+
+    /// Set α_{j,i}; applied (and checked) at the next sample, so that a whole matrix can be
+    /// changed entry by entry.
+    pub fn set_alpha(&mut self, j: usize, i: usize, v: f64) -> Result<(), ControllerError> {
+        if !v.is_finite() {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "alpha[{},{}] must be finite",
+                j + 1,
+                i + 1
+            )));
+        }
+        self.alpha_pending[j * self.m + i] = v;
+        self.alpha_dirty = self.alpha_pending != self.alpha;
+        Ok(())
+    }
+
+    /// Change the estimator window of channel j (s). Allocates: call before running.
+    pub fn set_window(&mut self, j: usize, window: f64) -> Result<(), config::ConfigError> {
+        let mut cfg = self.cfg.clone();
+        cfg.channel[j].estimator.window = window;
+        cfg.alpha = (0..self.m)
+            .map(|r| self.alpha_pending[r * self.m..(r + 1) * self.m].to_vec())
+            .collect();
+        let mut fresh = Controller::new(&cfg)?;
+        fresh.gains.copy_from_slice(&self.gains);
+        fresh.limits.copy_from_slice(&self.limits);
+        fresh.mode = self.mode;
+        *self = fresh;
+        Ok(())
+    }
+
+    /// Switch mode. Entering manual starts the manual values at the current u (bumpless).
+    pub fn set_mode(&mut self, mode: Mode) {
+        if mode == Mode::Manual && self.mode != Mode::Manual {
+            self.manual.copy_from_slice(&self.u);
+        }
+        self.mode = mode;
+    }
+
+    /// Set the manual value of input i (used in manual mode; limits and rate still apply).
+    pub fn set_manual(&mut self, i: usize, v: f64) -> Result<(), ControllerError> {
+        if !v.is_finite() {
+            return Err(ControllerError::NonFiniteInput("u_manual"));
+        }
+        self.manual[i] = v;
+        Ok(())
+    }
+
+    /// Largest α_true/α_jj each channel's F loop tolerates (NOTES §2), from the current windows.
+    pub fn max_gain_ratios(&self) -> Vec<f64> {
+        self.cfg
+            .channel
+            .iter()
+            .map(|c| {
+                let spec = c.estimator.spec(c.order).expect("validated");
+                stability::channel_margin(self.cfg.f_form, &spec, self.ts).unwrap_or(f64::NAN)
+            })
+            .collect()
+    }
+
+    fn check_len(what: &'static str, s: &[f64], m: usize) -> Result<(), ControllerError> {
+        if s.len() == m {
+            Ok(())
+        } else {
+            Err(ControllerError::Dimension {
+                what,
+                len: s.len(),
+                expected: m,
+            })
+        }
+    }
+
+    /// Process one sample; returns whether it was normal or held. On error nothing changes.
+    pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
+        let m = self.m;
+        Self::check_len("y", s.y, m)?;
+        match s.reference {
+            Reference::External { y, dy, ddy } => {
+                Self::check_len("y_ref", y, m)?;
+                Self::check_len("dy_ref", dy, m)?;
+                Self::check_len("ddy_ref", ddy, m)?;
+                if y.iter().chain(dy).chain(ddy).any(|v| !v.is_finite()) {
+                    return Err(ControllerError::NonFiniteInput("y_ref/dy_ref/ddy_ref"));
+                }
+            }
+            Reference::Setpoint(sp) => {
+                Self::check_len("setpoint", sp, m)?;
+                if sp.iter().any(|v| !v.is_finite()) {
+                    return Err(ControllerError::NonFiniteInput("setpoint"));
+                }
+            }
+        }
+        if let Some(ua) = s.u_applied {
+            Self::check_len("u_applied", ua, m)?;
+            if ua.iter().any(|v| !v.is_finite()) {
+                return Err(ControllerError::NonFiniteInput("u_applied"));
+            }
+        }
+        if !s.t.is_finite() {
+            return Err(ControllerError::NonFiniteInput("time"));
+        }
+        if self.alpha_dirty {
+            let mut f = self.factored.clone();
+            f.refactor(&self.alpha_pending)
+                .map_err(ControllerError::Alpha)?;
+            self.factored = f;
+            self.alpha.copy_from_slice(&self.alpha_pending);
+            self.alpha_dirty = false;
+            self.update_inverse();
+        }
+        let bad = s.y.iter().any(|v| !v.is_finite());
+        if bad {
+            if self.bad_count + 1 >= self.cfg.bad_sample_limit {
+                self.bad_count += 1;
+                return Err(ControllerError::TooManyBadSamples {
+                    count: self.bad_count,
+                });
+            }
+            self.bad_count += 1;
+        } else {
+            self.bad_count = 0;
+            self.last_good_y.copy_from_slice(s.y);
+        }
+        let dt = if self.last_t.is_finite() {
+            (s.t - self.last_t).max(0.0)
+        } else {
+            self.ts
+        };
+        self.last_t = s.t;
+        // What the plant received over the last interval.
+        if let Some(ua) = s.u_applied {
+            self.u_last.copy_from_slice(ua);
+        } else {
+            self.u_last.copy_from_slice(&self.u);
+        }
+        // Estimation: a bad sample is replaced by the last good one so the time base stays uniform.
+        for j in 0..m {
+            let y = if self.samples == 0 && bad {
+                0.0
+            } else {
+                self.last_good_y[j]
+            };
+            let out = self.y_est[j]
+                .push(y)
+                .map_err(|_| ControllerError::NonFiniteInput("y"))?;
+            let mut e3 = [0.0; 3];
+            e3[..out.len().min(3)].copy_from_slice(&out[..out.len().min(3)]);
+            self.est[j] = e3;
+        }
+        for (k, est) in self.u_est.iter_mut().enumerate() {
+            let _ = est.push(self.u_last[k % m]);
+        }
+        // Reference.
+        for j in 0..m {
+            self.refs[j] = match s.reference {
+                Reference::External { y, dy, ddy } => [y[j], dy[j], ddy[j]],
+                Reference::Setpoint(sp) => {
+                    self.gen[j].set_setpoint(sp[j], s.t);
+                    let g = self.gen[j].eval(s.t);
+                    [g[0], g[1], g[2]]
+                }
+            };
+        }
+        // F_j = [y^(n)]_e - Σ_i α_ji u_i (held, or smoothed) - β_j.
+        for j in 0..m {
+            let n = self.order[j];
+            let mut au = 0.0;
+            for i in 0..m {
+                let ui = if self.u_est.is_empty() {
+                    self.u_last[i]
+                } else {
+                    self.u_est[j * m + i].estimates()[0]
+                };
+                au += self.alpha[j * m + i] * ui;
+            }
+            self.f[j] = self.est[j][n] - au - self.gains[j].beta;
+        }
+        self.samples += 1;
+        if bad {
+            // Hold u; integrators frozen.
+            return Ok(StepStatus::BadSampleHeld);
+        }
+        for j in 0..m {
+            let measured = match self.cfg.error_from {
+                ErrorFrom::Raw => s.y[j],
+                ErrorFrom::Denoised => self.est[j][0],
+            };
+            self.e[j] = self.refs[j][0] - measured;
+            self.de[j] = self.refs[j][1] - self.est[j][1];
+        }
+        let classical = self.mode == Mode::ClassicalPid;
+        let integ_old: [f64; 16] =
+            core::array::from_fn(|j| if j < m { self.integ[j] } else { 0.0 });
+        for j in 0..m {
+            self.integ[j] += self.gains[j].ki * self.e[j] * self.ts;
+        }
+        self.compute_u(classical, dt);
+        if self.mode != Mode::Manual {
+            match self.cfg.anti_windup {
+                AntiWindup::None => {}
+                AntiWindup::Conditional => {
+                    let mut frozen = false;
+                    for j in 0..m {
+                        let push = self.gains[j].ki * self.e[j];
+                        for i in 0..m {
+                            let dir = self.alpha_inv[i * m + j] * push;
+                            let over = self.u_unc[i] > self.u[i] && dir > 0.0;
+                            let under = self.u_unc[i] < self.u[i] && dir < 0.0;
+                            if over || under {
+                                self.integ[j] = integ_old[j];
+                                frozen = true;
+                            }
+                        }
+                    }
+                    if frozen {
+                        self.compute_u(classical, dt);
+                    }
+                }
+                AntiWindup::BackCalculation => {
+                    for j in 0..m {
+                        if self.gains[j].ki != 0.0 {
+                            let excess: f64 = (0..m)
+                                .map(|i| self.alpha[j * m + i] * (self.u[i] - self.u_unc[i]))
+                                .sum();
+                            self.integ[j] += self.ts / self.tracking[j] * excess;
+                        }
+                    }
+                }
+            }
+        } else {
+            // Bumpless return: integrators (where K_I ≠ 0) track what the manual u implies.
+            for j in 0..m {
+                if self.gains[j].ki != 0.0 {
+                    let au: f64 = (0..m).map(|i| self.alpha[j * m + i] * self.u[i]).sum();
+                    self.integ[j] += au - self.v[j];
+                }
+            }
+        }
+        Ok(StepStatus::Ok)
+    }
+
+    /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
+    fn compute_u(&mut self, classical: bool, dt: f64) {
+        let m = self.m;
+        for j in 0..m {
+            let g = self.gains[j];
+            let pid = g.kp * self.e[j] + self.integ[j] + g.kd * self.de[j];
+            self.v[j] = if classical {
+                pid
+            } else {
+                self.refs[j][self.order[j]] - self.f[j] - g.beta + pid
+            };
+        }
+        if self.mode == Mode::Manual {
+            self.u_unc.copy_from_slice(&self.manual);
+        } else {
+            self.factored.solve(&self.v, &mut self.u_unc);
+        }
+        for i in 0..m {
+            let l = self.limits[i];
+            let mut u = self.u_unc[i];
+            if !u.is_finite() {
+                u = self.u_last[i];
+            }
+            let step = l.rate_max * dt;
+            if step.is_finite() {
+                u = u.clamp(self.u_last[i] - step, self.u_last[i] + step);
+            }
+            self.u[i] = u.clamp(l.u_min, l.u_max);
+        }
+    }
+
+    /// Serialise the dynamic state and the tunables as f64 words.
+    pub fn save_state(&self, out: &mut Vec<f64>) {
+        out.push(self.samples as f64);
+        out.push(self.bad_count as f64);
+        out.push(self.last_t);
+        out.push(match self.mode {
+            Mode::Automatic => 0.0,
+            Mode::Manual => 1.0,
+            Mode::ClassicalPid => 2.0,
+        });
+        for v in [
+            &self.integ,
+            &self.u,
+            &self.u_last,
+            &self.manual,
+            &self.f,
+            &self.last_good_y,
+            &self.alpha_pending,
+        ] {
+            out.extend_from_slice(v);
+        }
+        for j in 0..self.m {
+            out.extend_from_slice(&self.est[j]);
+            out.extend_from_slice(&self.refs[j]);
+            let g = self.gains[j];
+            out.extend_from_slice(&[g.kp, g.ki, g.kd, g.beta]);
+            self.gen[j].save(out);
+        }
+        for l in &self.limits {
+            out.extend_from_slice(&[l.u_min, l.u_max, l.rate_max]);
+        }
+        for e in self.y_est.iter().chain(&self.u_est) {
+            e.save_state(out);
+        }
+    }
+
+    /// Restore a state written by [`Controller::save_state`] of an identically configured
+    /// controller; on failure nothing changes.
+    pub fn restore_state(&mut self, w: &[f64]) -> Result<(), ControllerError> {
+        let mut next = self.clone();
+        next.restore_into(w).ok_or_else(|| {
+            ControllerError::Parameter(String::from(
+                "state does not match this controller's configuration",
+            ))
+        })?;
+        *self = next;
+        Ok(())
+    }
+
+    fn restore_into(&mut self, w: &[f64]) -> Option<()> {
+        let m = self.m;
+        let mut i = 0;
+        let mut take = |n: usize| -> Option<&[f64]> {
+            let s = w.get(i..i + n)?;
+            i += n;
+            Some(s)
+        };
+        let head = take(4)?;
+        self.samples = head[0] as u64;
+        self.bad_count = head[1] as u32;
+        self.last_t = head[2];
+        self.mode = match head[3] as u8 {
+            0 => Mode::Automatic,
+            1 => Mode::Manual,
+            2 => Mode::ClassicalPid,
+            _ => return None,
+        };
+        self.integ.copy_from_slice(take(m)?);
+        self.u.copy_from_slice(take(m)?);
+        self.u_last.copy_from_slice(take(m)?);
+        self.manual.copy_from_slice(take(m)?);
+        self.f.copy_from_slice(take(m)?);
+        self.last_good_y.copy_from_slice(take(m)?);
+        self.alpha_pending.copy_from_slice(take(m * m)?);
+        for j in 0..m {
+            self.est[j].copy_from_slice(take(3)?);
+            self.refs[j].copy_from_slice(take(3)?);
+            let g = take(4)?;
+            self.gains[j] = Gains {
+                kp: g[0],
+                ki: g[1],
+                kd: g[2],
+                beta: g[3],
+            };
+            self.gen[j].restore(take(11)?);
+        }
+        for l in self.limits.iter_mut() {
+            let v = take(3)?;
+            *l = Limits {
+                u_min: v[0],
+                u_max: v[1],
+                rate_max: v[2],
+            };
+        }
+        let mut rest = &w[i..];
+        for e in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {
+            let used = e.restore_state(rest)?;
+            rest = &rest[used..];
+        }
+        if !rest.is_empty() {
+            return None;
+        }
+        // α: re-factorise what was saved (it was valid when saved, or pending).
+        self.alpha_dirty = true;
+        if let Ok(()) = self.factored.clone().refactor(&self.alpha_pending) {
+            let mut f = self.factored.clone();
+            f.refactor(&self.alpha_pending).ok()?;
+            self.factored = f;
+            self.alpha.copy_from_slice(&self.alpha_pending);
+            self.alpha_dirty = false;
+            self.update_inverse();
+        }
+        Some(())
+    }
+}

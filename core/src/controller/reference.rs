@@ -1,0 +1,138 @@
+//! Built-in reference generator: smooth transitions to a setpoint with exact derivatives.
+//!
+//! Each transition is the degree-7 polynomial that starts from the current (y*, y*', y*'', y*''')
+//! and reaches (setpoint, 0, 0, 0) after the transition time, so y* is C³ even when the setpoint
+//! changes in the middle of a transition.
+
+/// A reference generator for one channel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Generator {
+    /// Polynomial coefficients in the normalised time x = (t - t0)/duration.
+    coef: [f64; 8],
+    t0: f64,
+    /// Transition time (s).
+    duration: f64,
+    /// Setpoint being approached.
+    target: f64,
+}
+
+impl Generator {
+    /// Start at rest at `value`; transitions will take `duration` seconds.
+    pub fn new(value: f64, duration: f64) -> Self {
+        let mut coef = [0.0; 8];
+        coef[0] = value;
+        Generator {
+            coef,
+            t0: 0.0,
+            duration,
+            target: value,
+        }
+    }
+
+    /// The setpoint currently approached.
+    pub fn target(&self) -> f64 {
+        self.target
+    }
+
+    /// Change the transition time (s) for the next transitions.
+    pub fn set_duration(&mut self, duration: f64) {
+        self.duration = duration;
+    }
+
+    /// Move towards `setpoint` from time `t` on (no-op if it is already the target).
+    pub fn set_setpoint(&mut self, setpoint: f64, t: f64) {
+        if setpoint == self.target {
+            return;
+        }
+        let s = self.eval(t);
+        let d = self.duration;
+        // Start conditions in x: p, p' = v d, p'' = a d², p''' = j d³.
+        let (p0, p1, p2, p3) = (s[0], s[1] * d, s[2] * d * d, s[3] * d * d * d);
+        let mut c = [p0, p1, p2 / 2.0, p3 / 6.0, 0.0, 0.0, 0.0, 0.0];
+        // End conditions at x = 1 give a 4×4 system for c4..c7 (closed form of the Hermite
+        // septic): residuals of value and first three derivatives.
+        let r0 = setpoint - (c[0] + c[1] + c[2] + c[3]);
+        let r1 = -(c[1] + 2.0 * c[2] + 3.0 * c[3]);
+        let r2 = -(2.0 * c[2] + 6.0 * c[3]);
+        let r3 = -(6.0 * c[3]);
+        // Inverse of [[1,1,1,1],[4,5,6,7],[12,20,30,42],[24,60,120,210]].
+        c[4] = 35.0 * r0 - 15.0 * r1 + 2.5 * r2 - r3 / 6.0;
+        c[5] = -84.0 * r0 + 39.0 * r1 - 7.0 * r2 + 0.5 * r3;
+        c[6] = 70.0 * r0 - 34.0 * r1 + 6.5 * r2 - 0.5 * r3;
+        c[7] = -20.0 * r0 + 10.0 * r1 - 2.0 * r2 + r3 / 6.0;
+        self.coef = c;
+        self.t0 = t;
+        self.target = setpoint;
+    }
+
+    /// (y*, y*', y*'', y*''') at time t (s).
+    pub fn eval(&self, t: f64) -> [f64; 4] {
+        let d = self.duration;
+        let x = (t - self.t0) / d;
+        if x >= 1.0 {
+            return [self.target, 0.0, 0.0, 0.0];
+        }
+        let x = x.max(0.0);
+        let mut out = [0.0; 4];
+        for (k, o) in out.iter_mut().enumerate() {
+            // k-th derivative of Σ c_i x^i, by Horner on the differentiated coefficients.
+            let mut v = 0.0;
+            for i in (k..8).rev() {
+                let falling: f64 = ((i - k + 1)..=i).map(|v| v as f64).product();
+                v = v * x + self.coef[i] * falling;
+            }
+            *o = v / libm::pow(d, k as f64);
+        }
+        out
+    }
+
+    /// Coefficients, origin, duration and target, for state saving.
+    pub fn save(&self, out: &mut alloc::vec::Vec<f64>) {
+        out.extend_from_slice(&self.coef);
+        out.extend_from_slice(&[self.t0, self.duration, self.target]);
+    }
+
+    /// Restore from 11 words written by [`Generator::save`].
+    pub fn restore(&mut self, w: &[f64]) {
+        self.coef.copy_from_slice(&w[..8]);
+        self.t0 = w[8];
+        self.duration = w[9];
+        self.target = w[10];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transition_is_smooth_and_reaches_the_setpoint() {
+        let mut g = Generator::new(0.0, 2.0);
+        g.set_setpoint(1.0, 1.0);
+        assert_eq!(g.eval(0.5), [0.0, 0.0, 0.0, 0.0]);
+        let s = g.eval(1.0);
+        assert!(s.iter().all(|v| v.abs() < 1e-12));
+        let e = g.eval(3.0 - 1e-9);
+        assert!((e[0] - 1.0).abs() < 1e-9 && e[1].abs() < 1e-6);
+        // Derivatives are the derivatives: finite differences agree.
+        let h = 1e-6;
+        for t in [1.3, 2.0, 2.7] {
+            let (a, b, c) = (g.eval(t - h), g.eval(t), g.eval(t + h));
+            for k in 0..3 {
+                let fd = (c[k] - a[k]) / (2.0 * h);
+                assert!(
+                    (fd - b[k + 1]).abs() < 1e-5 * (1.0 + b[k + 1].abs()),
+                    "t={t} k={k}"
+                );
+            }
+        }
+        // A new setpoint mid-transition keeps y*, y*', y*'' continuous.
+        let before = g.eval(2.0);
+        g.set_setpoint(0.5, 2.0);
+        let after = g.eval(2.0);
+        for k in 0..4 {
+            assert!((before[k] - after[k]).abs() < 1e-9, "k={k}");
+        }
+        assert!((g.eval(4.5)[0] - 0.5).abs() < 1e-12);
+    }
+}

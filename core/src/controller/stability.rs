@@ -1,0 +1,138 @@
+//! Stability guard of the F loop (NOTES §2).
+//!
+//! With the outer terms frozen, the F estimate closes a loop around u alone. For a plant whose
+//! true control gain is α_true (y^(n) = F + α_true u, u held over each sample), the estimator's
+//! n-th derivative output is D_k = F + α_true Σ_i c_i u_{k-1-i}, where c_i is the response of the
+//! derivative taps to a unit input pulse integrated n times. With r = α_true/α:
+//!
+//! * derivative form, F = D - α u_{k-1}:   1 + r·C(z)/(z - 1) = 0;
+//! * integral form,   F = D - α Σ a_i u_{k-1-i} (a: order-0 taps on the held u):
+//!   1 + r·z⁻¹C(z)/(1 - z⁻¹A(z)) = 0.
+//!
+//! The largest tolerated r is the gain margin of the loop L(z): the smallest -1/Re L(e^{jω}) over
+//! the phase crossings (Im L = 0, Re L < 0), found by a fine frequency sweep and bisection.
+
+use super::config::FForm;
+use crate::estimator::special::factorial;
+use crate::estimator::{Estimator, EstimatorSpec, Rule};
+use alloc::vec::Vec;
+
+/// Response c_i of the n-th derivative taps to a unit pulse of u over one sample, seen through
+/// y^(n) = u (i.e. y = the n-fold integral of the pulse).
+pub fn pulse_response(taps: &[f64], n: usize, ts: f64) -> Vec<f64> {
+    let y = |t: f64| {
+        if t <= 0.0 {
+            0.0
+        } else {
+            let tail = if t > ts {
+                libm::pow(t - ts, n as f64)
+            } else {
+                0.0
+            };
+            (libm::pow(t, n as f64) - tail) / factorial(n)
+        }
+    };
+    (0..taps.len() + 1)
+        .map(|i| {
+            taps.iter()
+                .enumerate()
+                .map(|(l, d)| d * y((i as f64 + 1.0 - l as f64) * ts))
+                .sum()
+        })
+        .collect()
+}
+
+#[derive(Clone, Copy)]
+struct C64(f64, f64);
+impl C64 {
+    fn mul(self, o: C64) -> C64 {
+        C64(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
+    }
+    fn div(self, o: C64) -> C64 {
+        let d = o.0 * o.0 + o.1 * o.1;
+        C64(
+            (self.0 * o.0 + self.1 * o.1) / d,
+            (self.1 * o.0 - self.0 * o.1) / d,
+        )
+    }
+}
+
+/// Σ_i w_i z^{-i} at z = e^{jω}.
+fn poly(w: &[f64], omega: f64) -> C64 {
+    let (mut re, mut im) = (0.0, 0.0);
+    for (i, v) in w.iter().enumerate() {
+        let a = omega * i as f64;
+        re += v * libm::cos(a);
+        im -= v * libm::sin(a);
+    }
+    C64(re, im)
+}
+
+fn loop_gain(form: FForm, c: &[f64], a: &[f64], omega: f64) -> C64 {
+    let z = C64(libm::cos(omega), libm::sin(omega));
+    let zinv = C64(libm::cos(omega), -libm::sin(omega));
+    let cz = poly(c, omega);
+    match form {
+        FForm::Derivative => cz.div(C64(z.0 - 1.0, z.1)),
+        FForm::Integral => {
+            let num = zinv.mul(cz);
+            let za = zinv.mul(poly(a, omega));
+            num.div(C64(1.0 - za.0, -za.1))
+        }
+    }
+}
+
+/// Largest ratio α_true/α the discrete F loop tolerates (infinite if no phase crossing).
+pub fn max_gain_ratio(form: FForm, c: &[f64], a: &[f64]) -> f64 {
+    let points = (8 * c.len()).clamp(4096, 65536);
+    let im = |w: f64| loop_gain(form, c, a, w).1;
+    let mut best = f64::INFINITY;
+    let mut consider = |w: f64| {
+        let l = loop_gain(form, c, a, w);
+        if l.0 < 0.0 {
+            best = best.min(-1.0 / l.0);
+        }
+    };
+    let pi = core::f64::consts::PI;
+    let mut prev_w = pi * 1e-6;
+    let mut prev = im(prev_w);
+    for k in 1..=points {
+        let w = pi * k as f64 / points as f64;
+        let cur = im(w);
+        if k == points {
+            consider(pi); // Im L(-1) = 0 for real taps
+        }
+        if prev == 0.0 || (prev < 0.0) != (cur < 0.0) {
+            let (mut lo, mut hi) = (prev_w, w);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if (im(mid) < 0.0) == (im(lo) < 0.0) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            consider(0.5 * (lo + hi));
+        }
+        prev_w = w;
+        prev = cur;
+    }
+    best
+}
+
+/// r_max for one channel: derivative order n, its estimator spec, design period ts.
+pub fn channel_margin(form: FForm, spec: &EstimatorSpec, ts: f64) -> Option<f64> {
+    let est = Estimator::new(spec, ts).ok()?;
+    let n = spec.max_order;
+    let c = pulse_response(est.taps(n).taps(), n, ts);
+    let smoother = Estimator::new(
+        &EstimatorSpec {
+            max_order: 0,
+            rule: Rule::Analytic,
+            ..*spec
+        },
+        ts,
+    )
+    .ok()?;
+    Some(max_gain_ratio(form, &c, smoother.taps(0).taps()))
+}
