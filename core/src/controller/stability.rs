@@ -136,3 +136,55 @@ pub fn channel_margin(form: FForm, spec: &EstimatorSpec, ts: f64) -> Option<f64>
     .ok()?;
     Some(max_gain_ratio(form, &c, smoother.taps(0).taps()))
 }
+
+/// The stability guard's verdict for one channel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelMargin {
+    /// Largest α_true/α_jj the F loop tolerates.
+    pub r_max: f64,
+    /// r_max·|α_jj|: the largest true control gain of this channel that stays stable.
+    pub max_plant_gain: f64,
+    /// expected_plant_gain/α_jj, when the configuration gives the expected gain.
+    pub expected_ratio: Option<f64>,
+    /// r_max / expected ratio (gain margin as a factor), when known.
+    pub margin: Option<f64>,
+    /// A warning when the margin is below the configured `margin_warning`.
+    pub warning: Option<alloc::string::String>,
+}
+
+/// Stability verdicts for every channel of a validated configuration.
+pub fn report(cfg: &super::ControllerConfig) -> Vec<ChannelMargin> {
+    let ts = cfg.design_period();
+    cfg.channel
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            let spec = c.estimator.spec(c.order).ok();
+            let r_max = spec.and_then(|s| channel_margin(cfg.f_form, &s, ts)).unwrap_or(f64::NAN);
+            let a = cfg.alpha[j][j].abs();
+            let expected_ratio = c.expected_plant_gain.filter(|_| a > 0.0).map(|g| g.abs() / a);
+            let margin = expected_ratio.map(|r| r_max / r);
+            let warning = match margin {
+                Some(mg) if !(mg >= cfg.margin_warning) => Some(alloc::format!(
+                    "channel {}: the F loop tolerates alpha_true/alpha < {:.3}, the expected ratio is {:.3} (margin x{:.2} < x{}): increase alpha[{},{}] or shorten the window",
+                    j + 1,
+                    r_max,
+                    expected_ratio.unwrap_or(f64::NAN),
+                    mg,
+                    cfg.margin_warning,
+                    j + 1,
+                    j + 1
+                )),
+                None if r_max * a < 1e-12 => Some(alloc::format!("channel {}: the F loop has no stable gain range", j + 1)),
+                _ => None,
+            };
+            ChannelMargin {
+                r_max,
+                max_plant_gain: r_max * a,
+                expected_ratio,
+                margin,
+                warning,
+            }
+        })
+        .collect()
+}
