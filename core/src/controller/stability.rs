@@ -165,7 +165,7 @@ pub fn report(cfg: &super::ControllerConfig) -> Vec<ChannelMargin> {
             let expected_ratio = c.expected_plant_gain.filter(|_| a > 0.0).map(|g| g.abs() / a);
             let margin = expected_ratio.map(|r| r_max / r);
             let warning = match margin {
-                Some(mg) if !(mg >= cfg.margin_warning) => Some(alloc::format!(
+                Some(mg) if mg.is_nan() || mg < cfg.margin_warning => Some(alloc::format!(
                     "channel {}: the F loop tolerates alpha_true/alpha < {:.3}, the expected ratio is {:.3} (margin x{:.2} < x{}): increase alpha[{},{}] or shorten the window",
                     j + 1,
                     r_max,
