@@ -455,7 +455,8 @@ fn bad(text_patch: &dyn Fn(&str) -> String) -> String {
 
 #[test]
 fn configuration_errors_name_the_key_the_value_and_what_is_allowed() {
-    let cases: Vec<(Box<dyn Fn(&str) -> String>, &str)> = vec![
+    type Patch = Box<dyn Fn(&str) -> String>;
+    let cases: Vec<(Patch, &str)> = vec![
         (
             Box::new(|s| {
                 s.replace(
