@@ -96,6 +96,13 @@ impl Factored {
         Ok(())
     }
 
+    /// Copy the factors of another factorisation of the same size, without allocating.
+    pub fn copy_from(&mut self, other: &Factored) {
+        self.lu.copy_from_slice(&other.lu);
+        self.perm.copy_from_slice(&other.perm);
+        self.condition = other.condition;
+    }
+
     /// Solve α x = b into `x` (no allocation).
     pub fn solve(&self, b: &[f64], x: &mut [f64]) {
         let m = self.m;

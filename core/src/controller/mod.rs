@@ -403,6 +403,35 @@ impl Controller {
         Ok(())
     }
 
+    /// Set the back-calculation tracking time of channel j (s, > 0).
+    pub fn set_tracking_time(&mut self, j: usize, t: f64) -> Result<(), ControllerError> {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "tracking time of channel {} must be > 0 s",
+                j + 1
+            )));
+        }
+        self.tracking[j] = t;
+        Ok(())
+    }
+
+    /// Set the transition time (s, > 0) of channel j's reference generator.
+    pub fn set_transition_time(&mut self, j: usize, t: f64) -> Result<(), ControllerError> {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "transition time of channel {} must be > 0 s",
+                j + 1
+            )));
+        }
+        self.gen[j].set_duration(t);
+        Ok(())
+    }
+
+    /// Transition time (s) of channel j's reference generator.
+    pub fn transition_time(&self, j: usize) -> f64 {
+        self.gen[j].duration()
+    }
+
     /// Set α_{j,i}; applied (and checked) at the next sample, so that a whole matrix can be
     /// changed entry by entry.
     pub fn set_alpha(&mut self, j: usize, i: usize, v: f64) -> Result<(), ControllerError> {
@@ -671,6 +700,42 @@ impl Controller {
                 u = u.clamp(self.u_last[i] - step, self.u_last[i] + step);
             }
             self.u[i] = u.clamp(l.u_min, l.u_max);
+        }
+    }
+
+    /// Copy the dynamic state and tunables of a controller built from the same configuration,
+    /// without allocating (used by hosts that evaluate a sample tentatively and redo it).
+    pub fn copy_state_from(&mut self, o: &Controller) {
+        self.alpha.copy_from_slice(&o.alpha);
+        self.alpha_pending.copy_from_slice(&o.alpha_pending);
+        self.alpha_dirty = o.alpha_dirty;
+        self.factored.copy_from(&o.factored);
+        self.alpha_inv.copy_from_slice(&o.alpha_inv);
+        self.gains.copy_from_slice(&o.gains);
+        self.limits.copy_from_slice(&o.limits);
+        self.tracking.copy_from_slice(&o.tracking);
+        self.mode = o.mode;
+        for (a, b) in [
+            (&mut self.integ, &o.integ),
+            (&mut self.u, &o.u),
+            (&mut self.u_last, &o.u_last),
+            (&mut self.manual, &o.manual),
+            (&mut self.f, &o.f),
+            (&mut self.last_good_y, &o.last_good_y),
+        ] {
+            a.copy_from_slice(b);
+        }
+        self.est.copy_from_slice(&o.est);
+        self.refs.copy_from_slice(&o.refs);
+        self.gen.clone_from_slice(&o.gen);
+        self.bad_count = o.bad_count;
+        self.samples = o.samples;
+        self.last_t = o.last_t;
+        for (a, b) in self.y_est.iter_mut().zip(&o.y_est) {
+            a.copy_state_from(b);
+        }
+        for (a, b) in self.u_est.iter_mut().zip(&o.u_est) {
+            a.copy_state_from(b);
         }
     }
 

@@ -34,6 +34,11 @@ impl Generator {
         self.target
     }
 
+    /// Transition time (s).
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
     /// Change the transition time (s) for the next transitions.
     pub fn set_duration(&mut self, duration: f64) {
         self.duration = duration;

@@ -189,6 +189,20 @@ impl Estimator {
         Ok(&self.out)
     }
 
+    /// Copy the dynamic state of an identically configured estimator, without allocating.
+    pub fn copy_state_from(&mut self, other: &Estimator) {
+        self.buf.copy_from_slice(&other.buf);
+        self.pos = other.pos;
+        self.pushed = other.pushed;
+        self.out.copy_from_slice(&other.out);
+        if let (Some(a), Some(b)) = (self.moments.as_mut(), other.moments.as_ref()) {
+            for (x, y) in a.acc.iter_mut().zip(&b.acc) {
+                x.m.copy_from_slice(&y.m);
+                x.age = y.age;
+            }
+        }
+    }
+
     /// Serialise the dynamic state (window, counters, moment accumulators) as f64 words.
     pub fn save_state(&self, out: &mut Vec<f64>) {
         out.push(self.pushed as f64);

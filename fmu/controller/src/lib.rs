@@ -1,1 +1,704 @@
-//! The controller FMU (work in progress).
+//! The controller FMU: the model-free controller of `modelfree-core` behind the generic FMI 2.0
+//! co-simulation layer of `fmi2-slave`, with its variable table from `modelDescription/`.
+//!
+//! The configuration is read at instantiation from `resources/config.toml`; the GUID is derived
+//! from it (through the model description it produces) and checked against the host's.
+//!
+//! Timing. Sampling instants are the multiples of `sample_period` from the start time (every
+//! communication point when `sample_period` = 0). `u` has direct feedthrough: reading an output
+//! at a sampling instant takes the sample from the inputs set so far; setting inputs again at the
+//! same instant and reading again redoes that sample (the controller state is restored first), so
+//! a sample is never pushed twice. `fmi2DoStep` takes the sample at its start if nobody read an
+//! output (plain "step, then read" order), samples the instants strictly inside the step with the
+//! inputs held, and leaves the sample at the step's end to the next read or step. Between
+//! sampling instants every output holds.
+
+use std::sync::Arc;
+
+use fmi2_slave::model_description::controller::{
+    controller_model, mode_code, mode_from_code, Binding, ControllerModel, LOG_CATEGORIES,
+};
+use fmi2_slave::model_description::{
+    guid_for, write_documentation_html, write_model_description, DocSection, VariableTable,
+};
+use fmi2_slave::{InstantiateContext, LogStatus, Logger, Model, ModelError, ModelResult};
+use modelfree_core::controller::{
+    stability, Controller, ControllerConfig, ControllerError, Gains, Limits, ReferenceSource,
+    Sample, StepStatus,
+};
+
+/// Name of the configuration file in the FMU's resources/.
+pub const CONFIG_FILE: &str = "config.toml";
+const STATE_VERSION: f64 = 1.0;
+
+/// Everything derived from one configuration that the FMU and the packager share.
+pub struct Description {
+    /// Variable table and model info.
+    pub model: ControllerModel,
+    /// GUID derived from the model description (hence from the configuration and the build).
+    pub guid: String,
+}
+
+/// The model description data of a configuration (one source of truth for XML and dispatch).
+pub fn describe(cfg: &ControllerConfig) -> Description {
+    let mut model = controller_model(cfg);
+    model.info.log_categories = fmi2_slave::log_categories::<ControllerFmu>()
+        .into_iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    let guid = guid_for(&model.info, &model.table);
+    Description { model, guid }
+}
+
+/// modelDescription.xml for a configuration.
+pub fn model_description_xml(cfg: &ControllerConfig) -> String {
+    let d = describe(cfg);
+    write_model_description(&d.model.info, &d.model.table, &d.guid)
+}
+
+/// The settings report shared by `modelfree check` and documentation/index.html.
+pub fn settings_report(cfg: &ControllerConfig) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let ts = cfg.design_period();
+    let _ = writeln!(o, "controller {}: m = {}, Ts = {ts} s (sample_period = {}), F form = {:?}, error from {:?}, reference {:?}, anti-windup {:?}", cfg.name, cfg.m(), cfg.sample_period, cfg.f_form, cfg.error_from, cfg.reference, cfg.anti_windup);
+    let margins = stability::report(cfg);
+    for (j, c) in cfg.channel.iter().enumerate() {
+        let spec = c.estimator.spec(c.order).expect("validated configuration");
+        let est =
+            modelfree_core::estimator::Estimator::new(&spec, ts).expect("validated configuration");
+        let taps = est.taps(c.order);
+        let mg = &margins[j];
+        let _ = writeln!(
+            o,
+            "channel {} {:?}: n = {}, Kp = {}, Ki = {}, Kd = {}; estimator kappa = {}, mu = {}, N = {}, theta = {:.6}, window = {} s ({} taps, {:?}, {:?}{}): delay {:.6} s, cutoff {:.4} rad/s, noise gain {:.4e}, exact to degree {}",
+            j + 1,
+            c.name,
+            c.order,
+            c.kp,
+            c.ki,
+            c.kd,
+            spec.kernel.kappa,
+            spec.kernel.mu,
+            spec.kernel.n_trunc,
+            modelfree_core::estimator::Kernel::new(spec.kernel, spec.max_order, ts).map(|k| k.theta()).unwrap_or(f64::NAN),
+            c.estimator.window,
+            est.len(),
+            spec.rule,
+            spec.correction,
+            if est.uses_sliding_moments() { ", sliding moments" } else { "" },
+            taps.delay(),
+            taps.cutoff(),
+            taps.noise_gain(),
+            taps.degree_of_exactness()
+        );
+        let _ = writeln!(
+            o,
+            "  stability: F loop stable for alpha_true/alpha < r_max = {:.4} (true gain below {:.4}){}",
+            mg.r_max,
+            mg.max_plant_gain,
+            match (mg.expected_ratio, mg.margin) {
+                (Some(r), Some(m)) => format!("; expected ratio {r:.4}, margin x{m:.2}"),
+                _ => String::new(),
+            }
+        );
+        if let Some(w) = &mg.warning {
+            let _ = writeln!(o, "  WARNING: {w}");
+        }
+    }
+    o
+}
+
+/// documentation/index.html for a configuration.
+pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
+    let d = describe(cfg);
+    write_documentation_html(
+        &d.model.info,
+        &d.model.table,
+        &[
+            DocSection::text(
+                "What this FMU does",
+                "Model-free control (Fliess & Join): an intelligent PID on the ultra-local model y^(n) = F + alpha u + beta, \
+                 F re-estimated at every sample from algebraic estimates of the derivatives of the measured outputs.\n\n\
+                 Timing: u has direct feedthrough. At a sampling instant, reading an output takes the sample from the inputs set so far; \
+                 setting inputs again at the same instant redoes the sample (never pushes it twice). fmi2DoStep takes the sample at its \
+                 start if no output was read. With sample_period > 0 the instants strictly inside a step are sampled with the inputs \
+                 held and u holds between instants; with sample_period = 0 every communication point is a sampling instant and the \
+                 estimators are designed for the nominal step.\n\n\
+                 Measurements y that are NaN or infinite are not pushed into the estimators: u is held, bad_samples counts them, and \
+                 fmi2DoStep returns fmi2Error after bad_sample_limit consecutive ones. mode: 0 automatic, 1 manual (u = u_manual, \
+                 bumpless both ways), 2 classical PID (F = 0, no feedforward).",
+            ),
+            DocSection::preformatted("Settings", &settings_report(cfg)),
+            DocSection::preformatted("Configuration (resources/config.toml)", config_text),
+        ],
+    )
+}
+
+/// Input values held between sampling instants.
+#[derive(Clone, Debug)]
+struct Inputs {
+    y: Vec<f64>,
+    y_ref: Vec<f64>,
+    dy_ref: Vec<f64>,
+    ddy_ref: Vec<f64>,
+    setpoint: Vec<f64>,
+    u_applied: Vec<f64>,
+}
+
+/// The controller FMU instance.
+pub struct ControllerFmu {
+    cfg: ControllerConfig,
+    config_text: Arc<str>,
+    model: ControllerModel,
+    ctrl: Controller,
+    /// Controller state before the sample of the current instant (to redo it).
+    backup: Controller,
+    inputs: Inputs,
+    logger: Logger,
+    start_time: f64,
+    time: f64,
+    /// Instant of the sample last taken, and whether inputs changed since.
+    sampled_at: Option<f64>,
+    dirty: bool,
+    r_max: Vec<f64>,
+    /// Structural settings changed before initialisation (window, sample_period).
+    rebuild: bool,
+    warned_step: bool,
+    failure: Option<String>,
+}
+
+fn err(e: impl std::fmt::Display) -> ModelError {
+    ModelError::Error(e.to_string())
+}
+
+impl ControllerFmu {
+    fn build(cfg: ControllerConfig, config_text: Arc<str>, logger: Logger) -> ModelResult<Self> {
+        let ctrl = Controller::new(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
+        let m = cfg.m();
+        let inputs = Inputs {
+            y: vec![0.0; m],
+            y_ref: cfg.channel.iter().map(|c| c.initial_reference).collect(),
+            dy_ref: vec![0.0; m],
+            ddy_ref: vec![0.0; m],
+            setpoint: cfg.channel.iter().map(|c| c.initial_reference).collect(),
+            u_applied: cfg.input.iter().map(|i| i.u0).collect(),
+        };
+        let r_max = stability::report(&cfg).iter().map(|r| r.r_max).collect();
+        for r in stability::report(&cfg) {
+            if let Some(w) = r.warning {
+                logger.log(LogStatus::Warning, "logController", &w);
+            }
+        }
+        Ok(ControllerFmu {
+            model: describe(&cfg).model,
+            backup: ctrl.clone(),
+            ctrl,
+            inputs,
+            logger,
+            start_time: 0.0,
+            time: 0.0,
+            sampled_at: None,
+            dirty: false,
+            r_max,
+            rebuild: false,
+            warned_step: false,
+            failure: None,
+            cfg,
+            config_text,
+        })
+    }
+
+    fn binding(&self, vr: u32) -> Binding {
+        self.model.bindings[vr as usize]
+    }
+
+    fn is_sampling_instant(&self, t: f64) -> bool {
+        let sp = self.cfg.sample_period;
+        if sp == 0.0 {
+            return true;
+        }
+        let k = ((t - self.start_time) / sp).round();
+        (t - (self.start_time + k * sp)).abs() <= 1e-9 * t.abs().max(1.0)
+    }
+
+    /// Take (or redo) the sample of the current instant if it is a sampling instant.
+    fn ensure_sample(&mut self) -> Result<(), String> {
+        let t = self.time;
+        if !self.is_sampling_instant(t) {
+            return Ok(());
+        }
+        match self.sampled_at {
+            Some(s) if s == t && !self.dirty => return Ok(()),
+            Some(s) if s == t => self.ctrl.copy_state_from(&self.backup),
+            _ => self.backup.copy_state_from(&self.ctrl),
+        }
+        self.sampled_at = Some(t);
+        self.dirty = false;
+        self.sample(t)
+    }
+
+    fn sample(&mut self, t: f64) -> Result<(), String> {
+        let inp = &self.inputs;
+        let reference = match self.cfg.reference {
+            ReferenceSource::External => modelfree_core::controller::Reference::External {
+                y: &inp.y_ref,
+                dy: &inp.dy_ref,
+                ddy: &inp.ddy_ref,
+            },
+            ReferenceSource::Generator => {
+                modelfree_core::controller::Reference::Setpoint(&inp.setpoint)
+            }
+        };
+        let s = Sample {
+            t,
+            y: &inp.y,
+            reference,
+            u_applied: if self.cfg.u_applied {
+                Some(&inp.u_applied)
+            } else {
+                None
+            },
+        };
+        match self.ctrl.step(&s) {
+            Ok(StepStatus::Ok) => {
+                self.failure = None;
+                Ok(())
+            }
+            Ok(StepStatus::BadSampleHeld) => {
+                self.failure = None;
+                self.logger.log_fmt(
+                    LogStatus::Warning,
+                    "logController",
+                    format_args!(
+                        "t = {t}: NaN or infinite measurement, u held ({} in a row)",
+                        self.ctrl.bad_samples()
+                    ),
+                );
+                Ok(())
+            }
+            Err(e) => {
+                let msg = match e {
+                    ControllerError::TooManyBadSamples { .. } => format!(
+                        "t = {t}: {e} (bad_sample_limit = {})",
+                        self.cfg.bad_sample_limit
+                    ),
+                    _ => format!("t = {t}: {e}"),
+                };
+                self.failure = Some(msg.clone());
+                Err(msg)
+            }
+        }
+    }
+
+    fn set_input(&mut self, b: Binding, v: f64) {
+        let inp = &mut self.inputs;
+        let slot = match b {
+            Binding::Y(j) => &mut inp.y[j],
+            Binding::YRef(j) => &mut inp.y_ref[j],
+            Binding::DyRef(j) => &mut inp.dy_ref[j],
+            Binding::DdyRef(j) => &mut inp.ddy_ref[j],
+            Binding::Setpoint(j) => &mut inp.setpoint[j],
+            Binding::UApplied(i) => &mut inp.u_applied[i],
+            _ => return,
+        };
+        if slot.to_bits() != v.to_bits() {
+            *slot = v;
+            self.dirty = true;
+        }
+    }
+
+    /// Apply a tunable change to the live controller and to the pre-sample backup, so that a
+    /// redone sample sees it too.
+    fn tune(
+        &mut self,
+        f: impl Fn(&mut Controller) -> Result<(), ControllerError>,
+    ) -> ModelResult<()> {
+        f(&mut self.ctrl).map_err(err)?;
+        f(&mut self.backup).map_err(err)?;
+        self.dirty = true;
+        Ok(())
+    }
+
+    /// Rebuild the controller after a structural setting changed (before initialisation).
+    fn restructure(&mut self, cfg: ControllerConfig) -> ModelResult<()> {
+        let mut fresh = Controller::new(&cfg).map_err(err)?;
+        // Keep the tunables already set.
+        for j in 0..cfg.m() {
+            fresh.set_gains(j, self.ctrl.gains(j)).map_err(err)?;
+            fresh.set_limits(j, self.ctrl.limits(j)).map_err(err)?;
+            fresh
+                .set_transition_time(j, self.ctrl.transition_time(j))
+                .map_err(err)?;
+            fresh.set_manual(j, self.ctrl.manual(j)).map_err(err)?;
+            for i in 0..cfg.m() {
+                fresh
+                    .set_alpha(j, i, self.ctrl.alpha_requested()[j * cfg.m() + i])
+                    .map_err(err)?;
+            }
+        }
+        fresh.set_mode(self.ctrl.mode());
+        self.r_max = stability::report(&cfg).iter().map(|r| r.r_max).collect();
+        self.backup = fresh.clone();
+        self.ctrl = fresh;
+        self.cfg = cfg;
+        Ok(())
+    }
+
+    fn words(&self) -> Vec<f64> {
+        let mut w = vec![
+            STATE_VERSION,
+            self.start_time,
+            self.time,
+            self.sampled_at.unwrap_or(f64::NAN),
+            self.dirty as u8 as f64,
+            self.cfg.sample_period,
+        ];
+        let inp = &self.inputs;
+        for v in [
+            &inp.y,
+            &inp.y_ref,
+            &inp.dy_ref,
+            &inp.ddy_ref,
+            &inp.setpoint,
+            &inp.u_applied,
+        ] {
+            w.extend_from_slice(v);
+        }
+        w.extend(self.cfg.channel.iter().map(|c| c.estimator.window));
+        self.ctrl.save_state(&mut w);
+        self.backup.save_state(&mut w);
+        w
+    }
+}
+
+impl Model for ControllerFmu {
+    fn instantiate(ctx: &InstantiateContext<'_>) -> ModelResult<Self> {
+        let dir = ctx.resource_dir.ok_or_else(|| {
+            err(format!(
+                "no resource location: the controller needs resources/{CONFIG_FILE}"
+            ))
+        })?;
+        let path = dir.join(CONFIG_FILE);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| err(format!("cannot read {}: {e}", path.display())))?;
+        let cfg = ControllerConfig::from_toml(&text)
+            .map_err(|e| err(format!("resources/{CONFIG_FILE}: {e}")))?;
+        let d = describe(&cfg);
+        if d.guid != ctx.guid {
+            return Err(err(format!(
+                "GUID mismatch: the host passed {}, resources/{CONFIG_FILE} and this binary give {} (the configuration or the binary is not the one this modelDescription.xml was made from)",
+                ctx.guid, d.guid
+            )));
+        }
+        Self::build(cfg, Arc::from(text), ctx.logger.clone())
+    }
+
+    fn variables(&self) -> &VariableTable {
+        &self.model.table
+    }
+
+    fn log_categories() -> &'static [(&'static str, &'static str)] {
+        LOG_CATEGORIES
+    }
+
+    fn accepts_non_finite(&self, vr: u32) -> bool {
+        // Sensor faults are the controller's business (held, counted, reported).
+        matches!(self.binding(vr), Binding::Y(_))
+    }
+
+    fn setup_experiment(
+        &mut self,
+        start_time: f64,
+        _stop: Option<f64>,
+        _tol: Option<f64>,
+    ) -> ModelResult<()> {
+        self.start_time = start_time;
+        self.time = start_time;
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self) -> ModelResult<()> {
+        if self.rebuild {
+            let cfg = self.cfg.clone();
+            self.restructure(cfg)?;
+            self.rebuild = false;
+        }
+        Ok(())
+    }
+
+    fn get_real(&mut self, vr: u32) -> f64 {
+        let b = self.binding(vr);
+        let is_output = matches!(
+            b,
+            Binding::U(_)
+                | Binding::F(_)
+                | Binding::Yf(_)
+                | Binding::Dy(_)
+                | Binding::Ddy(_)
+                | Binding::RefUsed(_)
+        );
+        if is_output {
+            // A failed sample leaves the outputs holding; doStep reports the failure.
+            let _ = self.ensure_sample();
+        }
+        let c = &self.ctrl;
+        let inp = &self.inputs;
+        match b {
+            Binding::Y(j) => inp.y[j],
+            Binding::YRef(j) => inp.y_ref[j],
+            Binding::DyRef(j) => inp.dy_ref[j],
+            Binding::DdyRef(j) => inp.ddy_ref[j],
+            Binding::Setpoint(j) => inp.setpoint[j],
+            Binding::UApplied(i) => inp.u_applied[i],
+            Binding::UManual(i) => c.manual(i),
+            Binding::U(i) => c.u()[i],
+            Binding::F(j) => c.f()[j],
+            Binding::Yf(j) => c.estimates(j)[0],
+            Binding::Dy(j) => c.estimates(j)[1],
+            Binding::Ddy(j) => c.estimates(j)[2],
+            Binding::RefUsed(j) => c.reference(j)[0],
+            Binding::Alpha(j, i) => c.alpha_requested()[j * self.cfg.m() + i],
+            Binding::Beta(j) => c.gains(j).beta,
+            Binding::Kp(j) => c.gains(j).kp,
+            Binding::Ki(j) => c.gains(j).ki,
+            Binding::Kd(j) => c.gains(j).kd,
+            Binding::TransitionTime(j) => c.transition_time(j),
+            Binding::Window(j) => self.cfg.channel[j].estimator.window,
+            Binding::UMin(i) => c.limits(i).u_min,
+            Binding::UMax(i) => c.limits(i).u_max,
+            Binding::RateMax(i) => c.limits(i).rate_max,
+            Binding::SamplePeriod => self.cfg.sample_period,
+            Binding::RMax(j) => self.r_max[j],
+            Binding::BadSamples | Binding::Mode => f64::NAN, // Integer variables: the layer never asks
+        }
+    }
+
+    fn set_real(&mut self, vr: u32, v: f64) -> ModelResult<()> {
+        let b = self.binding(vr);
+        match b {
+            Binding::Y(_)
+            | Binding::YRef(_)
+            | Binding::DyRef(_)
+            | Binding::DdyRef(_)
+            | Binding::Setpoint(_)
+            | Binding::UApplied(_) => {
+                self.set_input(b, v);
+                Ok(())
+            }
+            Binding::UManual(i) => self.tune(|c| c.set_manual(i, v)),
+            Binding::Alpha(j, i) => self.tune(|c| c.set_alpha(j, i, v)),
+            Binding::Beta(j) => self.tune(|c| {
+                c.set_gains(
+                    j,
+                    Gains {
+                        beta: v,
+                        ..c.gains(j)
+                    },
+                )
+            }),
+            Binding::Kp(j) => self.tune(|c| {
+                c.set_gains(
+                    j,
+                    Gains {
+                        kp: v,
+                        ..c.gains(j)
+                    },
+                )
+            }),
+            Binding::Ki(j) => self.tune(|c| {
+                c.set_gains(
+                    j,
+                    Gains {
+                        ki: v,
+                        ..c.gains(j)
+                    },
+                )
+            }),
+            Binding::Kd(j) => self.tune(|c| {
+                c.set_gains(
+                    j,
+                    Gains {
+                        kd: v,
+                        ..c.gains(j)
+                    },
+                )
+            }),
+            Binding::TransitionTime(j) => self.tune(|c| c.set_transition_time(j, v)),
+            Binding::UMin(i) => self.tune(|c| {
+                c.set_limits(
+                    i,
+                    Limits {
+                        u_min: v,
+                        ..c.limits(i)
+                    },
+                )
+            }),
+            Binding::UMax(i) => self.tune(|c| {
+                c.set_limits(
+                    i,
+                    Limits {
+                        u_max: v,
+                        ..c.limits(i)
+                    },
+                )
+            }),
+            Binding::RateMax(i) => self.tune(|c| {
+                c.set_limits(
+                    i,
+                    Limits {
+                        rate_max: v,
+                        ..c.limits(i)
+                    },
+                )
+            }),
+            Binding::Window(j) => {
+                let mut cfg = self.cfg.clone();
+                cfg.channel[j].estimator.window = v;
+                cfg.validate()
+                    .map_err(|e| err(format!("window[{}] = {v}: {e}", j + 1)))?;
+                self.cfg = cfg;
+                self.rebuild = true;
+                Ok(())
+            }
+            Binding::SamplePeriod => {
+                let mut cfg = self.cfg.clone();
+                cfg.sample_period = v;
+                if v == 0.0 && cfg.nominal_step.is_none() {
+                    cfg.nominal_step = Some(self.cfg.design_period());
+                }
+                cfg.validate()
+                    .map_err(|e| err(format!("sample_period = {v}: {e}")))?;
+                self.cfg = cfg;
+                self.rebuild = true;
+                Ok(())
+            }
+            _ => Err(err(format!("Real {vr} is not settable"))),
+        }
+    }
+
+    fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
+        match self.binding(vr) {
+            Binding::BadSamples => {
+                let _ = self.ensure_sample();
+                Ok(self.ctrl.bad_samples() as i32)
+            }
+            Binding::Mode => Ok(mode_code(self.ctrl.mode())),
+            _ => Err(err(format!("no Integer variable {vr}"))),
+        }
+    }
+
+    fn set_integer(&mut self, vr: u32, v: i32) -> ModelResult<()> {
+        match self.binding(vr) {
+            Binding::Mode => {
+                let mode = mode_from_code(v).ok_or_else(|| {
+                    err(format!(
+                        "mode = {v}: allowed 0 (automatic), 1 (manual), 2 (classical PID)"
+                    ))
+                })?;
+                self.tune(|c| {
+                    c.set_mode(mode);
+                    Ok(())
+                })
+            }
+            _ => Err(err(format!("Integer {vr} is not settable"))),
+        }
+    }
+
+    fn do_step(&mut self, current_time: f64, step: f64) -> ModelResult<()> {
+        if self.cfg.sample_period == 0.0 && !self.warned_step {
+            let nominal = self.cfg.design_period();
+            if (step - nominal).abs() > 1e-6 * nominal {
+                self.warned_step = true;
+                self.logger.log_fmt(
+                    LogStatus::Warning,
+                    "logController",
+                    format_args!("communication step {step} s differs from the nominal step {nominal} s the estimators are designed for (sample_period = 0); set sample_period > 0 for variable steps"),
+                );
+            }
+        }
+        self.time = current_time;
+        self.ensure_sample().map_err(ModelError::Error)?;
+        let end = current_time + step;
+        let sp = self.cfg.sample_period;
+        if sp > 0.0 {
+            let mut k = ((current_time - self.start_time) / sp).floor() + 1.0;
+            loop {
+                let tk = self.start_time + k * sp;
+                if tk >= end - 1e-9 * end.abs().max(1.0) {
+                    break;
+                }
+                if tk > current_time + 1e-9 * current_time.abs().max(1.0) {
+                    self.time = tk;
+                    self.backup.copy_state_from(&self.ctrl);
+                    self.sampled_at = Some(tk);
+                    self.dirty = false;
+                    self.sample(tk).map_err(ModelError::Error)?;
+                }
+                k += 1.0;
+            }
+        }
+        self.time = end;
+        Ok(())
+    }
+
+    fn save_state(&self, out: &mut Vec<u8>) {
+        for w in self.words() {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> ModelResult<()> {
+        if !bytes.len().is_multiple_of(8) {
+            return Err(err(
+                "controller state: length is not a whole number of words",
+            ));
+        }
+        let w: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        let m = self.cfg.m();
+        let head = 6 + 6 * m + m;
+        if w.len() < head || w[0] != STATE_VERSION {
+            return Err(err("controller state: unknown version or truncated"));
+        }
+        let windows = &w[6 + 6 * m..head];
+        let mut cfg = self.cfg.clone();
+        for (c, win) in cfg.channel.iter_mut().zip(windows) {
+            c.estimator.window = *win;
+        }
+        cfg.sample_period = w[5];
+        let mut next = ControllerFmu::build(cfg, self.config_text.clone(), self.logger.clone())?;
+        next.start_time = w[1];
+        next.time = w[2];
+        next.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
+        next.dirty = w[4] != 0.0;
+        let mut i = 6;
+        for v in [
+            &mut next.inputs.y,
+            &mut next.inputs.y_ref,
+            &mut next.inputs.dy_ref,
+            &mut next.inputs.ddy_ref,
+            &mut next.inputs.setpoint,
+            &mut next.inputs.u_applied,
+        ] {
+            v.copy_from_slice(&w[i..i + m]);
+            i += m;
+        }
+        let rest = &w[head..];
+        let mut probe = Vec::new();
+        next.ctrl.save_state(&mut probe);
+        let n = probe.len();
+        if rest.len() != 2 * n {
+            return Err(err("controller state: does not match this configuration"));
+        }
+        next.ctrl.restore_state(&rest[..n]).map_err(err)?;
+        next.backup.restore_state(&rest[n..]).map_err(err)?;
+        next.warned_step = self.warned_step;
+        *self = next;
+        Ok(())
+    }
+}
+
+fmi2_slave::export_fmi2!(crate::ControllerFmu);
