@@ -228,9 +228,10 @@ impl ControllerFmu {
         if !self.is_sampling_instant(t) {
             return Ok(());
         }
+        let same = |s: f64| (s - t).abs() <= 1e-9 * t.abs().max(1.0);
         match self.sampled_at {
-            Some(s) if s == t && !self.dirty => return Ok(()),
-            Some(s) if s == t => self.ctrl.copy_state_from(&self.backup),
+            Some(s) if same(s) && !self.dirty => return Ok(()),
+            Some(s) if same(s) => self.ctrl.copy_state_from(&self.backup),
             _ => self.backup.copy_state_from(&self.ctrl),
         }
         self.sampled_at = Some(t);
