@@ -25,9 +25,9 @@ def package(config: Path, out: Path) -> subprocess.CompletedProcess:
 
 @functools.lru_cache(maxsize=None)
 def controller_fmu(name: str) -> Path:
-    """target/fmus/<name>.fmu from examples/<name>.toml."""
+    """target/fmus/controller_<name>.fmu from examples/<name>.toml."""
     FMU_DIR.mkdir(parents=True, exist_ok=True)
-    out = FMU_DIR / f"{name}.fmu"
+    out = FMU_DIR / f"controller_{name}.fmu"
     res = package(EXAMPLES / f"{name}.toml", out)
     if res.returncode != 0:
         raise RuntimeError(f"modelfree package {name} failed:\n{res.stdout}\n{res.stderr}")

@@ -1,0 +1,256 @@
+"""Closed-loop runner: a real master loop coupling a controller (the controller FMU, or a Python
+peer such as ADRC) with a plant (a plant FMU, or a plain Python model).
+
+At every communication point t_k (step h):
+
+1. read the plant's measured outputs y(t_k) (and its noise-free outputs for the metrics);
+2. give y(t_k) and the setpoints to the controller and read u(t_k) (the controller FMU has direct
+   feedthrough, so u(t_k) uses y(t_k));
+3. set u(t_k) on the plant, then step both from t_k to t_k + h.
+
+A run stops early, marked diverged, when an output leaves |y| < 1e6 or an FMU call fails.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+Setpoints = Callable[[float], Sequence[float]]
+
+
+class FmuComponent:
+    """An FMI 2.0 co-simulation FMU driven through fmpy's FMU2Slave, addressed by variable name."""
+
+    def __init__(self, path: Path | str, instance: str, start_values: dict | None = None, start_time: float = 0.0):
+        self.path = Path(path)
+        self.md = read_model_description(str(self.path))
+        self._dir = tempfile.mkdtemp(prefix=f"mf_{instance}_")
+        with zipfile.ZipFile(self.path) as z:
+            z.extractall(self._dir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir, modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=start_time)
+        self.slave.enterInitializationMode()
+        for name, value in (start_values or {}).items():
+            self.set({name: value})
+        self.slave.exitInitializationMode()
+
+    def vr(self, names: Sequence[str]) -> list[int]:
+        return [self.vars[n].valueReference for n in names]
+
+    def set(self, values: dict) -> None:
+        reals = {k: v for k, v in values.items() if self.vars[k].type == "Real"}
+        ints = {k: v for k, v in values.items() if self.vars[k].type == "Integer"}
+        if reals:
+            self.slave.setReal(self.vr(list(reals)), [float(v) for v in reals.values()])
+        if ints:
+            self.slave.setInteger(self.vr(list(ints)), [int(v) for v in ints.values()])
+
+    def get(self, names: Sequence[str]) -> list[float]:
+        return self.slave.getReal(self.vr(names))
+
+    def do_step(self, t: float, h: float) -> None:
+        self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        finally:
+            self.slave.freeInstance()
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class ControllerFmu:
+    """The controller FMU as a closed-loop controller (m channels)."""
+
+    def __init__(self, path, start_values: dict | None = None, mode: int = 0):
+        start = dict(start_values or {})
+        start.setdefault("mode", mode)
+        self.fmu = FmuComponent(path, "controller", start)
+        self.m = sum(1 for n in self.fmu.vars if n.startswith("u[") and self.fmu.vars[n].causality == "output")
+        self.channels = [f"[{j + 1}]" for j in range(self.m)]
+        self.extra = [f"{n}[{j + 1}]" for n in ("y_ref_used", "F", "y_f", "dy", "ddy") for j in range(self.m) if f"{n}[{j + 1}]" in self.fmu.vars]
+        self.u_names = [f"u[{i + 1}]" for i in range(self.m)]
+
+    def control(self, t: float, y: Sequence[float], setpoints: Sequence[float]) -> tuple[list[float], dict]:
+        values = {f"y[{j + 1}]": y[j] for j in range(self.m)}
+        values.update({f"setpoint[{j + 1}]": setpoints[j] for j in range(self.m) if f"setpoint[{j + 1}]" in self.fmu.vars})
+        self.fmu.set(values)
+        out = self.fmu.get(self.u_names + self.extra)
+        return out[: self.m], dict(zip(self.extra, out[self.m :]))
+
+    def step(self, t: float, h: float) -> None:
+        self.fmu.do_step(t, h)
+
+    def close(self) -> None:
+        self.fmu.close()
+
+
+class AdrcPeer:
+    """A peer users would pick instead: one pyadrc.StateSpace ADRC (linear extended state
+    observer) per channel, reference smoothed by the same kind of transition the controller FMU
+    generates (a degree-7 polynomial over `transition_time`)."""
+
+    def __init__(self, orders: Sequence[int], ts: float, b0: Sequence[float], w_cl: Sequence[float], k_eso: Sequence[float],
+                 u_limits: Sequence[tuple] | None = None, transition_time: Sequence[float] | None = None, initial: Sequence[float] | None = None):
+        import pyadrc
+
+        self.m = len(orders)
+        lims = u_limits or [(None, None)] * self.m
+        self.ctrl = [pyadrc.StateSpace(orders[j], ts, b0[j], w_cl[j], k_eso[j], m_lim=lims[j]) for j in range(self.m)]
+        self.u = [0.0] * self.m
+        self.gen = [Transition(initial[j] if initial else 0.0, transition_time[j] if transition_time else 1.0) for j in range(self.m)]
+        self.tuning = dict(orders=list(orders), ts=ts, b0=list(b0), w_cl=list(w_cl), k_eso=list(k_eso), u_limits=list(lims))
+
+    def control(self, t, y, setpoints):
+        refs = []
+        for j in range(self.m):
+            self.gen[j].set(setpoints[j], t)
+            refs.append(self.gen[j](t))
+            self.u[j] = self.ctrl[j](y[j], self.u[j], refs[j])
+        return list(self.u), {f"y_ref_used[{j + 1}]": refs[j] for j in range(self.m)}
+
+    def step(self, t, h):
+        pass
+
+    def close(self):
+        pass
+
+
+class Transition:
+    """y* moving from its current value to a setpoint with a C3 degree-7 polynomial (at rest at
+    both ends when started at rest): the same shape as the controller FMU's generator."""
+
+    def __init__(self, value: float, duration: float):
+        self.a, self.b, self.t0, self.d = value, value, 0.0, duration
+
+    def set(self, target: float, t: float) -> None:
+        if target != self.b:
+            self.a, self.b, self.t0 = self(t), target, t
+
+    def __call__(self, t: float) -> float:
+        x = min(max((t - self.t0) / self.d, 0.0), 1.0)
+        s = x**4 * (35 - 84 * x + 70 * x**2 - 20 * x**3)
+        return self.a + (self.b - self.a) * s
+
+
+class PlantFmu:
+    """A plant FMU (inputs u[i], outputs y[j] measured and y_true[j] noise-free)."""
+
+    def __init__(self, path, start_values: dict | None = None):
+        self.fmu = FmuComponent(path, "plant", start_values)
+        self.ny = sum(1 for n in self.fmu.vars if n.startswith("y[") and self.fmu.vars[n].causality == "output")
+        self.nu = sum(1 for n in self.fmu.vars if n.startswith("u[") and self.fmu.vars[n].causality == "input")
+        self.names = [f"y[{j + 1}]" for j in range(self.ny)] + [f"y_true[{j + 1}]" for j in range(self.ny)]
+
+    def outputs(self) -> tuple[list[float], list[float]]:
+        v = self.fmu.get(self.names)
+        return v[: self.ny], v[self.ny :]
+
+    def set_inputs(self, u) -> None:
+        self.fmu.set({f"u[{i + 1}]": u[i] for i in range(self.nu)})
+
+    def step(self, t, h) -> None:
+        self.fmu.do_step(t, h)
+
+    def close(self) -> None:
+        self.fmu.close()
+
+
+class PythonPlant:
+    """A plain Python model of modelfree_py.plants wrapped in Noisy (or not)."""
+
+    def __init__(self, plant):
+        self.plant = plant
+        self.u = [0.0] * plant.n_inputs
+
+    def outputs(self):
+        p = self.plant
+        val = lambda name: (lambda v: v() if callable(v) else v)(getattr(p, name))  # noqa: E731
+        measured = val("outputs")
+        return list(measured), list(val("true_outputs") if hasattr(p, "true_outputs") else measured)
+
+    def set_inputs(self, u):
+        self.u = list(u)
+
+    def step(self, t, h):
+        self.plant.step(self.u, h)
+
+    def close(self):
+        pass
+
+
+@dataclass
+class Result:
+    """Trajectories (rows = communication points) and the metrics of one run."""
+
+    name: str
+    t: np.ndarray
+    y: np.ndarray
+    y_true: np.ndarray
+    u: np.ndarray
+    extra: dict[str, np.ndarray]
+    diverged: bool
+    error: str = ""
+    metrics: dict = field(default_factory=dict)
+
+    def compute_metrics(self, m: int, skip: float = 0.0) -> dict:
+        keep = self.t >= skip
+        out = {}
+        for j in range(m):
+            ref = self.extra.get(f"y_ref_used[{j + 1}]")
+            e = ref[keep] - self.y_true[keep, j] if ref is not None and len(ref) else np.array([np.inf])
+            out[f"rms_e{j + 1}"] = float(np.sqrt(np.mean(e**2))) if not self.diverged else math.inf
+            out[f"max_e{j + 1}"] = float(np.max(np.abs(e))) if not self.diverged else math.inf
+        for i in range(self.u.shape[1]):
+            ui = self.u[keep, i]
+            out[f"rms_u{i + 1}"] = float(np.sqrt(np.mean(ui**2))) if len(ui) else math.nan
+        out["diverged"] = self.diverged
+        self.metrics = out
+        return out
+
+
+def run(name: str, controller, plant, t_end: float, h: float, setpoints: Setpoints, m: int = 2, limit: float = 1e6) -> Result:
+    """Run the closed loop from 0 to t_end with communication step h; closes both components."""
+    n = int(round(t_end / h))
+    ts, ys, ytrue, us = [], [], [], []
+    extra: dict[str, list] = {}
+    diverged, error = False, ""
+    try:
+        for k in range(n):
+            t = k * h
+            y, y_true = plant.outputs()
+            u, ex = controller.control(t, y[:m], setpoints(t))
+            if not all(np.isfinite(y_true)) or max(abs(v) for v in y_true) > limit or not all(np.isfinite(u)):
+                diverged = True
+                break
+            ts.append(t)
+            ys.append(y)
+            ytrue.append(y_true)
+            us.append(u)
+            for key, v in ex.items():
+                extra.setdefault(key, []).append(v)
+            plant.set_inputs(u)
+            controller.step(t, h)
+            plant.step(t, h)
+    except Exception as exc:  # an FMU error ends the run; it is recorded, never hidden
+        diverged, error = True, f"{type(exc).__name__}: {exc}"
+    finally:
+        controller.close()
+        plant.close()
+    rows = lambda a, w: np.array(a, dtype=float).reshape(len(a), w) if a else np.zeros((0, w))  # noqa: E731
+    res = Result(name, np.array(ts), rows(ys, len(ys[0]) if ys else m), rows(ytrue, len(ytrue[0]) if ytrue else m),
+                 rows(us, m), {k: np.array(v) for k, v in extra.items()}, diverged, error)
+    res.compute_metrics(m)
+    return res
