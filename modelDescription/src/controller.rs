@@ -2,7 +2,10 @@
 //! of truth for names, value references, causality, variability, start values and units. The
 //! FMU dispatches value references through [`ControllerModel::bindings`].
 
-use crate::{Causality, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit, Variability, Variable, VariableTable};
+use crate::{
+    Causality, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit, Variability,
+    Variable, VariableTable,
+};
 use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
 
 /// What a value reference stands for (channel j and input i are 0-based here, 1-based in names).
@@ -76,7 +79,10 @@ pub struct ControllerModel {
 }
 
 /// Log categories of the controller FMU (besides the generic layer's).
-pub const LOG_CATEGORIES: &[(&str, &str)] = &[("logController", "Controller events: bad samples, margin warnings, mode changes")];
+pub const LOG_CATEGORIES: &[(&str, &str)] = &[(
+    "logController",
+    "Controller events: bad samples, margin warnings, mode changes",
+)];
 
 /// Integer code of a mode in the `mode` variable.
 pub fn mode_code(m: Mode) -> i32 {
@@ -107,7 +113,9 @@ impl Builder {
         let vr = self.bindings.len() as u32;
         let mut var = var;
         var.value_reference = vr;
-        self.table.add(var).expect("names and value references are unique by construction");
+        self.table
+            .add(var)
+            .expect("names and value references are unique by construction");
         self.bindings.push(b);
     }
 }
@@ -123,9 +131,16 @@ fn real(name: String, c: Causality, v: Variability, start: Option<f64>, desc: St
 /// Build the controller's model description data from a validated configuration.
 pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     let m = cfg.m();
-    let mut b = Builder { table: VariableTable::new(), bindings: Vec::new() };
+    let mut b = Builder {
+        table: VariableTable::new(),
+        bindings: Vec::new(),
+    };
     let (inp, out, par) = (Causality::Input, Causality::Output, Causality::Parameter);
-    let (cont, tun, fixed) = (Variability::Continuous, Variability::Tunable, Variability::Fixed);
+    let (cont, tun, fixed) = (
+        Variability::Continuous,
+        Variability::Tunable,
+        Variability::Fixed,
+    );
     let ch = |j: usize| {
         let n = &cfg.channel[j].name;
         if n.is_empty() {
@@ -144,22 +159,67 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     };
     // Inputs.
     for j in 0..m {
-        b.add(Binding::Y(j), real(format!("y[{}]", j + 1), inp, cont, Some(0.0), format!("Measured output of {}", ch(j))));
+        b.add(
+            Binding::Y(j),
+            real(
+                format!("y[{}]", j + 1),
+                inp,
+                cont,
+                Some(0.0),
+                format!("Measured output of {}", ch(j)),
+            ),
+        );
     }
     for j in 0..m {
         let c = &cfg.channel[j];
         match cfg.reference {
             ReferenceSource::External => {
-                b.add(Binding::YRef(j), real(format!("y_ref[{}]", j + 1), inp, cont, Some(c.initial_reference), format!("Reference y* of {}", ch(j))));
-                b.add(Binding::DyRef(j), real(format!("dy_ref[{}]", j + 1), inp, cont, Some(0.0), format!("dy*/dt of {} (1/s)", ch(j))));
+                b.add(
+                    Binding::YRef(j),
+                    real(
+                        format!("y_ref[{}]", j + 1),
+                        inp,
+                        cont,
+                        Some(c.initial_reference),
+                        format!("Reference y* of {}", ch(j)),
+                    ),
+                );
+                b.add(
+                    Binding::DyRef(j),
+                    real(
+                        format!("dy_ref[{}]", j + 1),
+                        inp,
+                        cont,
+                        Some(0.0),
+                        format!("dy*/dt of {} (1/s)", ch(j)),
+                    ),
+                );
                 if c.order == 2 {
-                    b.add(Binding::DdyRef(j), real(format!("ddy_ref[{}]", j + 1), inp, cont, Some(0.0), format!("d2y*/dt2 of {} (1/s2)", ch(j))));
+                    b.add(
+                        Binding::DdyRef(j),
+                        real(
+                            format!("ddy_ref[{}]", j + 1),
+                            inp,
+                            cont,
+                            Some(0.0),
+                            format!("d2y*/dt2 of {} (1/s2)", ch(j)),
+                        ),
+                    );
                 }
             }
             ReferenceSource::Generator => {
                 b.add(
                     Binding::Setpoint(j),
-                    real(format!("setpoint[{}]", j + 1), inp, cont, Some(c.initial_reference), format!("Setpoint of {}: the built-in generator moves y* to it smoothly", ch(j))),
+                    real(
+                        format!("setpoint[{}]", j + 1),
+                        inp,
+                        cont,
+                        Some(c.initial_reference),
+                        format!(
+                            "Setpoint of {}: the built-in generator moves y* to it smoothly",
+                            ch(j)
+                        ),
+                    ),
                 );
             }
         }
@@ -168,60 +228,225 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         for i in 0..m {
             b.add(
                 Binding::UApplied(i),
-                real(format!("u_applied[{}]", i + 1), inp, cont, Some(cfg.input[i].u0), format!("What the plant really received on {} (F is computed from it)", ip(i))),
+                real(
+                    format!("u_applied[{}]", i + 1),
+                    inp,
+                    cont,
+                    Some(cfg.input[i].u0),
+                    format!(
+                        "What the plant really received on {} (F is computed from it)",
+                        ip(i)
+                    ),
+                ),
             );
         }
     }
     for i in 0..m {
-        b.add(Binding::UManual(i), real(format!("u_manual[{}]", i + 1), inp, cont, Some(cfg.input[i].u0), format!("Manual value of {} (used when mode = 1)", ip(i))));
+        b.add(
+            Binding::UManual(i),
+            real(
+                format!("u_manual[{}]", i + 1),
+                inp,
+                cont,
+                Some(cfg.input[i].u0),
+                format!("Manual value of {} (used when mode = 1)", ip(i)),
+            ),
+        );
     }
     // Outputs.
     for i in 0..m {
-        b.add(Binding::U(i), real(format!("u[{}]", i + 1), out, cont, None, format!("Control of {}", ip(i))));
+        b.add(
+            Binding::U(i),
+            real(
+                format!("u[{}]", i + 1),
+                out,
+                cont,
+                None,
+                format!("Control of {}", ip(i)),
+            ),
+        );
     }
     for j in 0..m {
         let n = cfg.channel[j].order;
-        b.add(Binding::F(j), real(format!("F[{}]", j + 1), out, cont, None, format!("Estimate of the unknown term F of {} (units of y/s^{n})", ch(j))));
-        b.add(Binding::Yf(j), real(format!("y_f[{}]", j + 1), out, cont, None, format!("Denoised output of {}", ch(j))));
-        b.add(Binding::Dy(j), real(format!("dy[{}]", j + 1), out, cont, None, format!("Estimated dy/dt of {} (1/s)", ch(j))));
+        b.add(
+            Binding::F(j),
+            real(
+                format!("F[{}]", j + 1),
+                out,
+                cont,
+                None,
+                format!(
+                    "Estimate of the unknown term F of {} (units of y/s^{n})",
+                    ch(j)
+                ),
+            ),
+        );
+        b.add(
+            Binding::Yf(j),
+            real(
+                format!("y_f[{}]", j + 1),
+                out,
+                cont,
+                None,
+                format!("Denoised output of {}", ch(j)),
+            ),
+        );
+        b.add(
+            Binding::Dy(j),
+            real(
+                format!("dy[{}]", j + 1),
+                out,
+                cont,
+                None,
+                format!("Estimated dy/dt of {} (1/s)", ch(j)),
+            ),
+        );
         if n == 2 {
-            b.add(Binding::Ddy(j), real(format!("ddy[{}]", j + 1), out, cont, None, format!("Estimated d2y/dt2 of {} (1/s2)", ch(j))));
+            b.add(
+                Binding::Ddy(j),
+                real(
+                    format!("ddy[{}]", j + 1),
+                    out,
+                    cont,
+                    None,
+                    format!("Estimated d2y/dt2 of {} (1/s2)", ch(j)),
+                ),
+            );
         }
-        b.add(Binding::RefUsed(j), real(format!("y_ref_used[{}]", j + 1), out, cont, None, format!("Reference y* tracked by {}", ch(j))));
+        b.add(
+            Binding::RefUsed(j),
+            real(
+                format!("y_ref_used[{}]", j + 1),
+                out,
+                cont,
+                None,
+                format!("Reference y* tracked by {}", ch(j)),
+            ),
+        );
     }
     b.add(
         Binding::BadSamples,
-        Variable::new("bad_samples", 0, ScalarType::Integer, out, Variability::Discrete).with_description("Consecutive NaN/infinite measurement samples (u is held while > 0)"),
+        Variable::new(
+            "bad_samples",
+            0,
+            ScalarType::Integer,
+            out,
+            Variability::Discrete,
+        )
+        .with_description("Consecutive NaN/infinite measurement samples (u is held while > 0)"),
     );
     // Parameters.
     for j in 0..m {
         for i in 0..m {
             b.add(
                 Binding::Alpha(j, i),
-                real(format!("alpha[{},{}]", j + 1, i + 1), par, tun, Some(cfg.alpha[j][i]), format!("alpha: gain of {} in the ultra-local model of {}", ip(i), ch(j))),
+                real(
+                    format!("alpha[{},{}]", j + 1, i + 1),
+                    par,
+                    tun,
+                    Some(cfg.alpha[j][i]),
+                    format!(
+                        "alpha: gain of {} in the ultra-local model of {}",
+                        ip(i),
+                        ch(j)
+                    ),
+                ),
             );
         }
     }
     for j in 0..m {
         let c = &cfg.channel[j];
-        b.add(Binding::Beta(j), real(format!("beta[{}]", j + 1), par, tun, Some(c.beta), format!("beta: offset of the ultra-local model of {}", ch(j))));
-        b.add(Binding::Kp(j), real(format!("Kp[{}]", j + 1), par, tun, Some(c.kp), format!("K_P of {} (1/s^{})", ch(j), c.order)));
-        b.add(Binding::Ki(j), real(format!("Ki[{}]", j + 1), par, tun, Some(c.ki), format!("K_I of {} (1/s^{})", ch(j), c.order + 1)));
-        b.add(Binding::Kd(j), real(format!("Kd[{}]", j + 1), par, tun, Some(c.kd), format!("K_D of {} (1/s^{})", ch(j), c.order - 1)));
+        b.add(
+            Binding::Beta(j),
+            real(
+                format!("beta[{}]", j + 1),
+                par,
+                tun,
+                Some(c.beta),
+                format!("beta: offset of the ultra-local model of {}", ch(j)),
+            ),
+        );
+        b.add(
+            Binding::Kp(j),
+            real(
+                format!("Kp[{}]", j + 1),
+                par,
+                tun,
+                Some(c.kp),
+                format!("K_P of {} (1/s^{})", ch(j), c.order),
+            ),
+        );
+        b.add(
+            Binding::Ki(j),
+            real(
+                format!("Ki[{}]", j + 1),
+                par,
+                tun,
+                Some(c.ki),
+                format!("K_I of {} (1/s^{})", ch(j), c.order + 1),
+            ),
+        );
+        b.add(
+            Binding::Kd(j),
+            real(
+                format!("Kd[{}]", j + 1),
+                par,
+                tun,
+                Some(c.kd),
+                format!("K_D of {} (1/s^{})", ch(j), c.order - 1),
+            ),
+        );
         b.add(
             Binding::TransitionTime(j),
-            real(format!("transition_time[{}]", j + 1), par, tun, Some(c.transition_time), format!("Transition time of the reference generator of {}", ch(j))).with_unit("s").with_min(0.0),
+            real(
+                format!("transition_time[{}]", j + 1),
+                par,
+                tun,
+                Some(c.transition_time),
+                format!("Transition time of the reference generator of {}", ch(j)),
+            )
+            .with_unit("s")
+            .with_min(0.0),
         );
         b.add(
             Binding::Window(j),
-            real(format!("window[{}]", j + 1), par, fixed, Some(c.estimator.window), format!("Estimation window T of {} (settable before initialisation)", ch(j))).with_unit("s").with_min(0.0),
+            real(
+                format!("window[{}]", j + 1),
+                par,
+                fixed,
+                Some(c.estimator.window),
+                format!(
+                    "Estimation window T of {} (settable before initialisation)",
+                    ch(j)
+                ),
+            )
+            .with_unit("s")
+            .with_min(0.0),
         );
     }
     for i in 0..m {
         let u = &cfg.input[i];
-        let mut umin = real(format!("u_min[{}]", i + 1), par, tun, Some(u.u_min), format!("Lower limit of {}", ip(i)));
-        let mut umax = real(format!("u_max[{}]", i + 1), par, tun, Some(u.u_max), format!("Upper limit of {}", ip(i)));
-        let mut rate = real(format!("rate_max[{}]", i + 1), par, tun, Some(u.rate_max), format!("Largest |du/dt| of {} (units/s; inf = none)", ip(i)));
+        let mut umin = real(
+            format!("u_min[{}]", i + 1),
+            par,
+            tun,
+            Some(u.u_min),
+            format!("Lower limit of {}", ip(i)),
+        );
+        let mut umax = real(
+            format!("u_max[{}]", i + 1),
+            par,
+            tun,
+            Some(u.u_max),
+            format!("Upper limit of {}", ip(i)),
+        );
+        let mut rate = real(
+            format!("rate_max[{}]", i + 1),
+            par,
+            tun,
+            Some(u.rate_max),
+            format!("Largest |du/dt| of {} (units/s; inf = none)", ip(i)),
+        );
         // Infinite starts are written as +-1.7976931348623157e308 by nobody: keep them finite in XML.
         for v in [&mut umin, &mut umax, &mut rate] {
             if let Some(Start::Real(s)) = v.start {
@@ -257,26 +482,57 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     for j in 0..m {
         b.add(
             Binding::RMax(j),
-            Variable::new(format!("r_max[{}]", j + 1), 0, ScalarType::Real, Causality::CalculatedParameter, fixed)
-                .with_initial(Initial::Calculated)
-                .with_description(format!("Largest alpha_true/alpha the F loop of {} tolerates (stability guard)", ch(j))),
+            Variable::new(
+                format!("r_max[{}]", j + 1),
+                0,
+                ScalarType::Real,
+                Causality::CalculatedParameter,
+                fixed,
+            )
+            .with_initial(Initial::Calculated)
+            .with_description(format!(
+                "Largest alpha_true/alpha the F loop of {} tolerates (stability guard)",
+                ch(j)
+            )),
         );
     }
     // Direct feedthrough: every output depends on every input.
-    let inputs: Vec<String> = b.table.iter().filter(|v| v.causality == Causality::Input).map(|v| v.name.clone()).collect();
+    let inputs: Vec<String> = b
+        .table
+        .iter()
+        .filter(|v| v.causality == Causality::Input)
+        .map(|v| v.name.clone())
+        .collect();
     let input_refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-    let outputs: Vec<String> = b.table.iter().filter(|v| v.causality == Causality::Output).map(|v| v.name.clone()).collect();
+    let outputs: Vec<String> = b
+        .table
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .map(|v| v.name.clone())
+        .collect();
     for o in &outputs {
-        b.table.declare_output_dependencies(o, &input_refs).expect("outputs and inputs exist");
+        b.table
+            .declare_output_dependencies(o, &input_refs)
+            .expect("outputs and inputs exist");
     }
     let mut info = ModelInfo::new(cfg.name.clone(), cfg.name.clone());
     info.description = cfg.description.clone();
     info.generation_tool = format!("modelfree {}", env!("CARGO_PKG_VERSION"));
     info.units = vec![Unit::si("s", [0, 0, 1, 0, 0, 0, 0, 0])];
-    info.capabilities.can_handle_variable_communication_step_size = true;
+    info.capabilities
+        .can_handle_variable_communication_step_size = true;
     info.capabilities.can_get_and_set_fmu_state = true;
     info.capabilities.can_serialize_fmu_state = true;
     let step = cfg.design_period();
-    info.default_experiment = Some(DefaultExperiment { start_time: 0.0, stop_time: 1000.0 * step, step_size: step, tolerance: None });
-    ControllerModel { info, table: b.table, bindings: b.bindings }
+    info.default_experiment = Some(DefaultExperiment {
+        start_time: 0.0,
+        stop_time: 1000.0 * step,
+        step_size: step,
+        tolerance: None,
+    });
+    ControllerModel {
+        info,
+        table: b.table,
+        bindings: b.bindings,
+    }
 }

@@ -1,0 +1,39 @@
+//! Packages the pass-through FMU.
+//!
+//! `cargo run --release -p modelfree-passthrough-fmu --example package_fmu [-- OUT.fmu]`
+//!
+//! Default output: `<workspace>/target/fmus/passthrough.fmu`. The shared
+//! library is the `libpassthrough.so` Cargo built for the same profile.
+
+use std::path::PathBuf;
+
+use fmi2_slave::model_description::{cdylib_beside_current_exe, package_fmu};
+
+fn main() -> std::process::ExitCode {
+    let out = std::env::args_os()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/fmus/passthrough.fmu")
+        });
+    let result = cdylib_beside_current_exe("passthrough").and_then(|so| {
+        package_fmu(
+            &out,
+            passthrough::MODEL_IDENTIFIER,
+            &passthrough::model_description_xml(),
+            &so,
+            &[],
+            &passthrough::documentation_html(),
+        )
+    });
+    match result {
+        Ok(()) => {
+            println!("{}", out.display());
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("packaging failed: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

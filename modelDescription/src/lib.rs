@@ -1,0 +1,26 @@
+//! FMI 2.0 model description for the modelfree FMUs: the variable table,
+//! the `modelDescription.xml` and `documentation/index.html` writers, a
+//! deterministic GUID, and reproducible `.fmu` packaging.
+//!
+//! This crate knows the FMI variable table and XML and nothing of control.
+
+pub mod controller;
+mod doc;
+mod guid;
+mod info;
+pub mod package;
+mod variable;
+mod xml;
+
+pub use doc::{write_documentation_html, DocSection};
+pub use guid::guid_from;
+pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};
+pub use package::{cdylib_beside_current_exe, fmu_bytes, package_fmu, FmuContents};
+pub use variable::{
+    default_initial, Causality, Initial, ModelStructure, ScalarType, Start, TableError, Unknown,
+    Variability, Variable, VariableTable,
+};
+pub use xml::{
+    escape_xml, guid_for, validate_model_info, write_model_description,
+    write_model_description_with_guid,
+};
