@@ -32,6 +32,8 @@ class Example:
     h: float
     plant_start: dict
     unit: str
+    #: |y| beyond which a run counts as diverged (the references are of order 1 and 0.5 m).
+    limit: float
 
     def setpoints(self, t: float) -> list[float]:
         if self.key == "linear":
@@ -39,9 +41,9 @@ class Example:
         return [0.45 if t >= 100.0 else 0.2, 0.3 if t >= 400.0 else 0.1]
 
 
-LINEAR = Example("linear", "Linear 2x2 system (paper, example 1)", "linear2x2.fmu", "controller_linear2x2.fmu", 20.0, 0.01, {}, "")
+LINEAR = Example("linear", "Linear 2x2 system (paper, example 1)", "linear2x2.fmu", "controller_linear2x2.fmu", 20.0, 0.01, {}, "", 100.0)
 TANKS = Example("tanks", "Three tanks, pumps limited to [0, 1e-4] m3/s (paper, example 2)", "three_tanks.fmu", "controller_three_tanks.fmu",
-                1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m")
+                1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m", 10.0)
 
 # ADRC tunings (pyadrc.StateSpace): per channel (order, b0, w_cl rad/s, k_eso).
 ADRC = {
@@ -59,15 +61,15 @@ def run_example(ex: Example, fmus: Path, seed: int = 1) -> list[Result]:
     plant_start = dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed)
     plant = lambda: PlantFmu(fmus / ex.plant, plant_start)  # noqa: E731
     results = [
-        run("model-free (iPID)" if ex.key == "linear" else "model-free (iPI)", ControllerFmu(fmus / ex.controller, mode=0), plant(), ex.t_end, ex.h, ex.setpoints),
-        run("classical PID (F = 0)" if ex.key == "linear" else "classical PI (F = 0)", ControllerFmu(fmus / ex.controller, mode=2), plant(), ex.t_end, ex.h, ex.setpoints),
+        run("model-free (iPID)" if ex.key == "linear" else "model-free (iPI)", ControllerFmu(fmus / ex.controller, mode=0), plant(), ex.t_end, ex.h, ex.setpoints, limit=ex.limit),
+        run("classical PID (F = 0)" if ex.key == "linear" else "classical PI (F = 0)", ControllerFmu(fmus / ex.controller, mode=2), plant(), ex.t_end, ex.h, ex.setpoints, limit=ex.limit),
     ]
     transition = 2.0 if ex.key == "linear" else 200.0
     initial = [0.0, 0.0] if ex.key == "linear" else [0.2, 0.1]
     limits = [(None, None)] * 2 if ex.key == "linear" else [(0.0, 1e-4)] * 2
     for name, t in ADRC[ex.key]:
         peer = AdrcPeer(t["orders"], ex.h, t["b0"], t["w_cl"], t["k_eso"], u_limits=limits, transition_time=[transition] * 2, initial=initial)
-        results.append(run(name, peer, plant(), ex.t_end, ex.h, ex.setpoints))
+        results.append(run(name, peer, plant(), ex.t_end, ex.h, ex.setpoints, limit=ex.limit))
     return results
 
 
@@ -105,9 +107,10 @@ def plot(ex: Example, results: list[Result], path: Path) -> None:
         a.plot(mf.t, mf.extra[f"y_ref_used[{j + 1}]"], "k", lw=1, label="reference y*")
         for r, st in zip(results, styles):
             if len(r.t):
-                yt = np.clip(r.y_true[:, j], -3, 3) if ex.key == "linear" else r.y_true[:, j]
-                a.plot(r.t, yt, st, lw=1, label=r.name + (" (clipped)" if r is pid and ex.key == "linear" else ""))
+                a.plot(r.t, r.y_true[:, j], st, lw=1, label=r.name + (" (diverged)" if r.diverged else ""))
         a.set_ylabel(f"y{j + 1}{ex.unit}")
+        lo, hi = np.min(mf.extra[f"y_ref_used[{j + 1}]"]), np.max(mf.extra[f"y_ref_used[{j + 1}]"])
+        a.set_ylim(lo - 0.3 * (hi - lo + 0.1), hi + 0.3 * (hi - lo + 0.1))
         a.set_title(f"output {j + 1} against reference")
         a.legend(fontsize=7)
         ax[1, j].plot(mf.t, mf.y[:, j], color="0.7", lw=0.5, label="measured (noisy)")
