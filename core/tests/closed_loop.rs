@@ -1,7 +1,9 @@
 //! Closed-loop tests on the paper's two examples, Rust plants, no FMI; output noise std 0.01,
 //! fixed seeds.
 
-use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample};
+use modelfree_core::controller::{
+    AntiWindup, Controller, ControllerConfig, Mode, Reference, Sample,
+};
 use modelfree_plants::{
     Linear2x2, Linear2x2Params, NoiseParams, Noisy, Plant, ThreeTanks, ThreeTanksParams,
 };
@@ -163,4 +165,41 @@ fn three_tanks_track_with_pump_limits_and_anti_windup() {
         assert!(r.rms[0] <= 0.005 && r.rms[1] <= 0.005, "{:?}", r.rms);
         assert!(r.max_u <= 1e-4 + 1e-15);
     }
+}
+
+/// A transition too fast for the pumps (0.25 m in 20 s needs about 4e-4 m³/s against 1e-4):
+/// the pump saturates for a long while; with anti-windup the level joins the setpoint without
+/// overshoot, without it the integrator winds up and the level overshoots.
+#[test]
+fn three_tanks_no_windup_overshoot_after_saturation() {
+    let overshoot = |aw: AntiWindup| {
+        let mut cfg = load("three_tanks");
+        cfg.anti_windup = aw;
+        for c in cfg.channel.iter_mut() {
+            c.transition_time = 20.0;
+            c.ki = 0.5;
+        }
+        let r = run(&cfg, &mut tanks(9), Mode::Automatic, 600.0, &|t| {
+            [if t >= 10.0 { 0.45 } else { 0.2 }, 0.1]
+        });
+        let peak = r.y[0].iter().fold(0.0f64, |m, y| m.max(*y));
+        (peak - 0.45, r.max_u)
+    };
+    let (with, max_u) = overshoot(AntiWindup::Conditional);
+    let (back, _) = overshoot(AntiWindup::BackCalculation);
+    let (without, _) = overshoot(AntiWindup::None);
+    eprintln!(
+        "overshoot: conditional {with:.4} m, back-calculation {back:.4} m, none {without:.4} m"
+    );
+    assert!(max_u <= 1e-4 + 1e-15);
+    // Measured: conditional 7 mm (mostly the noise-driven wander), back-calculation 2 cm with the
+    // default tracking time (one window), none 14 cm.
+    assert!(
+        with < 0.01 && back < 0.03,
+        "conditional {with}, back-calculation {back}"
+    );
+    assert!(
+        without > 5.0 * with.max(0.005) && without > 2.0 * back,
+        "without anti-windup the level should overshoot: {without}"
+    );
 }
