@@ -334,7 +334,18 @@ fn invalid_settings_are_refused_with_the_setting_named() {
     let k = Kernel::new(KernelSpec::paper(1, 0.002), 1, 0.001).unwrap();
     let e = Taps::new(&k, 1, 0.001, Rule::MidPoint, Correction::Moments).unwrap_err();
     assert_eq!(e.setting, "window");
-    assert!(e.to_string().contains("3 taps"), "{e}");
+    assert!(
+        e.to_string().contains("3 taps") && e.to_string().contains("at least 0.003 s"),
+        "{e}"
+    );
+    assert!(Taps::new(
+        &Kernel::new(KernelSpec::paper(1, 0.003), 1, 0.001).unwrap(),
+        1,
+        0.001,
+        Rule::MidPoint,
+        Correction::Moments
+    )
+    .is_ok());
     // Trapezoidal rule on a kernel that is infinite at the window ends.
     let k = Kernel::new(
         KernelSpec {

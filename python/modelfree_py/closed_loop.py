@@ -40,11 +40,17 @@ class FmuComponent:
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir, modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
         self.slave.instantiate()
-        self.slave.setupExperiment(startTime=start_time)
-        self.slave.enterInitializationMode()
-        for name, value in (start_values or {}).items():
-            self.set({name: value})
-        self.slave.exitInitializationMode()
+        try:
+            self.slave.setupExperiment(startTime=start_time)
+            self.slave.enterInitializationMode()
+            for name, value in (start_values or {}).items():
+                self.set({name: value})
+            self.slave.exitInitializationMode()
+        except Exception:
+            # A refused start value must not leak the instance or its unzip folder.
+            self.slave.freeInstance()
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise
 
     def vr(self, names: Sequence[str]) -> list[int]:
         return [self.vars[n].valueReference for n in names]

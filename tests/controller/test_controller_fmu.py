@@ -335,3 +335,20 @@ def test_invalid_configuration_in_resources_names_the_key(ctrl: Host, linear_dir
     assert not h.instantiate()
     msg = h.last_error()
     assert "channel[2].estimator.window" in msg and "\n" not in msg, msg
+
+
+def test_singular_alpha_is_refused_at_initialisation_and_at_the_step(ctrl: Host):
+    c = ctrl.instantiate()
+    assert ctrl.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert ctrl.fmi2EnterInitializationMode(c) == OK
+    assert ctrl.set_real(c, [ctrl.vr["alpha[1,1]"]], [0.0]) == OK
+    assert ctrl.fmi2ExitInitializationMode(c) == ERROR
+    assert "singular" in ctrl.last_error()
+    ctrl.fmi2FreeInstance(c)
+    c = ctrl.ready()
+    assert ctrl.set_real(c, [ctrl.vr["alpha[2,2]"]], [0.0]) == OK  # tunable: checked when applied
+    st, _ = ctrl.get_real(c, ctrl.vr["u[1]"])
+    assert st == OK
+    assert ctrl.fmi2DoStep(c, 0.0, 0.01, 1) == ERROR
+    assert "alpha" in ctrl.last_error() and "singular" in ctrl.last_error()
+    ctrl.fmi2FreeInstance(c)

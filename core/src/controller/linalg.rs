@@ -33,6 +33,16 @@ impl Factored {
         Ok(f)
     }
 
+    /// Placeholder with no storage (used while swapping factorisations).
+    pub fn empty() -> Self {
+        Factored {
+            m: 0,
+            lu: Vec::new(),
+            perm: Vec::new(),
+            condition: 0.0,
+        }
+    }
+
     /// Re-factorise in place from a row-major m×m matrix, without allocating.
     pub fn refactor(&mut self, a: &[f64]) -> Result<(), String> {
         let m = self.m;

@@ -144,6 +144,8 @@ pub struct Controller {
     alpha_pending: Vec<f64>,
     alpha_dirty: bool,
     factored: Factored,
+    /// Spare factorisation storage, so that trying a new α allocates nothing.
+    factored_scratch: Factored,
     /// inv_cols[i*m + j] = (α⁻¹)_{i,j}.
     alpha_inv: Vec<f64>,
     gains: Vec<Gains>,
@@ -214,6 +216,7 @@ impl Controller {
             alpha_pending: alpha.clone(),
             alpha,
             alpha_dirty: false,
+            factored_scratch: factored.clone(),
             factored,
             alpha_inv: vec![0.0; m * m],
             gains: cfg
@@ -447,6 +450,29 @@ impl Controller {
         Ok(())
     }
 
+    /// Apply a pending α change now (it is otherwise applied at the next sample); refused, and the
+    /// previous α kept, if the new one is singular or ill-conditioned. No allocation.
+    pub fn apply_alpha(&mut self) -> Result<(), ControllerError> {
+        if !self.alpha_dirty {
+            return Ok(());
+        }
+        let mut scratch = core::mem::replace(&mut self.factored_scratch, Factored::empty());
+        let res = scratch.refactor(&self.alpha_pending);
+        if res.is_ok() {
+            core::mem::swap(&mut self.factored, &mut scratch);
+            self.alpha.copy_from_slice(&self.alpha_pending);
+            self.alpha_dirty = false;
+        }
+        self.factored_scratch = scratch;
+        match res {
+            Ok(()) => {
+                self.update_inverse();
+                Ok(())
+            }
+            Err(why) => Err(ControllerError::Alpha(why)),
+        }
+    }
+
     /// Change the estimator window of channel j (s). Allocates: call before running.
     pub fn set_window(&mut self, j: usize, window: f64) -> Result<(), config::ConfigError> {
         let mut cfg = self.cfg.clone();
@@ -532,15 +558,7 @@ impl Controller {
         if !s.t.is_finite() {
             return Err(ControllerError::NonFiniteInput("time"));
         }
-        if self.alpha_dirty {
-            let mut f = self.factored.clone();
-            f.refactor(&self.alpha_pending)
-                .map_err(ControllerError::Alpha)?;
-            self.factored = f;
-            self.alpha.copy_from_slice(&self.alpha_pending);
-            self.alpha_dirty = false;
-            self.update_inverse();
-        }
+        self.apply_alpha()?;
         let bad = s.y.iter().any(|v| !v.is_finite());
         if bad {
             if self.bad_count + 1 >= self.cfg.bad_sample_limit {

@@ -96,8 +96,16 @@ impl Taps {
                 "window",
                 kernel.window(),
                 &format!(
-                    "long enough for {needed} taps (at least {} s at Ts = {ts} s) and at most 1e6 taps",
-                    (needed.max(if rule == Rule::Simpson { 3 } else { 0 }) as f64 - 1.0).max(1.0) * ts
+                    "long enough for {needed} taps (at least {} s at Ts = {ts} s with the {rule:?} rule) and at most 1e6 taps",
+                    {
+                        // mid-point and analytic use one tap per interval, the others one per node
+                        let intervals = match rule {
+                            Rule::MidPoint | Rule::Analytic => needed,
+                            Rule::Trapezoidal => needed.saturating_sub(1).max(1),
+                            Rule::Simpson => needed.saturating_sub(1).max(2),
+                        };
+                        intervals as f64 * ts
+                    }
                 ),
             ));
         }

@@ -230,7 +230,8 @@ impl ControllerFmu {
         }
         let same = |s: f64| (s - t).abs() <= 1e-9 * t.abs().max(1.0);
         match self.sampled_at {
-            Some(s) if same(s) && !self.dirty => return Ok(()),
+            // The sample of this instant was taken; a failure then is reported again.
+            Some(s) if same(s) && !self.dirty => return self.failure.clone().map_or(Ok(()), Err),
             Some(s) if same(s) => self.ctrl.copy_state_from(&self.backup),
             _ => self.backup.copy_state_from(&self.ctrl),
         }
@@ -425,6 +426,9 @@ impl Model for ControllerFmu {
             self.restructure(cfg)?;
             self.rebuild = false;
         }
+        // A start value of alpha that cannot be solved is refused here, not at the first step.
+        self.ctrl.apply_alpha().map_err(err)?;
+        self.backup.apply_alpha().map_err(err)?;
         Ok(())
     }
 
