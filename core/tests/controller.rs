@@ -442,108 +442,66 @@ fn stability_report_warns_when_the_margin_is_small() {
     assert!(w.contains("channel 1") && w.contains("alpha[1,1]"), "{w}");
 }
 
-fn bad(text_patch: &dyn Fn(&str) -> String) -> String {
+/// Replace the first `from` by `to` in the linear example's configuration and return the error.
+fn bad(from: &str, to: &str) -> String {
     let base = std::fs::read_to_string(format!(
         "{}/../examples/linear2x2.toml",
         env!("CARGO_MANIFEST_DIR")
     ))
     .unwrap();
-    ControllerConfig::from_toml(&text_patch(&base))
+    assert!(base.contains(from), "{from:?} is not in the example");
+    ControllerConfig::from_toml(&base.replacen(from, to, 1))
         .unwrap_err()
         .to_string()
 }
 
 #[test]
 fn configuration_errors_name_the_key_the_value_and_what_is_allowed() {
-    type Patch = Box<dyn Fn(&str) -> String>;
-    let cases: Vec<(Patch, &str)> = vec![
+    let alpha = "alpha = [[10.0, 0.0], [0.0, 10.0]]";
+    let cases = [
+        (alpha, "alpha = [[1.0, 2.0], [2.0, 4.0]]", "`alpha`"),
         (
-            Box::new(|s| {
-                s.replace(
-                    "alpha = [[10.0, 0.0], [0.0, 10.0]]",
-                    "alpha = [[1.0, 2.0], [2.0, 4.0]]",
-                )
-            }),
-            "`alpha`",
-        ),
-        (
-            Box::new(|s| {
-                s.replace(
-                    "alpha = [[10.0, 0.0], [0.0, 10.0]]",
-                    "alpha = [[1.0, 1.0], [1.0, 1.0000000000001]]",
-                )
-            }),
+            alpha,
+            "alpha = [[1.0, 1.0], [1.0, 1.0000000000001]]",
             "ill-conditioned",
         ),
+        (alpha, "alpha = [[10.0, 0.0]]", "`alpha`"),
+        (alpha, "alpha = [[10.0], [0.0, 10.0]]", "`alpha[1]`"),
         (
-            Box::new(|s| {
-                s.replace(
-                    "alpha = [[10.0, 0.0], [0.0, 10.0]]",
-                    "alpha = [[10.0, 0.0]]",
-                )
-            }),
-            "`alpha`",
-        ),
-        (
-            Box::new(|s| {
-                s.replace(
-                    "alpha = [[10.0, 0.0], [0.0, 10.0]]",
-                    "alpha = [[10.0], [0.0, 10.0]]",
-                )
-            }),
-            "`alpha[1]`",
-        ),
-        (
-            Box::new(|s| s.replace("sample_period = 0.01", "sample_period = -1")),
+            "sample_period = 0.01",
+            "sample_period = -1",
             "`sample_period` = -1",
         ),
         (
-            Box::new(|s| s.replace("sample_period = 0.01", "sample_period = \"fast\"")),
+            "sample_period = 0.01",
+            "sample_period = \"fast\"",
             "`sample_period`",
         ),
+        ("sample_period = 0.01\n", "", "sample_period"),
+        ("order = 2", "order = 3", "`channel[2].order` = 3"),
         (
-            Box::new(|s| s.replace("sample_period = 0.01\n", "")),
-            "sample_period",
-        ),
-        (
-            Box::new(|s| s.replace("order = 2", "order = 3")),
-            "`channel[2].order` = 3",
-        ),
-        (
-            Box::new(|s| s.replacen("window = 0.1", "window = 0.001", 1)),
+            "window = 0.1",
+            "window = 0.001",
             "`channel[1].estimator.window`",
         ),
         (
-            Box::new(|s| s.replacen("window = 0.1", "window = 0.1\nkappa = -0.5", 1)),
+            "window = 0.1",
+            "window = 0.1\nkappa = -0.5",
             "`channel[1].estimator.kappa` = -0.5",
         ),
+        ("Kp = 50.0", "Kp = \"high\"", "`channel[2].Kp`"),
+        ("Kp = 50.0", "Kpp = 50.0", "Kpp"),
+        ("[[input]]\nname = \"u2\"\n", "", "`input`"),
         (
-            Box::new(|s| s.replacen("Kp = 50.0", "Kp = \"high\"", 1)),
-            "`channel[2].Kp`",
-        ),
-        (
-            Box::new(|s| s.replacen("Kp = 50.0", "Kpp = 50.0", 1)),
-            "Kpp",
-        ),
-        (
-            Box::new(|s| s.replace("[[input]]\nname = \"u2\"\n", "")),
-            "`input`",
-        ),
-        (
-            Box::new(|s| s.replace("name = \"u2\"", "name = \"u2\"\nu_min = 1.0\nu_max = 0.0")),
+            "name = \"u2\"",
+            "name = \"u2\"\nu_min = 1.0\nu_max = 0.0",
             "`input[2].u_max`",
         ),
-        (
-            Box::new(|s| s.replace("name = \"linear2x2_ipid\"", "name = \"9 bad\"")),
-            "`name`",
-        ),
-        (
-            Box::new(|s| s.replace("f_form = \"derivative\"", "f_form = \"magic\"")),
-            "f_form",
-        ),
+        ("name = \"linear2x2_ipid\"", "name = \"9 bad\"", "`name`"),
+        ("f_form = \"derivative\"", "f_form = \"magic\"", "f_form"),
     ];
-    for (patch, expected) in cases {
-        let msg = bad(&*patch);
+    for (from, to, expected) in cases {
+        let msg = bad(from, to);
         assert!(msg.contains(expected), "expected {expected:?} in: {msg}");
         assert!(!msg.contains('\n'), "one line: {msg}");
     }
