@@ -225,7 +225,20 @@ impl Taps {
     }
     /// Apply the filter to a window, newest sample first (`window[i]` has age i·Ts).
     pub fn apply(&self, window: &[f64]) -> f64 {
-        self.taps.iter().zip(window).map(|(w, y)| w * y).sum()
+        // Eight independent partial sums: the compiler keeps them in vector registers, where a
+        // single running sum would serialise every add on the previous one.
+        let n = self.taps.len().min(window.len());
+        let (taps, window) = (&self.taps[..n], &window[..n]);
+        let mut acc = [0.0f64; 8];
+        let (tc, wc) = (taps.chunks_exact(8), window.chunks_exact(8));
+        let (tr, wr) = (tc.remainder(), wc.remainder());
+        for (t, w) in tc.zip(wc) {
+            for k in 0..8 {
+                acc[k] += t[k] * w[k];
+            }
+        }
+        let tail: f64 = tr.iter().zip(wr).map(|(t, w)| t * w).sum();
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
     }
 }
 

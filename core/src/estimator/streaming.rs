@@ -420,15 +420,16 @@ fn horner(c: &[f64], x: f64) -> f64 {
 /// the largest interior residual is below 1e-12 of the largest tap.
 fn fit_poly(taps: &[f64], max_degree: usize) -> Option<(Vec<f64>, usize)> {
     let len = taps.len();
-    if len < 2 * max_degree + 8 {
-        return None;
-    }
     let scale = taps.iter().fold(0.0f64, |m, w| m.max(w.abs()));
     if scale == 0.0 {
         return None;
     }
     let interior = 1..len - 1;
     for d in 0..=max_degree {
+        // Enough interior points to tell a polynomial of degree d from noise-free data.
+        if len < 2 * (d + 1) + 8 {
+            return None;
+        }
         let a = nalgebra::DMatrix::from_fn(len - 2, d + 1, |i, p| {
             libm::pow(Moments::x(len, i + 1), p as f64)
         });
