@@ -1,0 +1,430 @@
+//! The FMI variables of the plant FMUs and their model description, derived from a
+//! [`PlantConfig`] (its values are the start values, so the XML, its GUID and the instance agree).
+//!
+//! Value references (Real unless noted):
+//!
+//! | vr | name | causality | meaning |
+//! |---:|------|-----------|---------|
+//! | 1, 2 | `u[1]`, `u[2]` | input | plant inputs (tanks: pump flows, m³/s) |
+//! | 11.. | `y[i]` | output | measured outputs (with noise) |
+//! | 21.. | `y_true[i]` | output | noise-free outputs |
+//! | 31, 32 | `u_applied[i]` | output | inputs as applied (tanks: clamped to [0, q_max]) |
+//! | 100 | `noise_std` | parameter | noise standard deviation |
+//! | Integer 1 | `noise_seed` | parameter | noise seed |
+//! | 200.. | plant parameters | parameter | see [`LINEAR_PARAMS`], [`TANK_PARAMS`] |
+
+use model_description::{
+    write_documentation_html, DefaultExperiment, DocSection, ModelInfo, ScalarType, Start, Unit,
+    Variability, Variable, VariableTable,
+};
+use modelfree_plants::{PlantConfig, PlantKind, ThreeTanksParams};
+
+/// Value reference of `u[1]` (`u[2]` is the next one).
+pub const VR_U: u32 = 1;
+/// Value reference of `y[1]`.
+pub const VR_Y: u32 = 11;
+/// Value reference of `y_true[1]`.
+pub const VR_Y_TRUE: u32 = 21;
+/// Value reference of `u_applied[1]`.
+pub const VR_U_APPLIED: u32 = 31;
+/// Value reference of `noise_std`.
+pub const VR_NOISE_STD: u32 = 100;
+/// Integer value reference of `noise_seed`.
+pub const VR_NOISE_SEED: u32 = 1;
+/// First value reference of the plant parameters.
+pub const VR_PARAM: u32 = 200;
+
+/// A Real plant parameter: name, unit, description.
+pub struct ParamSpec {
+    /// Variable name.
+    pub name: &'static str,
+    /// Unit (FMI unit name).
+    pub unit: &'static str,
+    /// Lower bound enforced by the FMI layer (inclusive), if any.
+    pub min: Option<f64>,
+    /// Upper bound, if any.
+    pub max: Option<f64>,
+    /// One-line description.
+    pub description: &'static str,
+}
+
+/// Shorthand constructor for the tables below.
+const fn p(
+    name: &'static str,
+    unit: &'static str,
+    min: Option<f64>,
+    description: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        unit,
+        min,
+        max: None,
+        description,
+    }
+}
+
+/// Parameters of the three tanks, value references `VR_PARAM + index`.
+pub const TANK_PARAMS: &[ParamSpec] = &[
+    p("S", "m2", Some(0.0), "Cross-section of each tank"),
+    p(
+        "Sp",
+        "m2",
+        Some(0.0),
+        "Cross-section of the connecting pipes and the outlet",
+    ),
+    p("g", "m/s2", Some(0.0), "Gravitational acceleration"),
+    p(
+        "mu1",
+        "1",
+        Some(0.0),
+        "Outflow coefficient, pipe between tanks 1 and 3",
+    ),
+    p(
+        "mu2",
+        "1",
+        Some(0.0),
+        "Outflow coefficient, outlet of tank 2",
+    ),
+    p(
+        "mu3",
+        "1",
+        Some(0.0),
+        "Outflow coefficient, pipe between tanks 3 and 2",
+    ),
+    p(
+        "height",
+        "m",
+        Some(0.0),
+        "Tank height: levels saturate there (overflow)",
+    ),
+    p(
+        "q_max",
+        "m3/s",
+        Some(0.0),
+        "Maximum pump flow; flows are clamped to [0, q_max]",
+    ),
+    p("x0[1]", "m", Some(0.0), "Initial level of tank 1"),
+    p("x0[2]", "m", Some(0.0), "Initial level of tank 2"),
+    p("x0[3]", "m", Some(0.0), "Initial level of tank 3"),
+    p(
+        "delta",
+        "m",
+        Some(0.0),
+        "Head below which the sqrt flow law is regularised (0 = exact)",
+    ),
+    p(
+        "rtol",
+        "1",
+        Some(0.0),
+        "Relative tolerance of the Dormand-Prince 5(4) integrator",
+    ),
+    p(
+        "atol",
+        "m",
+        Some(0.0),
+        "Absolute tolerance of the integrator",
+    ),
+    p("h_init", "s", Some(0.0), "First internal integration step"),
+];
+
+/// Names of the linear plant's parameters (initial state), value references `VR_PARAM + i`.
+pub const LINEAR_PARAMS: [&str; 11] = [
+    "x0[1]", "x0[2]", "x0[3]", "x0[4]", "x0[5]", "x0[6]", "x0[7]", "x0[8]", "x0[9]", "x0[10]",
+    "x0[11]",
+];
+
+/// Value of tank parameter `i` (index into [`TANK_PARAMS`]).
+pub fn tank_param(p: &ThreeTanksParams, i: usize) -> Option<f64> {
+    Some(match i {
+        0 => p.s,
+        1 => p.sp,
+        2 => p.g,
+        3 => p.mu1,
+        4 => p.mu2,
+        5 => p.mu3,
+        6 => p.height,
+        7 => p.q_max,
+        8..=10 => p.x0[i - 8],
+        11 => p.delta,
+        12 => p.rtol,
+        13 => p.atol,
+        14 => p.h_init,
+        _ => return None,
+    })
+}
+
+/// Sets tank parameter `i`; false if there is no such parameter.
+pub fn set_tank_param(p: &mut ThreeTanksParams, i: usize, v: f64) -> bool {
+    match i {
+        0 => p.s = v,
+        1 => p.sp = v,
+        2 => p.g = v,
+        3 => p.mu1 = v,
+        4 => p.mu2 = v,
+        5 => p.mu3 = v,
+        6 => p.height = v,
+        7 => p.q_max = v,
+        8..=10 => p.x0[i - 8] = v,
+        11 => p.delta = v,
+        12 => p.rtol = v,
+        13 => p.atol = v,
+        14 => p.h_init = v,
+        _ => return false,
+    }
+    true
+}
+
+/// Number of outputs of a plant kind.
+pub fn n_outputs(kind: PlantKind) -> usize {
+    match kind {
+        PlantKind::Linear2x2 => 2,
+        PlantKind::ThreeTanks => 3,
+    }
+}
+
+/// The model identifier (and FMU file stem) of a plant kind.
+pub fn model_identifier(kind: PlantKind) -> &'static str {
+    match kind {
+        PlantKind::Linear2x2 => "linear2x2",
+        PlantKind::ThreeTanks => "three_tanks",
+    }
+}
+
+/// The noise seed as the FMU's Integer parameter (the u64 seed sign-extended from i32).
+pub fn seed_to_i32(seed: u64) -> Result<i32, String> {
+    i32::try_from(seed as i64).map_err(|_| {
+        format!("noise seed {seed} does not fit the FMU's Integer parameter (i32, sign-extended)")
+    })
+}
+
+/// The u64 seed of an FMU Integer seed value (sign extension: -1 -> 2^64 - 1).
+pub fn seed_from_i32(v: i32) -> u64 {
+    v as i64 as u64
+}
+
+/// Log categories written into the model description (the layer's and the model's).
+pub fn log_categories() -> Vec<(String, String)> {
+    fmi2_slave::log_categories::<crate::PlantFmu>()
+        .iter()
+        .map(|(n, d)| (n.to_string(), d.to_string()))
+        .collect()
+}
+
+/// Model info and variable table of the FMU for `config` (start values from the config).
+pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), String> {
+    let kind = config.plant;
+    let n = n_outputs(kind);
+    let tanks = kind == PlantKind::ThreeTanks;
+    let mut info = ModelInfo::new(
+        match kind {
+            PlantKind::Linear2x2 => "Linear2x2",
+            PlantKind::ThreeTanks => "ThreeTanks",
+        },
+        model_identifier(kind),
+    );
+    info.description = match kind {
+        PlantKind::Linear2x2 => {
+            "Linear 2x2 plant of Fliess, Join, Mboup & Sira-Ramirez (CIFA 2006), \
+            minimal realisation, exact zero-order hold"
+                .into()
+        }
+        PlantKind::ThreeTanks => {
+            "Three-tank plant of Fliess, Join, Mboup & Sira-Ramirez (CIFA 2006), \
+            Dormand-Prince 5(4), pump and level limits"
+                .into()
+        }
+    };
+    info.license = Some("MIT OR Apache-2.0".into());
+    info.log_categories = log_categories();
+    info.default_experiment = Some(match kind {
+        PlantKind::Linear2x2 => DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 10.0,
+            step_size: 0.01,
+            tolerance: None,
+        },
+        PlantKind::ThreeTanks => DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 1000.0,
+            step_size: 0.1,
+            tolerance: None,
+        },
+    });
+    info.units = if tanks {
+        vec![
+            Unit::si("m", [0, 1, 0, 0, 0, 0, 0, 0]),
+            Unit::si("m2", [0, 2, 0, 0, 0, 0, 0, 0]),
+            Unit::si("m3/s", [0, 3, -1, 0, 0, 0, 0, 0]),
+            Unit::si("m/s2", [0, 1, -2, 0, 0, 0, 0, 0]),
+            Unit::si("s", [0, 0, 1, 0, 0, 0, 0, 0]),
+            Unit::si("1", [0; 8]),
+        ]
+    } else {
+        vec![Unit::si("1", [0; 8])]
+    };
+
+    let e = |e: model_description::TableError| e.to_string();
+    let mut t = VariableTable::new();
+    let (u_unit, y_unit) = if tanks { ("m3/s", "m") } else { ("1", "1") };
+    for i in 0..2u32 {
+        let desc = if tanks {
+            format!("Pump flow {} (clamped to [0, q_max])", i + 1)
+        } else {
+            format!("Input u{}", i + 1)
+        };
+        t.add(
+            Variable::real_input(format!("u[{}]", i + 1), VR_U + i, 0.0)
+                .with_unit(u_unit)
+                .with_description(desc),
+        )
+        .map_err(e)?;
+    }
+    for i in 0..n as u32 {
+        t.add(
+            Variable::real_output(format!("y[{}]", i + 1), VR_Y + i)
+                .with_unit(y_unit)
+                .with_description(format!(
+                    "Measured output {} (true value + noise, drawn once per communication point)",
+                    i + 1
+                )),
+        )
+        .map_err(e)?;
+    }
+    for i in 0..n as u32 {
+        t.add(
+            Variable::real_output(format!("y_true[{}]", i + 1), VR_Y_TRUE + i)
+                .with_unit(y_unit)
+                .with_description(format!("Noise-free output {}", i + 1)),
+        )
+        .map_err(e)?;
+    }
+    for i in 0..2u32 {
+        t.add(
+            Variable::real_output(format!("u_applied[{}]", i + 1), VR_U_APPLIED + i)
+                .with_unit(u_unit)
+                .with_description(format!(
+                    "Input {} as applied to the plant (after the pump limits)",
+                    i + 1
+                )),
+        )
+        .map_err(e)?;
+    }
+    t.add(
+        Variable::real_parameter(
+            "noise_std",
+            VR_NOISE_STD,
+            Variability::Fixed,
+            config.noise.std,
+        )
+        .with_unit(y_unit)
+        .with_min(0.0)
+        .with_description("Standard deviation of the additive Gaussian output noise"),
+    )
+    .map_err(e)?;
+    t.add(
+        Variable::new(
+            "noise_seed",
+            VR_NOISE_SEED,
+            ScalarType::Integer,
+            model_description::Causality::Parameter,
+            Variability::Fixed,
+        )
+        .with_start(Start::Integer(seed_to_i32(config.noise.seed)?))
+        .with_description("Seed of the noise generator (SplitMix64 + xoshiro256++, polar method)"),
+    )
+    .map_err(e)?;
+    match kind {
+        PlantKind::Linear2x2 => {
+            let x0 = config.linear2x2_params().x0;
+            if x0.len() != LINEAR_PARAMS.len() {
+                return Err(format!(
+                    "linear2x2: x0 must have 11 values, got {}",
+                    x0.len()
+                ));
+            }
+            for (i, name) in LINEAR_PARAMS.iter().enumerate() {
+                t.add(
+                    Variable::real_parameter(*name, VR_PARAM + i as u32, Variability::Fixed, x0[i])
+                        .with_unit("1")
+                        .with_description(format!(
+                            "Initial state {} of the minimal realisation (controller canonical \
+                             form per entry: x[1..3] G11, x[4..7] G21, x[8..11] G22)",
+                            i + 1
+                        )),
+                )
+                .map_err(e)?;
+            }
+        }
+        PlantKind::ThreeTanks => {
+            let tp = config.three_tanks_params();
+            for (i, spec) in TANK_PARAMS.iter().enumerate() {
+                let mut v = Variable::real_parameter(
+                    spec.name,
+                    VR_PARAM + i as u32,
+                    Variability::Fixed,
+                    tank_param(&tp, i).expect("index in table"),
+                )
+                .with_unit(spec.unit)
+                .with_description(spec.description);
+                if let Some(m) = spec.min {
+                    v = v.with_min(m);
+                }
+                if let Some(m) = spec.max {
+                    v = v.with_max(m);
+                }
+                t.add(v).map_err(e)?;
+            }
+        }
+    }
+    // No direct feedthrough to y and y_true (strictly proper / states); u_applied = limits(u).
+    for i in 0..n {
+        t.declare_output_dependencies(&format!("y[{}]", i + 1), &[])
+            .map_err(e)?;
+        t.declare_output_dependencies(&format!("y_true[{}]", i + 1), &[])
+            .map_err(e)?;
+    }
+    for i in 0..2 {
+        let name = format!("u_applied[{}]", i + 1);
+        let input = format!("u[{}]", i + 1);
+        t.declare_output_dependencies(&name, &[input.as_str()])
+            .map_err(e)?;
+    }
+    Ok((info, t))
+}
+
+/// The FMU's `documentation/index.html` for `config`.
+pub fn documentation(config: &PlantConfig) -> Result<String, String> {
+    let (info, table) = description(config)?;
+    let model_text = match config.plant {
+        PlantKind::Linear2x2 => {
+            "y1 = s^3/((s+0.01)(s+0.1)(s-1)s) u1; y2 = (s+1)/((s+0.003)(s-0.03)(s+0.3)(s+3)) u1 \
+             + s^2/((s+0.004)(s+0.04)(s-0.4)(s+4)) u2. The factor s common to the numerator and \
+             denominator of y1/u1 is cancelled: the realisation is minimal (11 states, \
+             controller canonical form per transfer-matrix entry, D = 0). Each communication \
+             step is exact for inputs held constant over the step (zero-order hold through the \
+             matrix exponential, cached per step length).\n\n\
+             Unstable poles at s = 1, 0.03 and 0.4: the open-loop outputs grow without bound."
+        }
+        PlantKind::ThreeTanks => {
+            "dx1/dt = -C1 sg(x1-x3) + q1/S; dx2/dt = C3 sg(x3-x2) - C2 sg(x2) + q2/S; \
+             dx3/dt = C1 sg(x1-x3) - C3 sg(x3-x2), with C_n = mu_n Sp sqrt(2g)/S and \
+             sg(d) = sign(d) sqrt|d| regularised below |d| = delta as d/(d^2+delta^2)^(1/4). \
+             Pump flows u are clamped to [0, q_max]; levels stay in [0, height] (an empty tank \
+             cannot drain further, a full one overflows). Integration: Dormand-Prince 5(4) with \
+             error control (rtol, atol), steps cut at the communication points."
+        }
+    };
+    let sections = [
+        DocSection::text("Model", model_text),
+        DocSection::text(
+            "Noise",
+            "y = y_true + noise_std * n, with n standard normal from SplitMix64-seeded \
+             xoshiro256++ and the Marsaglia polar method, one draw per output per communication \
+             point (at initialisation and after every fmi2DoStep), in output order. The same \
+             generator is implemented in python/modelfree_py/plants.py.",
+        ),
+        DocSection::preformatted("resources/plant.toml", &config.to_toml_string()),
+    ];
+    Ok(write_documentation_html(&info, &table, &sections))
+}

@@ -1,0 +1,58 @@
+"""Fixtures for the plant tests: the Python models on sys.path and the Rust plants through the
+`simulate` example of the `modelfree-plants` crate."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "python"))
+
+
+def cargo_build_executable(args: list[str], name: str) -> Path:
+    """Build with cargo and return the path of the executable artifact called ``name``."""
+    cmd = ["cargo", "build", "--message-format=json-render-diagnostics", *args]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr[-4000:]}")
+    for line in res.stdout.splitlines():
+        msg = json.loads(line)
+        if msg.get("reason") == "compiler-artifact" and msg.get("executable"):
+            if msg["target"]["name"] == name:
+                return Path(msg["executable"])
+    raise RuntimeError(f"cargo produced no executable {name!r}")
+
+
+@pytest.fixture(scope="session")
+def rust_simulate():
+    """``run(config, h, u) -> dict`` of numpy arrays t, y, y_true, x from the Rust plants."""
+    exe = cargo_build_executable(["-p", "modelfree-plants", "--example", "simulate"], "simulate")
+
+    def run(config: dict, h, u) -> dict:
+        req = {"config": config, "h": h, "u": [list(map(float, r)) for r in u]}
+        res = subprocess.run(
+            [str(exe)], input=json.dumps(req), capture_output=True, text=True, check=True
+        )
+        data = json.loads(res.stdout)
+        return {k: np.array(v, dtype=float) for k, v in data.items()}
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def plant_fmus() -> dict:
+    """Build the plant FMU library and package ``target/fmus/{linear2x2,three_tanks}.fmu``;
+    returns ``{"linear2x2": path, "three_tanks": path}``."""
+    exe = cargo_build_executable(
+        ["-p", "modelfree-plant-fmu", "--bin", "package-plant-fmus"], "package-plant-fmus"
+    )
+    out = subprocess.run([str(exe)], cwd=ROOT, check=True, capture_output=True, text=True)
+    paths = [Path(line) for line in out.stdout.split()]
+    fmus = {p.stem: p for p in paths}
+    assert set(fmus) == {"linear2x2", "three_tanks"}, out.stdout
+    return fmus
