@@ -11,7 +11,7 @@ use modelfree_core::estimator::{Estimator, EstimatorSpec};
 use std::time::Duration;
 
 const TS: f64 = 1e-3;
-const BLOCK: usize = 1024;
+const BLOCK: usize = 128;
 const TAPS: [usize; 4] = [10, 100, 1000, 10000];
 
 /// A fixed, noisy test signal (sine plus a xorshift pseudo-random term).
@@ -74,7 +74,7 @@ fn config() -> Criterion {
     Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
-        .sample_size(30)
+        .sample_size(60)
 }
 
 criterion_group! {

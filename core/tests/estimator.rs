@@ -1,6 +1,5 @@
 //! Exactness, moments, closed forms, refusals and streaming behaviour of the estimators.
 
-use modelfree_core::estimator::streaming::Evaluation;
 use modelfree_core::estimator::*;
 
 const RULES: [Rule; 4] = [
@@ -408,6 +407,53 @@ fn sliding_moments_agree_with_the_direct_fir_over_many_restarts() {
     assert!(!Estimator::new(&s, 0.001).unwrap().uses_sliding_moments());
     s.evaluation = Evaluation::SlidingMoments;
     assert_eq!(Estimator::new(&s, 0.001).unwrap_err().setting, "evaluation");
+    // Polynomial taps but a window too short for a reliable fit: the window is named.
+    let short = EstimatorSpec {
+        evaluation: Evaluation::SlidingMoments,
+        ..EstimatorSpec::paper(1, 0.005)
+    };
+    let e = Estimator::new(&short, 0.001).unwrap_err();
+    assert_eq!(e.setting, "window");
+    assert!(e.to_string().contains("taps for sliding moments"), "{e}");
+}
+
+#[test]
+fn a_large_constant_level_costs_the_sliding_moments_no_accuracy() {
+    let spec = EstimatorSpec {
+        kernel: KernelSpec {
+            kappa: 2.0,
+            mu: 2.0,
+            n_trunc: 1,
+            theta: Theta::DelayFree,
+            window: Window::Length(1.0),
+        },
+        max_order: 2,
+        rule: Rule::MidPoint,
+        correction: Correction::Moments,
+        evaluation: Evaluation::SlidingMoments,
+    };
+    let mut d = Estimator::new(
+        &EstimatorSpec {
+            evaluation: Evaluation::Direct,
+            ..spec
+        },
+        0.001,
+    )
+    .unwrap();
+    let mut m = Estimator::new(&spec, 0.001).unwrap();
+    let mut worst = 0.0f64;
+    for k in 0..5000 {
+        let t = k as f64 * 0.001;
+        let y = 1e6 + (3.0 * t).sin();
+        let (a, b) = (d.push(y).unwrap()[2], m.push(y).unwrap()[2]);
+        if k > 1000 {
+            worst = worst.max((a - b).abs());
+        }
+    }
+    assert!(
+        worst < 1e-6,
+        "engines differ by {worst} on y'' with an offset of 1e6"
+    );
 }
 
 #[test]

@@ -87,13 +87,18 @@ impl Estimator {
         let len = taps[0].len();
         let moments = match spec.evaluation {
             Evaluation::Direct => None,
-            Evaluation::Auto => Moments::fit(&taps).filter(|m| m.cost() * 2 < len * taps.len()),
-            Evaluation::SlidingMoments => Some(Moments::fit(&taps).ok_or_else(|| {
-                EstimatorError::new(
+            Evaluation::Auto => Moments::fit(&taps).ok().filter(|m| m.cost() * 2 < len * taps.len()),
+            Evaluation::SlidingMoments => Some(Moments::fit(&taps).map_err(|why| match why {
+                FitFail::TooShort(n) => EstimatorError::new(
+                    "window",
+                    kernel.window(),
+                    &alloc::format!("at least {n} taps for sliding moments (this window gives {len}); or use evaluation = direct"),
+                ),
+                FitFail::NotPolynomial => EstimatorError::new(
                     "evaluation",
                     f64::NAN,
                     "direct or auto: sliding moments need polynomial taps (integer kappa - n and mu - n, no Simpson rule)",
-                )
+                ),
             })?),
         };
         Ok(Estimator {
@@ -199,6 +204,7 @@ impl Estimator {
             for (x, y) in a.acc.iter_mut().zip(&b.acc) {
                 x.m.copy_from_slice(&y.m);
                 x.age = y.age;
+                x.offset = y.offset;
             }
         }
     }
@@ -212,6 +218,7 @@ impl Estimator {
         if let Some(m) = &self.moments {
             for a in &m.acc {
                 out.push(a.age as f64);
+                out.push(a.offset);
                 out.extend_from_slice(&a.m);
             }
         }
@@ -219,7 +226,7 @@ impl Estimator {
 
     /// Number of f64 words [`Estimator::save_state`] writes.
     pub fn state_len(&self) -> usize {
-        2 + self.len + self.out.len() + self.moments.as_ref().map_or(0, |m| 2 * (1 + m.k))
+        2 + self.len + self.out.len() + self.moments.as_ref().map_or(0, |m| 2 * (2 + m.k))
     }
 
     /// Restore a state written by [`Estimator::save_state`] of an identically configured
@@ -249,7 +256,8 @@ impl Estimator {
         if let Some(m) = self.moments.as_mut() {
             for acc in m.acc.iter_mut() {
                 acc.age = words[i] as usize;
-                i += 1;
+                acc.offset = words[i + 1];
+                i += 2;
                 acc.m.copy_from_slice(&words[i..i + m.k]);
                 i += m.k;
             }
@@ -260,11 +268,14 @@ impl Estimator {
     }
 }
 
-/// One moment accumulator: M_k = Σ_j x_j^k y_j over the samples since its restart.
+/// One moment accumulator: M_k = Σ_j x_j^k (y_j - offset) over the samples since its restart.
+/// The offset (the first sample after a restart) keeps a large constant level out of the
+/// moments, where it would cost digits; it is added back through the taps' sums.
 #[derive(Clone, Debug)]
 struct Accumulator {
     m: Vec<f64>,
     age: usize,
+    offset: f64,
 }
 
 /// Sliding power moments in the centred, scaled age x_j = (j - c)/h ∈ [-1, 1].
@@ -283,7 +294,18 @@ struct Moments {
     x_new: Vec<f64>,
     x_old: Vec<f64>,
     acc: [Accumulator; 2],
+    /// Σ_j p_o(x_j): sum of each order's polynomial taps, to add the offset back.
+    poly_sum: Vec<f64>,
     scratch: Vec<f64>,
+}
+
+/// Why taps cannot be evaluated by sliding moments.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum FitFail {
+    /// The window has fewer taps than a reliable polynomial fit needs.
+    TooShort(usize),
+    /// Some order's taps are not a polynomial of degree <= 8.
+    NotPolynomial,
 }
 
 impl Moments {
@@ -295,8 +317,8 @@ impl Moments {
     }
 
     /// Represent every order's taps as one polynomial in x (interior taps) plus sparse end
-    /// corrections; None if some order's taps are not polynomial of degree <= 8.
-    fn fit(taps: &[Taps]) -> Option<Self> {
+    /// corrections.
+    fn fit(taps: &[Taps]) -> Result<Self, FitFail> {
         let len = taps[0].len();
         let mut coefs = Vec::new();
         let mut degree = 0;
@@ -307,7 +329,7 @@ impl Moments {
         }
         let k = degree + 1;
         if len < 2 * k + 8 {
-            return None;
+            return Err(FitFail::TooShort(2 * k + 8));
         }
         let mut sparse = Vec::new();
         for (o, (t, c)) in taps.iter().zip(coefs.iter_mut()).enumerate() {
@@ -328,7 +350,11 @@ impl Moments {
             })
             .collect();
         let powers = |x: f64| (0..k).map(|p| libm::pow(x, p as f64)).collect::<Vec<_>>();
-        Some(Moments {
+        let poly_sum = coefs
+            .iter()
+            .map(|c| (0..len).map(|j| horner(c, Self::x(len, j))).sum())
+            .collect();
+        Ok(Moments {
             k,
             len,
             coef: coefs,
@@ -340,12 +366,15 @@ impl Moments {
                 Accumulator {
                     m: vec![0.0; k],
                     age: 0,
+                    offset: 0.0,
                 },
                 Accumulator {
                     m: vec![0.0; k],
                     age: 0,
+                    offset: 0.0,
                 },
             ],
+            poly_sum,
             scratch: vec![0.0; k],
         })
     }
@@ -360,11 +389,12 @@ impl Moments {
     fn start(&mut self, window: &[f64]) {
         let len = self.len;
         let a0 = &mut self.acc[0];
+        a0.offset = window[0];
         for (p, m) in a0.m.iter_mut().enumerate() {
             *m = window
                 .iter()
                 .enumerate()
-                .map(|(j, y)| libm::pow(Self::x(len, j), p as f64) * y)
+                .map(|(j, y)| libm::pow(Self::x(len, j), p as f64) * (y - a0.offset))
                 .sum();
         }
         a0.age = len;
@@ -379,18 +409,22 @@ impl Moments {
                 a.m.iter_mut().for_each(|m| *m = 0.0);
                 a.age = 0;
             }
+            if a.age == 0 {
+                a.offset = y_new;
+            }
             let full = a.age >= len;
+            let (new, old) = (y_new - a.offset, y_oldest - a.offset);
             for p in 0..self.k {
                 let mut s = 0.0;
                 for r in 0..=p {
                     let mr = if full {
-                        a.m[r] - self.x_old[r] * y_oldest
+                        a.m[r] - self.x_old[r] * old
                     } else {
                         a.m[r]
                     };
                     s += self.shift[p][r] * mr;
                 }
-                self.scratch[p] = s + self.x_new[p] * y_new;
+                self.scratch[p] = s + self.x_new[p] * new;
             }
             a.m.copy_from_slice(&self.scratch);
             a.age += 1;
@@ -403,8 +437,8 @@ impl Moments {
         } else {
             &self.acc[1]
         };
-        for (o, c) in out.iter_mut().zip(&self.coef) {
-            *o = c.iter().zip(&a.m).map(|(c, m)| c * m).sum();
+        for ((o, c), sum) in out.iter_mut().zip(&self.coef).zip(&self.poly_sum) {
+            *o = c.iter().zip(&a.m).map(|(c, m)| c * m).sum::<f64>() + a.offset * sum;
         }
         for &(o, j, r) in &self.sparse {
             out[o] += r * window[j];
@@ -418,17 +452,17 @@ fn horner(c: &[f64], x: f64) -> f64 {
 
 /// Least-squares polynomial (monomials in x ∈ [-1, 1]) through the interior taps; accepted when
 /// the largest interior residual is below 1e-12 of the largest tap.
-fn fit_poly(taps: &[f64], max_degree: usize) -> Option<(Vec<f64>, usize)> {
+fn fit_poly(taps: &[f64], max_degree: usize) -> Result<(Vec<f64>, usize), FitFail> {
     let len = taps.len();
     let scale = taps.iter().fold(0.0f64, |m, w| m.max(w.abs()));
     if scale == 0.0 {
-        return None;
+        return Err(FitFail::NotPolynomial);
     }
     let interior = 1..len - 1;
     for d in 0..=max_degree {
         // Enough interior points to tell a polynomial of degree d from noise-free data.
         if len < 2 * (d + 1) + 8 {
-            return None;
+            return Err(FitFail::TooShort(2 * (d + 1) + 8));
         }
         let a = nalgebra::DMatrix::from_fn(len - 2, d + 1, |i, p| {
             libm::pow(Moments::x(len, i + 1), p as f64)
@@ -436,14 +470,17 @@ fn fit_poly(taps: &[f64], max_degree: usize) -> Option<(Vec<f64>, usize)> {
         let b = nalgebra::DVector::from_iterator(len - 2, taps[interior.clone()].iter().copied());
         let qr = a.clone().qr();
         let qtb = qr.q().transpose() * &b;
-        let c = qr.r().solve_upper_triangular(&qtb)?;
+        let c = qr
+            .r()
+            .solve_upper_triangular(&qtb)
+            .ok_or(FitFail::NotPolynomial)?;
         let worst = interior
             .clone()
             .map(|j| (taps[j] - horner(c.as_slice(), Moments::x(len, j))).abs())
             .fold(0.0, f64::max);
         if worst <= 1e-12 * scale {
-            return Some((c.as_slice().to_vec(), d));
+            return Ok((c.as_slice().to_vec(), d));
         }
     }
-    None
+    Err(FitFail::NotPolynomial)
 }
