@@ -14,6 +14,33 @@ pub struct Generator {
     duration: f64,
     /// Setpoint being approached.
     target: f64,
+    /// 1/duration^k, k = 0..3 (kept so that `eval` needs no `pow`).
+    inv_d: [f64; 4],
+}
+
+/// FALLING[k][i] = i!/(i-k)!: coefficient of x^(i-k) in the k-th derivative of x^i.
+const FALLING: [[f64; 8]; 4] = {
+    let mut t = [[0.0; 8]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut i = k;
+        while i < 8 {
+            let mut f = 1.0;
+            let mut j = 0;
+            while j < k {
+                f *= (i - j) as f64;
+                j += 1;
+            }
+            t[k][i] = f;
+            i += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+fn inverse_powers(d: f64) -> [f64; 4] {
+    [1.0, 1.0 / d, 1.0 / (d * d), 1.0 / (d * d * d)]
 }
 
 impl Generator {
@@ -26,6 +53,7 @@ impl Generator {
             t0: 0.0,
             duration,
             target: value,
+            inv_d: inverse_powers(duration),
         }
     }
 
@@ -42,6 +70,7 @@ impl Generator {
     /// Change the transition time (s) for the next transitions.
     pub fn set_duration(&mut self, duration: f64) {
         self.duration = duration;
+        self.inv_d = inverse_powers(duration);
     }
 
     /// Move towards `setpoint` from time `t` on (no-op if it is already the target).
@@ -83,10 +112,9 @@ impl Generator {
             // k-th derivative of Σ c_i x^i, by Horner on the differentiated coefficients.
             let mut v = 0.0;
             for i in (k..8).rev() {
-                let falling: f64 = ((i - k + 1)..=i).map(|v| v as f64).product();
-                v = v * x + self.coef[i] * falling;
+                v = v * x + self.coef[i] * FALLING[k][i];
             }
-            *o = v / libm::pow(d, k as f64);
+            *o = v * self.inv_d[k];
         }
         out
     }
@@ -103,6 +131,7 @@ impl Generator {
         self.t0 = w[8];
         self.duration = w[9];
         self.target = w[10];
+        self.inv_d = inverse_powers(w[9]);
     }
 }
 

@@ -57,15 +57,13 @@ impl C64 {
     }
 }
 
-/// Σ_i w_i z^{-i} at z = e^{jω}.
+/// Σ_i w_i z^{-i} at z = e^{jω}, by Horner in z^{-1} (one sine/cosine pair per frequency).
 fn poly(w: &[f64], omega: f64) -> C64 {
-    let (mut re, mut im) = (0.0, 0.0);
-    for (i, v) in w.iter().enumerate() {
-        let a = omega * i as f64;
-        re += v * libm::cos(a);
-        im -= v * libm::sin(a);
-    }
-    C64(re, im)
+    let zinv = C64(libm::cos(omega), -libm::sin(omega));
+    w.iter().rev().fold(C64(0.0, 0.0), |acc, v| {
+        let m = acc.mul(zinv);
+        C64(m.0 + v, m.1)
+    })
 }
 
 fn loop_gain(form: FForm, c: &[f64], a: &[f64], omega: f64) -> C64 {

@@ -202,7 +202,7 @@ impl Estimator {
         self.out.copy_from_slice(&other.out);
         if let (Some(a), Some(b)) = (self.moments.as_mut(), other.moments.as_ref()) {
             for (x, y) in a.acc.iter_mut().zip(&b.acc) {
-                x.m.copy_from_slice(&y.m);
+                x.m = y.m;
                 x.age = y.age;
                 x.offset = y.offset;
             }
@@ -219,7 +219,7 @@ impl Estimator {
             for a in &m.acc {
                 out.push(a.age as f64);
                 out.push(a.offset);
-                out.extend_from_slice(&a.m);
+                out.extend_from_slice(&a.m[..m.k]);
             }
         }
     }
@@ -258,7 +258,7 @@ impl Estimator {
                 acc.age = words[i] as usize;
                 acc.offset = words[i + 1];
                 i += 2;
-                acc.m.copy_from_slice(&words[i..i + m.k]);
+                acc.m[..m.k].copy_from_slice(&words[i..i + m.k]);
                 i += m.k;
             }
         }
@@ -273,10 +273,13 @@ impl Estimator {
 /// moments, where it would cost digits; it is added back through the taps' sums.
 #[derive(Clone, Debug)]
 struct Accumulator {
-    m: Vec<f64>,
+    m: [f64; K_MAX],
     age: usize,
     offset: f64,
 }
+
+/// Most moments the engine keeps (polynomial degree 8).
+const K_MAX: usize = 9;
 
 /// Sliding power moments in the centred, scaled age x_j = (j - c)/h ∈ [-1, 1].
 #[derive(Clone, Debug)]
@@ -285,18 +288,17 @@ struct Moments {
     k: usize,
     len: usize,
     /// coef[order][k]: taps of that order = Σ_k coef x^k (+ sparse end corrections).
-    coef: Vec<Vec<f64>>,
+    coef: Vec<[f64; K_MAX]>,
     /// (order, age, residual tap) not captured by the polynomial (e.g. halved trapezoidal ends).
     sparse: Vec<(usize, usize, f64)>,
     /// shift[k][r] = C(k, r) δ^{k-r}, δ = 1/h: (x + δ)^k = Σ_r shift[k][r] x^r.
-    shift: Vec<Vec<f64>>,
+    shift: [[f64; K_MAX]; K_MAX],
     /// x_0^k (newest) and x_{L-1}^k (oldest).
-    x_new: Vec<f64>,
-    x_old: Vec<f64>,
+    x_new: [f64; K_MAX],
+    x_old: [f64; K_MAX],
     acc: [Accumulator; 2],
     /// Σ_j p_o(x_j): sum of each order's polynomial taps, to add the offset back.
     poly_sum: Vec<f64>,
-    scratch: Vec<f64>,
 }
 
 /// Why taps cannot be evaluated by sliding moments.
@@ -332,6 +334,7 @@ impl Moments {
             return Err(FitFail::TooShort(2 * k + 8));
         }
         let mut sparse = Vec::new();
+        let mut coef = Vec::with_capacity(coefs.len());
         for (o, (t, c)) in taps.iter().zip(coefs.iter_mut()).enumerate() {
             c.resize(k, 0.0);
             for j in [0, len - 1] {
@@ -340,42 +343,43 @@ impl Moments {
                     sparse.push((o, j, r));
                 }
             }
+            let mut row = [0.0; K_MAX];
+            row[..k].copy_from_slice(c);
+            coef.push(row);
         }
         let delta = 1.0 / ((len as f64 - 1.0) / 2.0).max(1.0);
-        let shift = (0..k)
-            .map(|p| {
-                (0..=p)
-                    .map(|r| binomial(p, r) * libm::pow(delta, (p - r) as f64))
-                    .collect()
-            })
-            .collect();
-        let powers = |x: f64| (0..k).map(|p| libm::pow(x, p as f64)).collect::<Vec<_>>();
+        let mut shift = [[0.0; K_MAX]; K_MAX];
+        for (p, row) in shift.iter_mut().enumerate().take(k) {
+            for (r, v) in row.iter_mut().enumerate().take(p + 1) {
+                *v = binomial(p, r) * libm::pow(delta, (p - r) as f64);
+            }
+        }
+        let powers = |x: f64| {
+            let mut v = [0.0; K_MAX];
+            for (p, e) in v.iter_mut().enumerate().take(k) {
+                *e = libm::pow(x, p as f64);
+            }
+            v
+        };
         let poly_sum = coefs
             .iter()
             .map(|c| (0..len).map(|j| horner(c, Self::x(len, j))).sum())
             .collect();
+        let acc = Accumulator {
+            m: [0.0; K_MAX],
+            age: 0,
+            offset: 0.0,
+        };
         Ok(Moments {
             k,
             len,
-            coef: coefs,
+            coef,
             sparse,
             shift,
             x_new: powers(Self::x(len, 0)),
             x_old: powers(Self::x(len, len - 1)),
-            acc: [
-                Accumulator {
-                    m: vec![0.0; k],
-                    age: 0,
-                    offset: 0.0,
-                },
-                Accumulator {
-                    m: vec![0.0; k],
-                    age: 0,
-                    offset: 0.0,
-                },
-            ],
+            acc: [acc.clone(), acc],
             poly_sum,
-            scratch: vec![0.0; k],
         })
     }
 
@@ -390,7 +394,7 @@ impl Moments {
         let len = self.len;
         let a0 = &mut self.acc[0];
         a0.offset = window[0];
-        for (p, m) in a0.m.iter_mut().enumerate() {
+        for (p, m) in a0.m.iter_mut().enumerate().take(self.k) {
             *m = window
                 .iter()
                 .enumerate()
@@ -398,35 +402,37 @@ impl Moments {
                 .sum();
         }
         a0.age = len;
-        self.acc[1].m.iter_mut().for_each(|m| *m = 0.0);
+        self.acc[1].m = [0.0; K_MAX];
         self.acc[1].age = 0;
     }
 
     fn push(&mut self, y_new: f64, y_oldest: f64) {
-        let len = self.len;
+        let (len, k) = (self.len, self.k);
         for a in self.acc.iter_mut() {
             if a.age >= 2 * len {
-                a.m.iter_mut().for_each(|m| *m = 0.0);
+                a.m = [0.0; K_MAX];
                 a.age = 0;
             }
             if a.age == 0 {
                 a.offset = y_new;
             }
-            let full = a.age >= len;
             let (new, old) = (y_new - a.offset, y_oldest - a.offset);
-            for p in 0..self.k {
-                let mut s = 0.0;
-                for r in 0..=p {
-                    let mr = if full {
-                        a.m[r] - self.x_old[r] * old
-                    } else {
-                        a.m[r]
-                    };
-                    s += self.shift[p][r] * mr;
+            // The oldest sample leaves first (once the window is full), then every age grows by
+            // one (binomial shift, from the highest power down so that it can be done in place:
+            // moment p only reads the lower ones), then the new sample enters at age 0.
+            if a.age >= len {
+                for r in 0..k {
+                    a.m[r] -= self.x_old[r] * old;
                 }
-                self.scratch[p] = s + self.x_new[p] * new;
             }
-            a.m.copy_from_slice(&self.scratch);
+            for p in (0..k).rev() {
+                let row = &self.shift[p];
+                let mut s = self.x_new[p] * new;
+                for r in 0..=p {
+                    s += row[r] * a.m[r];
+                }
+                a.m[p] = s;
+            }
             a.age += 1;
         }
     }
@@ -437,8 +443,14 @@ impl Moments {
         } else {
             &self.acc[1]
         };
+        let k = self.k;
         for ((o, c), sum) in out.iter_mut().zip(&self.coef).zip(&self.poly_sum) {
-            *o = c.iter().zip(&a.m).map(|(c, m)| c * m).sum::<f64>() + a.offset * sum;
+            *o = c[..k]
+                .iter()
+                .zip(&a.m[..k])
+                .map(|(c, m)| c * m)
+                .sum::<f64>()
+                + a.offset * sum;
         }
         for &(o, j, r) in &self.sparse {
             out[o] += r * window[j];

@@ -184,11 +184,10 @@ impl ControllerFmu {
             setpoint: cfg.channel.iter().map(|c| c.initial_reference).collect(),
             u_applied: cfg.input.iter().map(|i| i.u0).collect(),
         };
-        let r_max = stability::report(&cfg).iter().map(|r| r.r_max).collect();
-        for r in stability::report(&cfg) {
-            if let Some(w) = r.warning {
-                logger.log(LogStatus::Warning, "logController", &w);
-            }
+        let report = stability::report(&cfg);
+        let r_max = report.iter().map(|r| r.r_max).collect();
+        for w in report.iter().filter_map(|r| r.warning.as_deref()) {
+            logger.log(LogStatus::Warning, "logController", w);
         }
         Ok(ControllerFmu {
             model: describe(&cfg).model,
