@@ -557,3 +557,59 @@ fn reset_and_state_round_trip_are_exact() {
         );
     }
 }
+
+#[test]
+fn rollback_undoes_exactly_one_step() {
+    let base = ControllerConfig::from_toml(
+        &std::fs::read_to_string(format!(
+            "{}/../examples/linear2x2.toml",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    for (form, window) in [
+        (FForm::Derivative, 0.1),
+        (FForm::Integral, 0.1),
+        (FForm::Derivative, 1.0),
+    ] {
+        let mut cfg = base.clone();
+        cfg.f_form = form;
+        cfg.channel
+            .iter_mut()
+            .for_each(|c| c.estimator.window = window);
+        let mut c = Controller::new(&cfg).unwrap();
+        let mut cp = c.new_checkpoint();
+        let step = |c: &mut Controller, k: usize, y: [f64; 2]| {
+            c.step(&Sample {
+                t: k as f64 * 0.01,
+                y: &y,
+                reference: Reference::Setpoint(&[1.0, 0.5]),
+                u_applied: None,
+            })
+            .unwrap();
+            let mut w = Vec::new();
+            c.save_state(&mut w);
+            w
+        };
+        // Rolling back the very first step (the pre-filled window) works too.
+        c.save_checkpoint(&mut cp);
+        step(&mut c, 0, [9.0, 9.0]);
+        c.rollback(&cp);
+        let mut twin = Controller::new(&cfg).unwrap();
+        for k in 0..300 {
+            let y = [
+                0.01 * (k as f64 * 0.1).sin(),
+                0.02 * (k as f64 * 0.07).cos(),
+            ];
+            c.save_checkpoint(&mut cp);
+            step(&mut c, k, [y[0] + 1.0, y[1] - 1.0]); // a provisional sample with wrong inputs
+            c.rollback(&cp);
+            assert_eq!(
+                step(&mut c, k, y),
+                step(&mut twin, k, y),
+                "{form:?} T={window} k={k}"
+            );
+        }
+    }
+}

@@ -106,6 +106,65 @@ impl fmt::Display for ControllerError {
 #[cfg(feature = "std")]
 impl std::error::Error for ControllerError {}
 
+/// What one [`Controller::step`] changes (see [`Controller::save_checkpoint`]).
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    /// integ, u, u_last, f, last_good_y, e (m words each).
+    words: Vec<f64>,
+    est: Vec<[f64; 3]>,
+    refs: Vec<[f64; 3]>,
+    gen: Vec<Generator>,
+    /// (bad_count, samples, last_t).
+    counters: (u32, u64, f64),
+    y_est: Vec<crate::estimator::Checkpoint>,
+    u_est: Vec<crate::estimator::Checkpoint>,
+}
+
+impl Checkpoint {
+    /// Append the checkpoint as f64 words.
+    pub fn save(&self, w: &mut Vec<f64>) {
+        w.extend_from_slice(&self.words);
+        for (e, r) in self.est.iter().zip(&self.refs) {
+            w.extend_from_slice(e);
+            w.extend_from_slice(r);
+        }
+        for g in &self.gen {
+            g.save(w);
+        }
+        w.extend_from_slice(&[
+            self.counters.0 as f64,
+            self.counters.1 as f64,
+            self.counters.2,
+        ]);
+        for c in self.y_est.iter().chain(&self.u_est) {
+            c.save(w);
+        }
+    }
+
+    /// Read words written by [`Checkpoint::save`] of a checkpoint of an identically configured
+    /// controller; returns the number of words read, None if they do not fit.
+    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
+        let mut i = self.words.len();
+        self.words.copy_from_slice(w.get(..i)?);
+        for (e, r) in self.est.iter_mut().zip(self.refs.iter_mut()) {
+            e.copy_from_slice(w.get(i..i + 3)?);
+            r.copy_from_slice(w.get(i + 3..i + 6)?);
+            i += 6;
+        }
+        for g in self.gen.iter_mut() {
+            g.restore(w.get(i..i + 11)?);
+            i += 11;
+        }
+        let c = w.get(i..i + 3)?;
+        self.counters = (c[0] as u32, c[1] as u64, c[2]);
+        i += 3;
+        for cp in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {
+            i += cp.restore(w.get(i..)?)?;
+        }
+        Some(i)
+    }
+}
+
 /// Per-channel tunables.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
@@ -754,6 +813,78 @@ impl Controller {
         }
         for (a, b) in self.u_est.iter_mut().zip(&o.u_est) {
             a.copy_state_from(b);
+        }
+    }
+
+    /// A checkpoint of this controller's dynamic state (allocates: create it once).
+    pub fn new_checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            words: vec![0.0; 6 * self.m],
+            est: self.est.clone(),
+            refs: self.refs.clone(),
+            gen: self.gen.clone(),
+            counters: (0, 0, 0.0),
+            y_est: self.y_est.iter().map(Estimator::new_checkpoint).collect(),
+            u_est: self.u_est.iter().map(Estimator::new_checkpoint).collect(),
+        }
+    }
+
+    /// Record what the next [`Controller::step`] changes, to undo it with
+    /// [`Controller::rollback`]. O(m·k), independent of the windows; no allocation. Tunables
+    /// (gains, α, limits, mode, manual values) are not part of it: a redone sample uses the
+    /// values set since.
+    pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
+        let m = self.m;
+        for (k, v) in [
+            &self.integ,
+            &self.u,
+            &self.u_last,
+            &self.f,
+            &self.last_good_y,
+            &self.e,
+        ]
+        .iter()
+        .enumerate()
+        {
+            cp.words[k * m..(k + 1) * m].copy_from_slice(v);
+        }
+        cp.est.copy_from_slice(&self.est);
+        cp.refs.copy_from_slice(&self.refs);
+        cp.gen.clone_from_slice(&self.gen);
+        cp.counters = (self.bad_count, self.samples, self.last_t);
+        for (c, e) in cp.y_est.iter_mut().zip(&self.y_est) {
+            e.save_checkpoint(c);
+        }
+        for (c, e) in cp.u_est.iter_mut().zip(&self.u_est) {
+            e.save_checkpoint(c);
+        }
+    }
+
+    /// Undo the one [`Controller::step`] made since `cp` was saved (no allocation).
+    pub fn rollback(&mut self, cp: &Checkpoint) {
+        let m = self.m;
+        for (k, v) in [
+            &mut self.integ,
+            &mut self.u,
+            &mut self.u_last,
+            &mut self.f,
+            &mut self.last_good_y,
+            &mut self.e,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            v.copy_from_slice(&cp.words[k * m..(k + 1) * m]);
+        }
+        self.est.copy_from_slice(&cp.est);
+        self.refs.copy_from_slice(&cp.refs);
+        self.gen.clone_from_slice(&cp.gen);
+        (self.bad_count, self.samples, self.last_t) = cp.counters;
+        for (c, e) in cp.y_est.iter().zip(self.y_est.iter_mut()) {
+            e.rollback(c);
+        }
+        for (c, e) in cp.u_est.iter().zip(self.u_est.iter_mut()) {
+            e.rollback(c);
         }
     }
 

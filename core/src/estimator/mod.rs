@@ -8,7 +8,7 @@ pub mod streaming;
 
 pub use discrete::{Correction, Rule, Taps};
 pub use kernel::{Kernel, KernelSpec, Theta, Window};
-pub use streaming::{Estimator, EstimatorSpec, Evaluation, NonFiniteSample};
+pub use streaming::{Checkpoint, Estimator, EstimatorSpec, Evaluation, NonFiniteSample};
 
 use alloc::string::{String, ToString};
 use core::fmt;

@@ -60,6 +60,65 @@ impl EstimatorSpec {
     }
 }
 
+/// What one [`Estimator::push`] changes, so that it can be undone in O(1) (see
+/// [`Estimator::save_checkpoint`] and [`Estimator::rollback`]).
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    /// Window length of the estimator this checkpoint belongs to.
+    len: usize,
+    pos: usize,
+    pushed: u64,
+    /// The ring slot the next push overwrites.
+    slot: f64,
+    out: Vec<f64>,
+    acc: Option<[Accumulator; 2]>,
+}
+
+impl Checkpoint {
+    /// Append the checkpoint as f64 words.
+    pub fn save(&self, w: &mut Vec<f64>) {
+        w.extend_from_slice(&[self.pos as f64, self.pushed as f64, self.slot]);
+        w.extend_from_slice(&self.out);
+        if let Some(acc) = &self.acc {
+            for a in acc {
+                w.extend_from_slice(&[a.age as f64, a.offset]);
+                w.extend_from_slice(&a.m);
+            }
+        }
+    }
+
+    /// Read words written by [`Checkpoint::save`] of a checkpoint of the same estimator;
+    /// returns the number of words read.
+    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
+        let n = 3 + self.out.len() + self.acc.map_or(0, |_| 2 * (2 + K_MAX));
+        let w = w.get(..n)?;
+        let (pos, pushed) = (w[0], w[1]);
+        if !(pos >= 0.0
+            && pushed >= 0.0
+            && libm::trunc(pos) == pos
+            && libm::trunc(pushed) == pushed
+            && (pos as usize) < self.len)
+        {
+            return None;
+        }
+        self.pos = pos as usize;
+        self.pushed = pushed as u64;
+        self.slot = w[2];
+        let o = self.out.len();
+        self.out.copy_from_slice(&w[3..3 + o]);
+        if let Some(acc) = self.acc.as_mut() {
+            let mut i = 3 + o;
+            for a in acc.iter_mut() {
+                a.age = w[i] as usize;
+                a.offset = w[i + 1];
+                a.m.copy_from_slice(&w[i + 2..i + 2 + K_MAX]);
+                i += 2 + K_MAX;
+            }
+        }
+        Some(n)
+    }
+}
+
 /// Returned by [`Estimator::push`] for a NaN or infinite sample; the estimator is unchanged.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct NonFiniteSample;
@@ -155,6 +214,53 @@ impl Estimator {
         self.pos = 0;
         self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.out.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// A checkpoint for this estimator (allocates: create it once, then reuse it).
+    pub fn new_checkpoint(&self) -> Checkpoint {
+        let mut cp = Checkpoint {
+            len: self.len,
+            pos: 0,
+            pushed: 0,
+            slot: 0.0,
+            out: vec![0.0; self.out.len()],
+            acc: None,
+        };
+        self.save_checkpoint(&mut cp);
+        cp
+    }
+
+    /// Record what the next [`Estimator::push`] will change (no allocation).
+    pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
+        cp.pos = self.pos;
+        cp.pushed = self.pushed;
+        let next = if self.pos == 0 {
+            self.len - 1
+        } else {
+            self.pos - 1
+        };
+        cp.slot = self.buf[next];
+        cp.out.copy_from_slice(&self.out);
+        cp.acc = self.moments.as_ref().map(|m| m.acc);
+    }
+
+    /// Undo the one push made since `cp` was saved (no allocation). O(1) in the window.
+    pub fn rollback(&mut self, cp: &Checkpoint) {
+        if cp.pushed == 0 {
+            // The push pre-filled the whole window: back to empty.
+            self.reset();
+            return;
+        }
+        let len = self.len;
+        let next = if cp.pos == 0 { len - 1 } else { cp.pos - 1 };
+        self.buf[next] = cp.slot;
+        self.buf[next + len] = cp.slot;
+        self.pos = cp.pos;
+        self.pushed = cp.pushed;
+        self.out.copy_from_slice(&cp.out);
+        if let (Some(m), Some(acc)) = (self.moments.as_mut(), cp.acc) {
+            m.acc = acc;
+        }
     }
 
     /// Push one sample and return the estimates (index = derivative order). A NaN or infinite
@@ -271,7 +377,7 @@ impl Estimator {
 /// One moment accumulator: M_k = Σ_j x_j^k (y_j - offset) over the samples since its restart.
 /// The offset (the first sample after a restart) keeps a large constant level out of the
 /// moments, where it would cost digits; it is added back through the taps' sums.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 struct Accumulator {
     m: [f64; K_MAX],
     age: usize,

@@ -23,8 +23,8 @@ use fmi2_slave::model_description::{
 };
 use fmi2_slave::{InstantiateContext, LogStatus, Logger, Model, ModelError, ModelResult};
 use modelfree_core::controller::{
-    stability, Controller, ControllerConfig, ControllerError, Gains, Limits, ReferenceSource,
-    Sample, StepStatus,
+    stability, Checkpoint, Controller, ControllerConfig, ControllerError, Gains, Limits,
+    ReferenceSource, Sample, StepStatus,
 };
 
 /// Name of the configuration file in the FMU's resources/.
@@ -152,8 +152,8 @@ pub struct ControllerFmu {
     config_text: Arc<str>,
     model: ControllerModel,
     ctrl: Controller,
-    /// Controller state before the sample of the current instant (to redo it).
-    backup: Controller,
+    /// What the sample of the current instant changed (to redo it): O(m·k), not a state copy.
+    checkpoint: Checkpoint,
     inputs: Inputs,
     logger: Logger,
     start_time: f64,
@@ -191,7 +191,7 @@ impl ControllerFmu {
         }
         Ok(ControllerFmu {
             model: describe(&cfg).model,
-            backup: ctrl.clone(),
+            checkpoint: ctrl.new_checkpoint(),
             ctrl,
             inputs,
             logger,
@@ -231,8 +231,9 @@ impl ControllerFmu {
         match self.sampled_at {
             // The sample of this instant was taken; a failure then is reported again.
             Some(s) if same(s) && !self.dirty => return self.failure.clone().map_or(Ok(()), Err),
-            Some(s) if same(s) => self.ctrl.copy_state_from(&self.backup),
-            _ => self.backup.copy_state_from(&self.ctrl),
+            // Inputs or tunables changed since: undo that sample, keep its checkpoint.
+            Some(s) if same(s) => self.ctrl.rollback(&self.checkpoint),
+            _ => self.ctrl.save_checkpoint(&mut self.checkpoint),
         }
         self.sampled_at = Some(t);
         self.dirty = false;
@@ -309,14 +310,13 @@ impl ControllerFmu {
         }
     }
 
-    /// Apply a tunable change to the live controller and to the pre-sample backup, so that a
-    /// redone sample sees it too.
+    /// Apply a tunable change; the sample of the current instant is redone with it when an
+    /// output is read again (tunables are not part of the checkpoint).
     fn tune(
         &mut self,
         f: impl Fn(&mut Controller) -> Result<(), ControllerError>,
     ) -> ModelResult<()> {
         f(&mut self.ctrl).map_err(err)?;
-        f(&mut self.backup).map_err(err)?;
         self.dirty = true;
         Ok(())
     }
@@ -340,7 +340,7 @@ impl ControllerFmu {
         }
         fresh.set_mode(self.ctrl.mode());
         self.r_max = stability::report(&cfg).iter().map(|r| r.r_max).collect();
-        self.backup = fresh.clone();
+        self.checkpoint = fresh.new_checkpoint();
         self.ctrl = fresh;
         self.cfg = cfg;
         Ok(())
@@ -368,7 +368,7 @@ impl ControllerFmu {
         }
         w.extend(self.cfg.channel.iter().map(|c| c.estimator.window));
         self.ctrl.save_state(&mut w);
-        self.backup.save_state(&mut w);
+        self.checkpoint.save(&mut w);
         w
     }
 }
@@ -427,7 +427,6 @@ impl Model for ControllerFmu {
         }
         // A start value of alpha that cannot be solved is refused here, not at the first step.
         self.ctrl.apply_alpha().map_err(err)?;
-        self.backup.apply_alpha().map_err(err)?;
         Ok(())
     }
 
@@ -634,7 +633,7 @@ impl Model for ControllerFmu {
                 }
                 if tk > current_time + 1e-9 * current_time.abs().max(1.0) {
                     self.time = tk;
-                    self.backup.copy_state_from(&self.ctrl);
+                    self.ctrl.save_checkpoint(&mut self.checkpoint);
                     self.sampled_at = Some(tk);
                     self.dirty = false;
                     self.sample(tk).map_err(ModelError::Error)?;
@@ -694,11 +693,14 @@ impl Model for ControllerFmu {
         let mut probe = Vec::new();
         next.ctrl.save_state(&mut probe);
         let n = probe.len();
-        if rest.len() != 2 * n {
-            return Err(err("controller state: does not match this configuration"));
+        let mismatch = || err("controller state: does not match this configuration");
+        if rest.len() < n {
+            return Err(mismatch());
         }
         next.ctrl.restore_state(&rest[..n]).map_err(err)?;
-        next.backup.restore_state(&rest[n..]).map_err(err)?;
+        if next.checkpoint.restore(&rest[n..]) != Some(rest.len() - n) {
+            return Err(mismatch());
+        }
         next.warned_step = self.warned_step;
         *self = next;
         Ok(())
