@@ -484,7 +484,7 @@ impl Moments {
             shift,
             x_new: powers(Self::x(len, 0)),
             x_old: powers(Self::x(len, len - 1)),
-            acc: [acc.clone(), acc],
+            acc: [acc, acc],
             poly_sum,
         })
     }
