@@ -327,39 +327,7 @@ impl ControllerConfig {
     /// Parse TOML text and validate it.
     #[cfg(feature = "std")]
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let cfg: ControllerConfig = toml::from_str(text).map_err(|e| {
-            let msg = e.message().to_string();
-            let at = e.span().map(|s| key_at(text, s.start));
-            let (key, value) = match at {
-                Some((k, v)) if !msg.starts_with("missing field") => (k, v),
-                Some((table, _)) => {
-                    let field = toml_error_key(&msg);
-                    let prefix = table
-                        .rsplit_once('.')
-                        .map(|(t, _)| t.to_string())
-                        .filter(|_| !table.contains('='))
-                        .unwrap_or_default();
-                    let table_only = if text[..e.span().map(|s| s.start).unwrap_or(0)]
-                        .trim_end()
-                        .ends_with(']')
-                    {
-                        table.clone()
-                    } else {
-                        prefix
-                    };
-                    (
-                        if table_only.is_empty() {
-                            field
-                        } else {
-                            format!("{table_only}.{field}")
-                        },
-                        String::from("(missing)"),
-                    )
-                }
-                None => (toml_error_key(&msg), String::from("-")),
-            };
-            ConfigError::new(key, value, msg)
-        })?;
+        let cfg: ControllerConfig = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -548,7 +516,8 @@ fn key_at(text: &str, pos: usize) -> (String, String) {
     let line = text[line_start..line_end].trim();
     let mut table = String::new();
     let mut counts: Vec<(String, usize)> = Vec::new();
-    for l in text[..line_start].lines() {
+    // Headers up to and including the line at `pos` (errors about a whole table point at it).
+    for l in text[..line_end].lines() {
         let l = l.trim();
         if let Some(name) = l.strip_prefix("[[").and_then(|r| r.strip_suffix("]]")) {
             let name = name.trim().to_string();
@@ -587,6 +556,55 @@ fn key_at(text: &str, pos: usize) -> (String, String) {
         }
         None => (table.clone(), String::from("(table)")),
     }
+}
+
+/// One-line error naming the key for a TOML parse or schema error.
+#[cfg(feature = "std")]
+fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
+    let msg = e
+        .message()
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ");
+    let Some(span) = e.span() else {
+        return ConfigError::new(toml_error_key(&msg), "-", msg);
+    };
+    let pos = span.start.min(text.len());
+    let line_no = text[..pos].matches('\n').count() + 1;
+    let msg = format!("{msg} (line {line_no})");
+    if msg.starts_with("missing field") {
+        // The span is the table that lacks the field: name the field inside it.
+        let (table, _) = key_at(text, pos);
+        let table = if text[pos..].trim_start().starts_with('[') {
+            table
+        } else {
+            String::new()
+        };
+        let field = toml_error_key(&msg);
+        let key = if table.is_empty() {
+            field
+        } else {
+            format!("{table}.{field}")
+        };
+        return ConfigError::new(key, "(missing)", msg);
+    }
+    if msg.contains("expected `]`") {
+        // An unclosed array is noticed on a later line: name the key whose brackets are open.
+        let before = &text[..text[..pos].rfind('\n').unwrap_or(0)];
+        let mut offset = before.len();
+        for l in before.lines().rev() {
+            offset -= l.len().min(offset);
+            if l.contains('=') && l.matches('[').count() > l.matches(']').count() {
+                let (key, value) = key_at(text, offset);
+                return ConfigError::new(key, value, msg);
+            }
+            offset = offset.saturating_sub(1);
+        }
+    }
+    let (key, value) = key_at(text, pos);
+    ConfigError::new(key, value, msg)
 }
 
 /// Best-effort key name from a TOML/serde message such as "missing field `alpha`".

@@ -772,11 +772,12 @@ impl Controller {
             if !u.is_finite() {
                 u = self.u_last[i];
             }
+            // max/min rather than clamp: they cannot panic, whatever the limits hold.
             let step = l.rate_max * dt;
-            if step.is_finite() {
-                u = u.clamp(self.u_last[i] - step, self.u_last[i] + step);
+            if step.is_finite() && step >= 0.0 {
+                u = u.max(self.u_last[i] - step).min(self.u_last[i] + step);
             }
-            self.u[i] = u.clamp(l.u_min, l.u_max);
+            self.u[i] = u.max(l.u_min).min(l.u_max);
         }
     }
 
@@ -966,6 +967,9 @@ impl Controller {
             self.est[j].copy_from_slice(take(3)?);
             self.refs[j].copy_from_slice(take(3)?);
             let g = take(4)?;
+            if g.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
             self.gains[j] = Gains {
                 kp: g[0],
                 ki: g[1],
@@ -981,6 +985,15 @@ impl Controller {
                 u_max: v[1],
                 rate_max: v[2],
             };
+            // The rules of set_limits: a crafted state must not bring in what no setter accepts.
+            if l.u_min.is_nan()
+                || l.u_max.is_nan()
+                || l.rate_max.is_nan()
+                || l.u_min >= l.u_max
+                || l.rate_max <= 0.0
+            {
+                return None;
+            }
         }
         let mut rest = &w[i..];
         for e in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {

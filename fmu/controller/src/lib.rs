@@ -161,6 +161,9 @@ pub struct ControllerFmu {
     /// Instant of the sample last taken, and whether inputs changed since.
     sampled_at: Option<f64>,
     dirty: bool,
+    /// Every settable value the last sample used, to tell a real change from a change undone.
+    sampled_sig: Vec<f64>,
+    sig_scratch: Vec<f64>,
     r_max: Vec<f64>,
     /// Structural settings changed before initialisation (window, sample_period).
     rebuild: bool,
@@ -199,6 +202,8 @@ impl ControllerFmu {
             time: 0.0,
             sampled_at: None,
             dirty: false,
+            sampled_sig: Vec::with_capacity(64),
+            sig_scratch: Vec::with_capacity(64),
             r_max,
             rebuild: false,
             warned_step: false,
@@ -228,16 +233,78 @@ impl ControllerFmu {
             return Ok(());
         }
         let same = |s: f64| (s - t).abs() <= 1e-9 * t.abs().max(1.0);
-        match self.sampled_at {
+        let sampled_at = self.sampled_at;
+        match sampled_at {
             // The sample of this instant was taken; a failure then is reported again.
-            Some(s) if same(s) && !self.dirty => return self.failure.clone().map_or(Ok(()), Err),
+            Some(s) if same(s) && !self.changed_since_sample() => {
+                self.dirty = false;
+                return self.failure.clone().map_or(Ok(()), Err);
+            }
             // Inputs or tunables changed since: undo that sample, keep its checkpoint.
             Some(s) if same(s) => self.ctrl.rollback(&self.checkpoint),
             _ => self.ctrl.save_checkpoint(&mut self.checkpoint),
         }
         self.sampled_at = Some(t);
         self.dirty = false;
+        let mut sig = std::mem::take(&mut self.sampled_sig);
+        self.signature(&mut sig);
+        self.sampled_sig = sig;
         self.sample(t)
+    }
+
+    /// Every value a host can set that a sample depends on (inputs and tunables), in a fixed
+    /// order. Reuses `out`'s capacity: no allocation once it is large enough.
+    fn signature(&self, out: &mut Vec<f64>) {
+        out.clear();
+        let inp = &self.inputs;
+        for v in [
+            &inp.y,
+            &inp.y_ref,
+            &inp.dy_ref,
+            &inp.ddy_ref,
+            &inp.setpoint,
+            &inp.u_applied,
+        ] {
+            out.extend_from_slice(v);
+        }
+        let c = &self.ctrl;
+        out.extend_from_slice(c.alpha_requested());
+        for j in 0..self.cfg.m() {
+            let g = c.gains(j);
+            let l = c.limits(j);
+            out.extend_from_slice(&[
+                g.kp,
+                g.ki,
+                g.kd,
+                g.beta,
+                c.transition_time(j),
+                l.u_min,
+                l.u_max,
+                l.rate_max,
+                c.manual(j),
+            ]);
+        }
+        out.push(mode_code(c.mode()) as f64);
+    }
+
+    /// Whether anything a sample depends on differs from what the last sample used (a set that
+    /// was undone, or set back to the same value, is no change).
+    fn changed_since_sample(&mut self) -> bool {
+        if !self.dirty {
+            return false;
+        }
+        let mut sig = std::mem::take(&mut self.sig_scratch);
+        self.signature(&mut sig);
+        let changed = sig.len() != self.sampled_sig.len()
+            || sig
+                .iter()
+                .zip(&self.sampled_sig)
+                .any(|(a, b)| a.to_bits() != b.to_bits());
+        self.sig_scratch = sig;
+        if !changed {
+            self.dirty = false;
+        }
+        changed
     }
 
     fn sample(&mut self, t: f64) -> Result<(), String> {
@@ -352,7 +419,20 @@ impl ControllerFmu {
             self.start_time,
             self.time,
             self.sampled_at.unwrap_or(f64::NAN),
-            self.dirty as u8 as f64,
+            {
+                // Serialise whether a real change is pending, not the raw flag.
+                let mut sig = Vec::new();
+                self.signature(&mut sig);
+                // Without a sample at the current instant there is nothing to redo.
+                let changed = self.sampled_at.is_some()
+                    && self.dirty
+                    && (sig.len() != self.sampled_sig.len()
+                        || sig
+                            .iter()
+                            .zip(&self.sampled_sig)
+                            .any(|(a, b)| a.to_bits() != b.to_bits()));
+                changed as u8 as f64
+            },
             self.cfg.sample_period,
         ];
         let inp = &self.inputs;
@@ -405,7 +485,11 @@ impl Model for ControllerFmu {
 
     fn accepts_non_finite(&self, vr: u32) -> bool {
         // Sensor faults are the controller's business (held, counted, reported).
-        matches!(self.binding(vr), Binding::Y(_))
+        // ±inf is how an input without limits reads back; the controller refuses NaN limits.
+        matches!(
+            self.binding(vr),
+            Binding::Y(_) | Binding::UMin(_) | Binding::UMax(_) | Binding::RateMax(_)
+        )
     }
 
     fn setup_experiment(
@@ -620,13 +704,26 @@ impl Model for ControllerFmu {
                 );
             }
         }
+        // Every sampling instant inside the step is computed: refuse steps that would take
+        // unbounded time (and counts that f64 cannot step through exactly).
+        let sp = self.cfg.sample_period;
+        const MAX_SAMPLES_PER_STEP: f64 = 1e7;
+        if sp > 0.0 && step / sp > MAX_SAMPLES_PER_STEP {
+            return Err(ModelError::Error(format!(
+                "communication step {step:e} s spans more than {MAX_SAMPLES_PER_STEP:e} sampling periods of {sp} s"
+            )));
+        }
+        if sp > 0.0 && ((current_time + step - self.start_time) / sp).abs() > 4.5e15 {
+            return Err(ModelError::Error(format!(
+                "time {current_time:e} s is beyond 4.5e15 sampling periods of {sp} s from the start: sampling instants cannot be told apart"
+            )));
+        }
         self.time = current_time;
         self.ensure_sample().map_err(ModelError::Error)?;
         let end = current_time + step;
-        let sp = self.cfg.sample_period;
         if sp > 0.0 {
             let mut k = ((current_time - self.start_time) / sp).floor() + 1.0;
-            loop {
+            for _ in 0..(MAX_SAMPLES_PER_STEP as usize + 2) {
                 let tk = self.start_time + k * sp;
                 if tk >= end - 1e-9 * end.abs().max(1.0) {
                     break;

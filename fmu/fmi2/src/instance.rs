@@ -557,8 +557,23 @@ impl<M: Model> Instance<M> {
                 return s;
             }
         }
-        for (&vr, &x) in vrs.iter().zip(values) {
+        // The model may still refuse a value (e.g. limits that contradict each other); then the
+        // values already applied are put back, in reverse order, so that nothing changes. The
+        // previous values live on the stack for ordinary batches (no allocation on this path).
+        let mut small = [0.0f64; 32];
+        let mut large = Vec::new();
+        let old: &mut [f64] = if vrs.len() <= small.len() {
+            &mut small[..vrs.len()]
+        } else {
+            large.resize(vrs.len(), 0.0);
+            &mut large
+        };
+        for (i, (&vr, &x)) in vrs.iter().zip(values).enumerate() {
+            old[i] = self.model.get_real(vr);
             if let Err(e) = self.model.set_real(vr, x) {
+                for j in (0..i).rev() {
+                    let _ = self.model.set_real(vrs[j], old[j]);
+                }
                 return self.model_failed(call, e, false);
             }
         }

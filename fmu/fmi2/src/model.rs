@@ -122,7 +122,10 @@ pub trait Model: Sized + Send + 'static {
     /// feedthrough can be evaluated lazily.
     fn get_real(&mut self, vr: u32) -> f64;
 
-    /// Sets a Real variable. On error the variable must be left unchanged.
+    /// Sets a Real variable. On error the variable must be left unchanged. Before each value of
+    /// a batch the layer reads the variable's current value with `get_real` (to put it back if
+    /// a later value of the batch is refused), so `get_real` of a settable variable must have
+    /// no side effect.
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()>;
 
     /// Whether `set_real` accepts NaN/±inf for this variable (default: no;
