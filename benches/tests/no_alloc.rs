@@ -1,0 +1,105 @@
+//! fmi2SetReal, fmi2DoStep and fmi2GetReal of the controller FMU allocate nothing after
+//! instantiation and initialisation: the FMU crate (`modelfree_fmu`) linked as an rlib, its
+//! exported functions called in-process, a counting global allocator. Covered: 10 taps (direct
+//! FIR) and 1000 taps (sliding moments), and the three orders a master uses: set → doStep →
+//! get, set y → get u → doStep (direct feedthrough), and a redone sample (set → get → set other
+//! values at the same instant → get → doStep).
+
+use modelfree_bench::counting::{self, Counting};
+use modelfree_bench::inproc::{cycle_vrs, Controller, Resources};
+use modelfree_bench::setup::{config_with_taps, Inputs, Regime};
+
+#[global_allocator]
+static A: Counting = Counting;
+
+const H: f64 = 0.01;
+const CYCLES: u64 = 10_000;
+
+fn check(taps: usize, sliding_moments: bool) {
+    let cfg = config_with_taps(taps);
+    let engine = modelfree_core::controller::Controller::new(&cfg).expect("valid configuration");
+    for j in 0..engine.m() {
+        assert_eq!(engine.estimator(j).len(), taps);
+        assert_eq!(
+            engine.estimator(j).uses_sliding_moments(),
+            sliding_moments,
+            "{taps} taps, channel {}: not the engine this test is meant to cover",
+            j + 1
+        );
+    }
+    let res = Resources::new(&cfg);
+    let (vr_in, vr_out) = cycle_vrs(&cfg);
+    let inputs = Inputs::new();
+    let mut c = Controller::instantiate(&res, "no-alloc");
+    c.initialise();
+    let mut out = [0.0; 2];
+    let mut k: u64 = 0;
+    let mut cycle = |c: &mut Controller, k: &mut u64, order: u64| {
+        let y = inputs.y(*k);
+        let sp = Regime::Moving.setpoint(*k);
+        let v = [y[0], y[1], sp[0], sp[1]];
+        let t = *k as f64 * H;
+        match order {
+            0 => {
+                assert_eq!(c.set_real(&vr_in, &v), 0);
+                assert_eq!(c.do_step(t, H), 0);
+                assert_eq!(c.get_real(&vr_out, &mut out), 0);
+            }
+            1 => {
+                assert_eq!(c.set_real(&vr_in, &v), 0);
+                assert_eq!(c.get_real(&vr_out, &mut out), 0);
+                assert_eq!(c.do_step(t, H), 0);
+            }
+            _ => {
+                assert_eq!(c.set_real(&vr_in, &v), 0);
+                assert_eq!(c.get_real(&vr_out, &mut out), 0);
+                let again = [v[0] + 1e-3, v[1] - 1e-3, v[2], v[3]];
+                assert_eq!(c.set_real(&vr_in, &again), 0);
+                assert_eq!(c.get_real(&vr_out, &mut out), 0);
+                assert_eq!(c.do_step(t, H), 0);
+            }
+        }
+        assert!(out.iter().all(|u| u.is_finite()));
+        *k += 1;
+    };
+    // Warm-up: fill the windows and both moment accumulators, visit every order once.
+    for i in 0..3 * taps as u64 + 30 {
+        cycle(&mut c, &mut k, i % 3);
+    }
+    for (order, name) in [
+        (0, "set -> doStep -> get"),
+        (1, "set y -> get u -> doStep"),
+        (2, "set -> get -> set again -> get -> doStep"),
+    ] {
+        counting::start();
+        for _ in 0..CYCLES {
+            cycle(&mut c, &mut k, order);
+        }
+        let n = counting::stop();
+        assert_eq!(
+            n.allocations, 0,
+            "{taps} taps, {name}: {} allocations ({} bytes) in {CYCLES} cycles",
+            n.allocations, n.bytes_allocated
+        );
+    }
+}
+
+#[test]
+fn the_counter_sees_the_fmu_allocate() {
+    let res = Resources::new(&config_with_taps(10));
+    counting::start();
+    let c = Controller::instantiate(&res, "counted");
+    let n = counting::stop();
+    drop(c);
+    assert!(n.allocations > 0 && n.bytes_allocated > 0, "{n:?}");
+}
+
+#[test]
+fn no_allocation_10_taps_direct_fir() {
+    check(10, false);
+}
+
+#[test]
+fn no_allocation_1000_taps_sliding_moments() {
+    check(1000, true);
+}
