@@ -388,6 +388,24 @@ impl ControllerFmu {
         Ok(())
     }
 
+    /// Change one gain of channel j.
+    fn tune_gains(&mut self, j: usize, f: impl Fn(&mut Gains)) -> ModelResult<()> {
+        self.tune(|c| {
+            let mut g = c.gains(j);
+            f(&mut g);
+            c.set_gains(j, g)
+        })
+    }
+
+    /// Change one limit of input i.
+    fn tune_limits(&mut self, i: usize, f: impl Fn(&mut Limits)) -> ModelResult<()> {
+        self.tune(|c| {
+            let mut l = c.limits(i);
+            f(&mut l);
+            c.set_limits(i, l)
+        })
+    }
+
     /// Rebuild the controller after a structural setting changed (before initialisation).
     fn restructure(&mut self, cfg: ControllerConfig) -> ModelResult<()> {
         let mut fresh = Controller::new(&cfg).map_err(err)?;
@@ -575,70 +593,14 @@ impl Model for ControllerFmu {
             }
             Binding::UManual(i) => self.tune(|c| c.set_manual(i, v)),
             Binding::Alpha(j, i) => self.tune(|c| c.set_alpha(j, i, v)),
-            Binding::Beta(j) => self.tune(|c| {
-                c.set_gains(
-                    j,
-                    Gains {
-                        beta: v,
-                        ..c.gains(j)
-                    },
-                )
-            }),
-            Binding::Kp(j) => self.tune(|c| {
-                c.set_gains(
-                    j,
-                    Gains {
-                        kp: v,
-                        ..c.gains(j)
-                    },
-                )
-            }),
-            Binding::Ki(j) => self.tune(|c| {
-                c.set_gains(
-                    j,
-                    Gains {
-                        ki: v,
-                        ..c.gains(j)
-                    },
-                )
-            }),
-            Binding::Kd(j) => self.tune(|c| {
-                c.set_gains(
-                    j,
-                    Gains {
-                        kd: v,
-                        ..c.gains(j)
-                    },
-                )
-            }),
+            Binding::Beta(j) => self.tune_gains(j, |g| g.beta = v),
+            Binding::Kp(j) => self.tune_gains(j, |g| g.kp = v),
+            Binding::Ki(j) => self.tune_gains(j, |g| g.ki = v),
+            Binding::Kd(j) => self.tune_gains(j, |g| g.kd = v),
             Binding::TransitionTime(j) => self.tune(|c| c.set_transition_time(j, v)),
-            Binding::UMin(i) => self.tune(|c| {
-                c.set_limits(
-                    i,
-                    Limits {
-                        u_min: v,
-                        ..c.limits(i)
-                    },
-                )
-            }),
-            Binding::UMax(i) => self.tune(|c| {
-                c.set_limits(
-                    i,
-                    Limits {
-                        u_max: v,
-                        ..c.limits(i)
-                    },
-                )
-            }),
-            Binding::RateMax(i) => self.tune(|c| {
-                c.set_limits(
-                    i,
-                    Limits {
-                        rate_max: v,
-                        ..c.limits(i)
-                    },
-                )
-            }),
+            Binding::UMin(i) => self.tune_limits(i, |l| l.u_min = v),
+            Binding::UMax(i) => self.tune_limits(i, |l| l.u_max = v),
+            Binding::RateMax(i) => self.tune_limits(i, |l| l.rate_max = v),
             Binding::Window(j) => {
                 let mut cfg = self.cfg.clone();
                 cfg.channel[j].estimator.window = v;
