@@ -442,13 +442,18 @@ fn stability_report_warns_when_the_margin_is_small() {
     assert!(w.contains("channel 1") && w.contains("alpha[1,1]"), "{w}");
 }
 
-/// Replace the first `from` by `to` in the linear example's configuration and return the error.
-fn bad(from: &str, to: &str) -> String {
-    let base = std::fs::read_to_string(format!(
-        "{}/../examples/linear2x2.toml",
+/// The text of a shipped configuration, examples/<name>.toml.
+fn example_text(name: &str) -> String {
+    std::fs::read_to_string(format!(
+        "{}/../examples/{name}.toml",
         env!("CARGO_MANIFEST_DIR")
     ))
-    .unwrap();
+    .unwrap()
+}
+
+/// Replace the first `from` by `to` in the linear example's configuration and return the error.
+fn bad(from: &str, to: &str) -> String {
+    let base = example_text("linear2x2");
     assert!(base.contains(from), "{from:?} is not in the example");
     ControllerConfig::from_toml(&base.replacen(from, to, 1))
         .unwrap_err()
@@ -509,14 +514,7 @@ fn configuration_errors_name_the_key_the_value_and_what_is_allowed() {
 
 #[test]
 fn reset_and_state_round_trip_are_exact() {
-    let cfg = ControllerConfig::from_toml(
-        &std::fs::read_to_string(format!(
-            "{}/../examples/three_tanks.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap(),
-    )
-    .unwrap();
+    let cfg = ControllerConfig::from_toml(&example_text("three_tanks")).unwrap();
     for form in [FForm::Derivative, FForm::Integral] {
         let mut cfg = cfg.clone();
         cfg.f_form = form;
@@ -560,14 +558,7 @@ fn reset_and_state_round_trip_are_exact() {
 
 #[test]
 fn rollback_undoes_exactly_one_step() {
-    let base = ControllerConfig::from_toml(
-        &std::fs::read_to_string(format!(
-            "{}/../examples/linear2x2.toml",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .unwrap(),
-    )
-    .unwrap();
+    let base = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
     for (form, window) in [
         (FForm::Derivative, 0.1),
         (FForm::Integral, 0.1),
