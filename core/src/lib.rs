@@ -10,3 +10,16 @@ extern crate alloc;
 
 pub mod controller;
 pub mod estimator;
+
+/// `dst.copy_from_slice(src)` for the short per-channel vectors of the hot path: lengths up to
+/// 4 are copied inline (a library `memcpy` call costs more than the copy itself at m = 2).
+#[inline(always)]
+pub(crate) fn copy_words(dst: &mut [f64], src: &[f64]) {
+    match (dst.len(), src.len()) {
+        (1, 1) => dst[0] = src[0],
+        (2, 2) => dst[..2].copy_from_slice(&src[..2]),
+        (3, 3) => dst[..3].copy_from_slice(&src[..3]),
+        (4, 4) => dst[..4].copy_from_slice(&src[..4]),
+        _ => dst.copy_from_slice(src),
+    }
+}

@@ -213,6 +213,8 @@ pub struct Controller {
     mode: Mode,
     // dynamic state
     integ: Vec<f64>,
+    /// Scratch: the integrators before this sample's update (after the swap in `step`).
+    integ_try: Vec<f64>,
     u: Vec<f64>,
     u_last: Vec<f64>,
     manual: Vec<f64>,
@@ -304,6 +306,7 @@ impl Controller {
                 .collect(),
             mode: cfg.mode,
             integ: vec![0.0; m],
+            integ_try: vec![0.0; m],
             u: vec![0.0; m],
             u_last: vec![0.0; m],
             manual: vec![0.0; m],
@@ -617,7 +620,9 @@ impl Controller {
         if !s.t.is_finite() {
             return Err(ControllerError::NonFiniteInput("time"));
         }
-        self.apply_alpha()?;
+        if self.alpha_dirty {
+            self.apply_alpha()?;
+        }
         let bad = s.y.iter().any(|v| !v.is_finite());
         if bad {
             if self.bad_count + 1 >= self.cfg.bad_sample_limit {
@@ -629,7 +634,7 @@ impl Controller {
             self.bad_count += 1;
         } else {
             self.bad_count = 0;
-            self.last_good_y.copy_from_slice(s.y);
+            crate::copy_words(&mut self.last_good_y, s.y);
         }
         let dt = if self.last_t.is_finite() {
             (s.t - self.last_t).max(0.0)
@@ -639,75 +644,101 @@ impl Controller {
         self.last_t = s.t;
         // What the plant received over the last interval.
         if let Some(ua) = s.u_applied {
-            self.u_last.copy_from_slice(ua);
+            crate::copy_words(&mut self.u_last, ua);
         } else {
-            self.u_last.copy_from_slice(&self.u);
+            crate::copy_words(&mut self.u_last, &self.u);
         }
         // Estimation: a bad sample is replaced by the last good one so the time base stays uniform.
-        for j in 0..m {
-            let y = if self.samples == 0 && bad {
-                0.0
-            } else {
-                self.last_good_y[j]
-            };
-            let out = self.y_est[j]
-                .push(y)
+        let first_bad = self.samples == 0 && bad;
+        for ((est, e3), &good) in self
+            .y_est
+            .iter_mut()
+            .zip(&mut self.est)
+            .zip(&self.last_good_y)
+        {
+            let out = est
+                .push(if first_bad { 0.0 } else { good })
                 .map_err(|_| ControllerError::NonFiniteInput("y"))?;
-            let mut e3 = [0.0; 3];
-            e3[..out.len().min(3)].copy_from_slice(&out[..out.len().min(3)]);
-            self.est[j] = e3;
+            let at = |n: usize| out.get(n).copied().unwrap_or(0.0);
+            *e3 = [at(0), at(1), at(2)];
         }
         for (k, est) in self.u_est.iter_mut().enumerate() {
             let _ = est.push(self.u_last[k % m]);
         }
         // Reference.
-        for j in 0..m {
-            self.refs[j] = match s.reference {
-                Reference::External { y, dy, ddy } => [y[j], dy[j], ddy[j]],
-                Reference::Setpoint(sp) => {
-                    self.gen[j].set_setpoint(sp[j], s.t);
-                    let g = self.gen[j].eval(s.t);
-                    [g[0], g[1], g[2]]
+        match s.reference {
+            Reference::External { y, dy, ddy } => {
+                for (j, r) in self.refs.iter_mut().enumerate() {
+                    *r = [y[j], dy[j], ddy[j]];
                 }
-            };
+            }
+            Reference::Setpoint(sp) => {
+                for ((r, g), &target) in self.refs.iter_mut().zip(&mut self.gen).zip(sp) {
+                    g.set_setpoint(target, s.t);
+                    let v = g.eval(s.t);
+                    *r = [v[0], v[1], v[2]];
+                }
+            }
         }
         // F_j = [y^(n)]_e - Σ_i α_ji u_i (held, or smoothed) - β_j.
-        for j in 0..m {
-            let n = self.order[j];
-            let mut au = 0.0;
-            for i in 0..m {
-                let ui = if self.u_est.is_empty() {
-                    self.u_last[i]
-                } else {
-                    self.u_est[j * m + i].estimates()[0]
-                };
-                au += self.alpha[j * m + i] * ui;
+        {
+            let (alpha, u_last) = (&self.alpha[..m * m], &self.u_last[..m]);
+            let smoothed = !self.u_est.is_empty();
+            for (j, ((f, est), (g, &n))) in self
+                .f
+                .iter_mut()
+                .zip(&self.est)
+                .zip(self.gains.iter().zip(&self.order))
+                .enumerate()
+            {
+                let row = &alpha[j * m..j * m + m];
+                let mut au = 0.0;
+                for i in 0..m {
+                    let ui = if smoothed {
+                        self.u_est[j * m + i].estimates()[0]
+                    } else {
+                        u_last[i]
+                    };
+                    au += row[i] * ui;
+                }
+                *f = est[n] - au - g.beta;
             }
-            self.f[j] = self.est[j][n] - au - self.gains[j].beta;
         }
         self.samples += 1;
         if bad {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
         }
-        for j in 0..m {
-            let measured = match self.cfg.error_from {
-                ErrorFrom::Raw => s.y[j],
-                ErrorFrom::Denoised => self.est[j][0],
-            };
-            self.e[j] = self.refs[j][0] - measured;
-            self.de[j] = self.refs[j][1] - self.est[j][1];
+        let raw = self.cfg.error_from == ErrorFrom::Raw;
+        for (j, ((e, de), (r, est))) in self
+            .e
+            .iter_mut()
+            .zip(&mut self.de)
+            .zip(self.refs.iter().zip(&self.est))
+            .enumerate()
+        {
+            let measured = if raw { s.y[j] } else { est[0] };
+            *e = r[0] - measured;
+            *de = r[1] - est[1];
         }
         let classical = self.mode == Mode::ClassicalPid;
-        let integ_old: [f64; 16] =
-            core::array::from_fn(|j| if j < m { self.integ[j] } else { 0.0 });
-        for j in 0..m {
-            self.integ[j] += self.gains[j].ki * self.e[j] * self.ts;
+        // The integrators advance into `integ_try` (swapped in below), so that conditional
+        // integration can go back to the old value without keeping a copy.
+        for ((next, &now), (g, &e)) in self
+            .integ_try
+            .iter_mut()
+            .zip(&self.integ)
+            .zip(self.gains.iter().zip(&self.e))
+        {
+            *next = now + g.ki * e * self.ts;
         }
-        self.compute_u(classical, dt);
+        core::mem::swap(&mut self.integ, &mut self.integ_try);
+        let clamped = self.compute_u(classical, dt);
         if self.mode != Mode::Manual {
             match self.cfg.anti_windup {
                 AntiWindup::None => {}
+                // Nothing clamped: no integrator pushes into a limit (u = u_unc everywhere).
+                AntiWindup::Conditional if !clamped => {}
                 AntiWindup::Conditional => {
                     let mut frozen = false;
                     for j in 0..m {
@@ -717,7 +748,7 @@ impl Controller {
                             let over = self.u_unc[i] > self.u[i] && dir > 0.0;
                             let under = self.u_unc[i] < self.u[i] && dir < 0.0;
                             if over || under {
-                                self.integ[j] = integ_old[j];
+                                self.integ[j] = self.integ_try[j];
                                 frozen = true;
                             }
                         }
@@ -750,35 +781,51 @@ impl Controller {
     }
 
     /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
-    fn compute_u(&mut self, classical: bool, dt: f64) {
-        let m = self.m;
-        for j in 0..m {
-            let g = self.gains[j];
-            let pid = g.kp * self.e[j] + self.integ[j] + g.kd * self.de[j];
-            self.v[j] = if classical {
+    /// Returns whether a limit or the rate changed some u_i (u ≠ u_unc).
+    fn compute_u(&mut self, classical: bool, dt: f64) -> bool {
+        for (v, (((g, &n), (&e, &de)), ((&integ, r), &f))) in self.v.iter_mut().zip(
+            self.gains
+                .iter()
+                .zip(&self.order)
+                .zip(self.e.iter().zip(&self.de))
+                .zip(self.integ.iter().zip(&self.refs).zip(&self.f)),
+        ) {
+            let pid = g.kp * e + integ + g.kd * de;
+            *v = if classical {
                 pid
             } else {
-                self.refs[j][self.order[j]] - self.f[j] - g.beta + pid
+                r[n] - f - g.beta + pid
             };
         }
         if self.mode == Mode::Manual {
-            self.u_unc.copy_from_slice(&self.manual);
+            crate::copy_words(&mut self.u_unc, &self.manual);
         } else {
             self.factored.solve(&self.v, &mut self.u_unc);
         }
-        for i in 0..m {
-            let l = self.limits[i];
-            let mut u = self.u_unc[i];
+        let mut clamped = false;
+        for ((u_out, &u_unc), (l, &u_last)) in self
+            .u
+            .iter_mut()
+            .zip(&self.u_unc)
+            .zip(self.limits.iter().zip(&self.u_last))
+        {
+            let mut u = u_unc;
             if !u.is_finite() {
-                u = self.u_last[i];
+                u = u_last;
             }
-            // max/min rather than clamp: they cannot panic, whatever the limits hold.
-            let step = l.rate_max * dt;
-            if step.is_finite() && step >= 0.0 {
-                u = u.max(self.u_last[i] - step).min(self.u_last[i] + step);
+            // max/min rather than clamp: they cannot panic, whatever the limits hold. An
+            // infinite rate_max gives an infinite (or, with dt = 0, NaN) step: no rate limit.
+            if l.rate_max.is_finite() {
+                let step = l.rate_max * dt;
+                if step.is_finite() && step >= 0.0 {
+                    u = u.max(u_last - step).min(u_last + step);
+                }
             }
-            self.u[i] = u.max(l.u_min).min(l.u_max);
+            let u = u.max(l.u_min).min(l.u_max);
+            clamped |= u != u_unc;
+            *u_out = u;
         }
+        clamped
     }
 
     /// Copy the dynamic state and tunables of a controller built from the same configuration,
@@ -847,11 +894,11 @@ impl Controller {
         .iter()
         .enumerate()
         {
-            cp.words[k * m..(k + 1) * m].copy_from_slice(v);
+            crate::copy_words(&mut cp.words[k * m..(k + 1) * m], v);
         }
         cp.est.copy_from_slice(&self.est);
         cp.refs.copy_from_slice(&self.refs);
-        cp.gen.clone_from_slice(&self.gen);
+        cp.gen.copy_from_slice(&self.gen);
         cp.counters = (self.bad_count, self.samples, self.last_t);
         for (c, e) in cp.y_est.iter_mut().zip(&self.y_est) {
             e.save_checkpoint(c);
@@ -875,11 +922,11 @@ impl Controller {
         .into_iter()
         .enumerate()
         {
-            v.copy_from_slice(&cp.words[k * m..(k + 1) * m]);
+            crate::copy_words(v, &cp.words[k * m..(k + 1) * m]);
         }
         self.est.copy_from_slice(&cp.est);
         self.refs.copy_from_slice(&cp.refs);
-        self.gen.clone_from_slice(&cp.gen);
+        self.gen.copy_from_slice(&cp.gen);
         (self.bad_count, self.samples, self.last_t) = cp.counters;
         for (c, e) in cp.y_est.iter().zip(self.y_est.iter_mut()) {
             e.rollback(c);

@@ -240,7 +240,7 @@ impl Estimator {
             self.pos - 1
         };
         cp.slot = self.buf[next];
-        cp.out.copy_from_slice(&self.out);
+        crate::copy_words(&mut cp.out, &self.out);
         cp.acc = self.moments.as_ref().map(|m| m.acc);
     }
 
@@ -257,7 +257,7 @@ impl Estimator {
         self.buf[next + len] = cp.slot;
         self.pos = cp.pos;
         self.pushed = cp.pushed;
-        self.out.copy_from_slice(&cp.out);
+        crate::copy_words(&mut self.out, &cp.out);
         if let (Some(m), Some(acc)) = (self.moments.as_mut(), cp.acc) {
             m.acc = acc;
         }
@@ -395,8 +395,9 @@ struct Moments {
     len: usize,
     /// coef[order][k]: taps of that order = Σ_k coef x^k (+ sparse end corrections).
     coef: Vec<[f64; K_MAX]>,
-    /// (order, age, residual tap) not captured by the polynomial (e.g. halved trapezoidal ends).
-    sparse: Vec<(usize, usize, f64)>,
+    /// ends[order] = residual taps (newest, oldest) not captured by the polynomial (e.g. the
+    /// moment correction's or the trapezoidal rule's end taps); interior taps have none.
+    ends: Vec<[f64; 2]>,
     /// shift[k][r] = C(k, r) δ^{k-r}, δ = 1/h: (x + δ)^k = Σ_r shift[k][r] x^r.
     shift: [[f64; K_MAX]; K_MAX],
     /// x_0^k (newest) and x_{L-1}^k (oldest).
@@ -439,16 +440,11 @@ impl Moments {
         if len < 2 * k + 8 {
             return Err(FitFail::TooShort(2 * k + 8));
         }
-        let mut sparse = Vec::new();
+        let mut ends = Vec::with_capacity(coefs.len());
         let mut coef = Vec::with_capacity(coefs.len());
-        for (o, (t, c)) in taps.iter().zip(coefs.iter_mut()).enumerate() {
+        for (t, c) in taps.iter().zip(coefs.iter_mut()) {
             c.resize(k, 0.0);
-            for j in [0, len - 1] {
-                let r = t.taps()[j] - horner(c, Self::x(len, j));
-                if r != 0.0 {
-                    sparse.push((o, j, r));
-                }
-            }
+            ends.push([0, len - 1].map(|j| t.taps()[j] - horner(c, Self::x(len, j))));
             let mut row = [0.0; K_MAX];
             row[..k].copy_from_slice(c);
             coef.push(row);
@@ -480,7 +476,7 @@ impl Moments {
             k,
             len,
             coef,
-            sparse,
+            ends,
             shift,
             x_new: powers(Self::x(len, 0)),
             x_old: powers(Self::x(len, len - 1)),
@@ -491,7 +487,7 @@ impl Moments {
 
     /// Multiply-adds per sample, to decide whether the engine pays.
     fn cost(&self) -> usize {
-        2 * self.k * (self.k + 1) / 2 + self.coef.len() * self.k + self.sparse.len()
+        2 * self.k * (self.k + 1) / 2 + self.coef.len() * (self.k + 2)
     }
 
     /// Start on a full window (the pre-filled buffer): accumulator 0 computed exactly,
@@ -512,8 +508,26 @@ impl Moments {
         self.acc[1].age = 0;
     }
 
+    /// Slide by one sample. The number of moments is made a compile-time constant (one
+    /// monomorphised body per k) so that the triangular shift unrolls into straight-line
+    /// multiply-adds; the arithmetic, and its order, is the same for every k.
     fn push(&mut self, y_new: f64, y_oldest: f64) {
-        let (len, k) = (self.len, self.k);
+        match self.k {
+            1 => self.push_k::<1>(y_new, y_oldest),
+            2 => self.push_k::<2>(y_new, y_oldest),
+            3 => self.push_k::<3>(y_new, y_oldest),
+            4 => self.push_k::<4>(y_new, y_oldest),
+            5 => self.push_k::<5>(y_new, y_oldest),
+            6 => self.push_k::<6>(y_new, y_oldest),
+            7 => self.push_k::<7>(y_new, y_oldest),
+            8 => self.push_k::<8>(y_new, y_oldest),
+            _ => self.push_k::<K_MAX>(y_new, y_oldest),
+        }
+    }
+
+    #[inline(always)]
+    fn push_k<const K: usize>(&mut self, y_new: f64, y_oldest: f64) {
+        let len = self.len;
         for a in self.acc.iter_mut() {
             if a.age >= 2 * len {
                 a.m = [0.0; K_MAX];
@@ -523,43 +537,62 @@ impl Moments {
                 a.offset = y_new;
             }
             let (new, old) = (y_new - a.offset, y_oldest - a.offset);
+            let m = &mut a.m[..K];
             // The oldest sample leaves first (once the window is full), then every age grows by
             // one (binomial shift, from the highest power down so that it can be done in place:
             // moment p only reads the lower ones), then the new sample enters at age 0.
             if a.age >= len {
-                for r in 0..k {
-                    a.m[r] -= self.x_old[r] * old;
+                for r in 0..K {
+                    m[r] -= self.x_old[r] * old;
                 }
             }
-            for p in (0..k).rev() {
+            for p in (0..K).rev() {
                 let row = &self.shift[p];
                 let mut s = self.x_new[p] * new;
                 for r in 0..=p {
-                    s += row[r] * a.m[r];
+                    s += row[r] * m[r];
                 }
-                a.m[p] = s;
+                m[p] = s;
             }
             a.age += 1;
         }
     }
 
     fn evaluate(&self, window: &[f64], out: &mut [f64]) {
+        match self.k {
+            1 => self.evaluate_k::<1>(window, out),
+            2 => self.evaluate_k::<2>(window, out),
+            3 => self.evaluate_k::<3>(window, out),
+            4 => self.evaluate_k::<4>(window, out),
+            5 => self.evaluate_k::<5>(window, out),
+            6 => self.evaluate_k::<6>(window, out),
+            7 => self.evaluate_k::<7>(window, out),
+            8 => self.evaluate_k::<8>(window, out),
+            _ => self.evaluate_k::<K_MAX>(window, out),
+        }
+    }
+
+    #[inline(always)]
+    fn evaluate_k<const K: usize>(&self, window: &[f64], out: &mut [f64]) {
         let a = if self.acc[0].age >= self.len {
             &self.acc[0]
         } else {
             &self.acc[1]
         };
-        let k = self.k;
-        for ((o, c), sum) in out.iter_mut().zip(&self.coef).zip(&self.poly_sum) {
-            *o = c[..k]
+        let (newest, oldest) = (window[0], window[self.len - 1]);
+        for (((o, c), sum), end) in out
+            .iter_mut()
+            .zip(&self.coef)
+            .zip(&self.poly_sum)
+            .zip(&self.ends)
+        {
+            let poly = c[..K]
                 .iter()
-                .zip(&a.m[..k])
+                .zip(&a.m[..K])
                 .map(|(c, m)| c * m)
                 .sum::<f64>()
                 + a.offset * sum;
-        }
-        for &(o, j, r) in &self.sparse {
-            out[o] += r * window[j];
+            *o = poly + end[0] * newest + end[1] * oldest;
         }
     }
 }

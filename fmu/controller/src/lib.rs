@@ -146,6 +146,31 @@ struct Inputs {
     u_applied: Vec<f64>,
 }
 
+impl Inputs {
+    /// The inputs in their fixed order (FMU state, change detection).
+    fn blocks(&self) -> [&Vec<f64>; 6] {
+        [
+            &self.y,
+            &self.y_ref,
+            &self.dy_ref,
+            &self.ddy_ref,
+            &self.setpoint,
+            &self.u_applied,
+        ]
+    }
+
+    fn blocks_mut(&mut self) -> [&mut Vec<f64>; 6] {
+        [
+            &mut self.y,
+            &mut self.y_ref,
+            &mut self.dy_ref,
+            &mut self.ddy_ref,
+            &mut self.setpoint,
+            &mut self.u_applied,
+        ]
+    }
+}
+
 /// The controller FMU instance.
 pub struct ControllerFmu {
     cfg: ControllerConfig,
@@ -161,8 +186,13 @@ pub struct ControllerFmu {
     /// Instant of the sample last taken, and whether inputs changed since.
     sampled_at: Option<f64>,
     dirty: bool,
-    /// Every settable value the last sample used, to tell a real change from a change undone.
-    sampled_sig: Vec<f64>,
+    /// The inputs the last sample used, to tell a real change from a change undone.
+    sampled_inputs: Vec<f64>,
+    /// The tunables the last sample used, recorded when the first one changes after it.
+    sampled_tunables: Vec<f64>,
+    tuned: bool,
+    /// A restored FMU state had a change pending: redo the sample whatever the inputs.
+    force_redo: bool,
     sig_scratch: Vec<f64>,
     r_max: Vec<f64>,
     /// Structural settings changed before initialisation (window, sample_period).
@@ -202,8 +232,11 @@ impl ControllerFmu {
             time: 0.0,
             sampled_at: None,
             dirty: false,
-            sampled_sig: Vec::with_capacity(64),
-            sig_scratch: Vec::with_capacity(64),
+            sampled_inputs: vec![0.0; 6 * m],
+            sampled_tunables: Vec::with_capacity(m * m + 9 * m + 1),
+            tuned: false,
+            force_redo: false,
+            sig_scratch: Vec::with_capacity(m * m + 9 * m + 1),
             r_max,
             rebuild: false,
             warned_step: false,
@@ -229,13 +262,17 @@ impl ControllerFmu {
     /// Take (or redo) the sample of the current instant if it is a sampling instant.
     fn ensure_sample(&mut self) -> Result<(), String> {
         let t = self.time;
+        // This instant's sample is taken and nothing was set since: the common case (every
+        // output read after the first, and fmi2DoStep after a read). A failure is reported again.
+        if !self.dirty && self.sampled_at == Some(t) {
+            return self.failure.clone().map_or(Ok(()), Err);
+        }
         if !self.is_sampling_instant(t) {
             return Ok(());
         }
         let same = |s: f64| (s - t).abs() <= 1e-9 * t.abs().max(1.0);
         let sampled_at = self.sampled_at;
         match sampled_at {
-            // The sample of this instant was taken; a failure then is reported again.
             Some(s) if same(s) && !self.changed_since_sample() => {
                 self.dirty = false;
                 return self.failure.clone().map_or(Ok(()), Err);
@@ -246,27 +283,27 @@ impl ControllerFmu {
         }
         self.sampled_at = Some(t);
         self.dirty = false;
-        let mut sig = std::mem::take(&mut self.sampled_sig);
-        self.signature(&mut sig);
-        self.sampled_sig = sig;
+        self.record_sample_inputs();
         self.sample(t)
     }
 
-    /// Every value a host can set that a sample depends on (inputs and tunables), in a fixed
-    /// order. Reuses `out`'s capacity: no allocation once it is large enough.
-    fn signature(&self, out: &mut Vec<f64>) {
-        out.clear();
-        let inp = &self.inputs;
-        for v in [
-            &inp.y,
-            &inp.y_ref,
-            &inp.dy_ref,
-            &inp.ddy_ref,
-            &inp.setpoint,
-            &inp.u_applied,
-        ] {
-            out.extend_from_slice(v);
+    /// Remember the inputs the sample about to be taken uses (tunables are remembered lazily,
+    /// by the first change after it: see [`ControllerFmu::tune`]).
+    fn record_sample_inputs(&mut self) {
+        let mut at = 0;
+        for v in self.inputs.blocks() {
+            let n = v.len();
+            self.sampled_inputs[at..at + n].copy_from_slice(v);
+            at += n;
         }
+        self.tuned = false;
+        self.force_redo = false;
+    }
+
+    /// Every tunable a sample depends on, in a fixed order. Reuses `out`'s capacity: no
+    /// allocation once it is large enough.
+    fn tunables(&self, out: &mut Vec<f64>) {
+        out.clear();
         let c = &self.ctrl;
         out.extend_from_slice(c.alpha_requested());
         for j in 0..self.cfg.m() {
@@ -287,20 +324,36 @@ impl ControllerFmu {
         out.push(mode_code(c.mode()) as f64);
     }
 
-    /// Whether anything a sample depends on differs from what the last sample used (a set that
-    /// was undone, or set back to the same value, is no change).
-    fn changed_since_sample(&mut self) -> bool {
+    /// Whether anything a sample depends on differs, to the bit, from what the last sample used
+    /// (a set that was undone, or set back to the same value, is no change).
+    fn pending_change(&self, scratch: &mut Vec<f64>) -> bool {
         if !self.dirty {
             return false;
         }
-        let mut sig = std::mem::take(&mut self.sig_scratch);
-        self.signature(&mut sig);
-        let changed = sig.len() != self.sampled_sig.len()
-            || sig
-                .iter()
-                .zip(&self.sampled_sig)
-                .any(|(a, b)| a.to_bits() != b.to_bits());
-        self.sig_scratch = sig;
+        if self.force_redo {
+            return true;
+        }
+        let differ =
+            |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
+        let mut at = 0;
+        for v in self.inputs.blocks() {
+            if differ(v, &self.sampled_inputs[at..at + v.len()]) {
+                return true;
+            }
+            at += v.len();
+        }
+        if !self.tuned {
+            return false;
+        }
+        self.tunables(scratch);
+        differ(scratch, &self.sampled_tunables)
+    }
+
+    /// [`ControllerFmu::pending_change`], forgetting a change that was undone.
+    fn changed_since_sample(&mut self) -> bool {
+        let mut scratch = std::mem::take(&mut self.sig_scratch);
+        let changed = self.pending_change(&mut scratch);
+        self.sig_scratch = scratch;
         if !changed {
             self.dirty = false;
         }
@@ -383,6 +436,13 @@ impl ControllerFmu {
         &mut self,
         f: impl Fn(&mut Controller) -> Result<(), ControllerError>,
     ) -> ModelResult<()> {
+        if !self.tuned {
+            // Until now the tunables are those the last sample used.
+            let mut t = std::mem::take(&mut self.sampled_tunables);
+            self.tunables(&mut t);
+            self.sampled_tunables = t;
+            self.tuned = true;
+        }
         f(&mut self.ctrl).map_err(err)?;
         self.dirty = true;
         Ok(())
@@ -437,31 +497,12 @@ impl ControllerFmu {
             self.start_time,
             self.time,
             self.sampled_at.unwrap_or(f64::NAN),
-            {
-                // Serialise whether a real change is pending, not the raw flag.
-                let mut sig = Vec::new();
-                self.signature(&mut sig);
-                // Without a sample at the current instant there is nothing to redo.
-                let changed = self.sampled_at.is_some()
-                    && self.dirty
-                    && (sig.len() != self.sampled_sig.len()
-                        || sig
-                            .iter()
-                            .zip(&self.sampled_sig)
-                            .any(|(a, b)| a.to_bits() != b.to_bits()));
-                changed as u8 as f64
-            },
+            // Serialise whether a real change is pending, not the raw flag; without a sample
+            // at the current instant there is nothing to redo.
+            (self.sampled_at.is_some() && self.pending_change(&mut Vec::new())) as u8 as f64,
             self.cfg.sample_period,
         ];
-        let inp = &self.inputs;
-        for v in [
-            &inp.y,
-            &inp.y_ref,
-            &inp.dy_ref,
-            &inp.ddy_ref,
-            &inp.setpoint,
-            &inp.u_applied,
-        ] {
+        for v in self.inputs.blocks() {
             w.extend_from_slice(v);
         }
         w.extend(self.cfg.channel.iter().map(|c| c.estimator.window));
@@ -737,17 +778,13 @@ impl Model for ControllerFmu {
         next.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
         next.dirty = w[4] != 0.0;
         let mut i = 6;
-        for v in [
-            &mut next.inputs.y,
-            &mut next.inputs.y_ref,
-            &mut next.inputs.dy_ref,
-            &mut next.inputs.ddy_ref,
-            &mut next.inputs.setpoint,
-            &mut next.inputs.u_applied,
-        ] {
+        for v in next.inputs.blocks_mut() {
             v.copy_from_slice(&w[i..i + m]);
             i += m;
         }
+        // With no change pending the restored inputs are those of the restored sample.
+        next.record_sample_inputs();
+        next.force_redo = next.dirty;
         let rest = &w[head..];
         let mut probe = Vec::new();
         next.ctrl.save_state(&mut probe);

@@ -15,7 +15,7 @@ use model_description::{Causality, ScalarType, Start, Variable};
 use crate::fmustate::{self, LayerState};
 use crate::logger::{LogStatus, Logger};
 use crate::model::{InstantiateContext, Model, ModelError};
-use crate::state::{may_set, Call, State};
+use crate::state::{may_set, settable_mask, Call, State};
 
 /// Best-effort marker to detect a foreign or freed `fmi2Component`.
 pub(crate) const INSTANCE_MAGIC: u64 = 0x4d46_5246_4d55_3249;
@@ -142,6 +142,35 @@ pub struct Instance<M: Model> {
     last_successful_time: f64,
     /// Storage for the strings returned by the last `fmi2GetString`.
     strings: Vec<CString>,
+    /// rules[position in the variable table]: what fmi2Set* checks, precomputed.
+    rules: Vec<SetRule>,
+}
+
+/// What fmi2Set* checks for one variable, derived once from the variable table ([`may_set`],
+/// min/max) and the model ([`Model::accepts_non_finite`]), so that a set costs a table load
+/// and a few compares. The messages of refusals still come from the table.
+#[derive(Clone, Copy, Debug)]
+struct SetRule {
+    /// States (bits of [`State::bit`]) in which the host may set the variable.
+    states: u16,
+    /// Whether NaN and ±inf are refused.
+    finite_only: bool,
+    /// Bounds checked by the layer (parameters only; ±inf otherwise).
+    min: f64,
+    max: f64,
+}
+
+impl SetRule {
+    fn of<M: Model>(model: &M, v: &Variable) -> SetRule {
+        let param = v.causality == Causality::Parameter;
+        SetRule {
+            states: settable_mask(v),
+            finite_only: !(v.scalar_type == ScalarType::Real
+                && model.accepts_non_finite(v.value_reference)),
+            min: v.min.filter(|_| param).unwrap_or(f64::NEG_INFINITY),
+            max: v.max.filter(|_| param).unwrap_or(f64::INFINITY),
+        }
+    }
 }
 
 impl<M: Model> Instance<M> {
@@ -202,8 +231,14 @@ impl<M: Model> Instance<M> {
                     .unwrap_or_else(|| "none".into())
             ),
         );
+        let rules = model
+            .variables()
+            .iter()
+            .map(|v| SetRule::of(&model, v))
+            .collect();
         Some(Instance {
             magic: INSTANCE_MAGIC,
+            rules,
             model,
             state: State::Instantiated,
             guid_hash: fmustate::fnv1a64(guid.as_bytes()),
@@ -541,8 +576,22 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.enter(call) {
             return s;
         }
-        // Validate everything first so that a refused call changes nothing.
+        // Validate everything first so that a refused call changes nothing. The precomputed
+        // rule decides; a refusal takes the slow path for its message.
         for (&vr, &x) in vrs.iter().zip(values) {
+            let rule = self
+                .model
+                .variables()
+                .position_by_vr(ScalarType::Real, vr)
+                .map(|p| self.rules[p]);
+            let ok = rule.is_some_and(|r| {
+                r.states & self.state.bit() != 0
+                    && (x.is_finite() || !r.finite_only)
+                    && !(x < r.min || x > r.max)
+            });
+            if ok {
+                continue;
+            }
             let v = match self.check_set(call, ScalarType::Real, vr) {
                 Ok(v) => v,
                 Err(s) => return s,

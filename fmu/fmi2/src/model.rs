@@ -129,7 +129,8 @@ pub trait Model: Sized + Send + 'static {
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()>;
 
     /// Whether `set_real` accepts NaN/±inf for this variable (default: no;
-    /// the layer refuses them with fmi2Error).
+    /// the layer refuses them with fmi2Error). A property of the variable:
+    /// the layer asks once per variable, when the instance is created.
     fn accepts_non_finite(&self, _vr: u32) -> bool {
         false
     }

@@ -152,6 +152,22 @@ pub const STATE_TABLE: &[(Call, &[State])] = &[
     (Call::GetStringStatus, &[Sp, Si, Sf, Te]),
 ];
 
+/// MASKS[call as usize]: the states of [`STATE_TABLE`] in which the call is allowed, as bits.
+const MASKS: [u16; Call::ALL.len()] = {
+    let mut masks = [0u16; Call::ALL.len()];
+    let mut i = 0;
+    while i < STATE_TABLE.len() {
+        let (call, states) = STATE_TABLE[i];
+        let mut j = 0;
+        while j < states.len() {
+            masks[call as usize] |= states[j].bit();
+            j += 1;
+        }
+        i += 1;
+    }
+    masks
+};
+
 impl Call {
     pub const ALL: [Call; 31] = [
         Call::SetDebugLogging,
@@ -236,9 +252,10 @@ impl Call {
         &[]
     }
 
-    /// Bit mask of [`allowed_states`](Self::allowed_states).
+    /// Bit mask of [`allowed_states`](Self::allowed_states) (one load: the masks are computed
+    /// from [`STATE_TABLE`] at compile time).
     pub fn mask(self) -> u16 {
-        self.allowed_states().iter().fold(0, |m, s| m | s.bit())
+        MASKS[self as usize]
     }
 
     pub fn allowed_in(self, s: State) -> bool {
@@ -270,6 +287,14 @@ pub fn may_set(var: &Variable, s: State) -> bool {
         }
         _ => false,
     }
+}
+
+/// The states (bits of [`State::bit`]) in which [`may_set`] allows setting `var`.
+pub fn settable_mask(var: &Variable) -> u16 {
+    State::ALL
+        .iter()
+        .filter(|&&s| may_set(var, s))
+        .fold(0, |m, s| m | s.bit())
 }
 
 #[cfg(test)]
@@ -333,6 +358,21 @@ mod tests {
     }
 
     #[test]
+    fn compile_time_masks_are_the_table() {
+        for c in Call::ALL {
+            for s in State::ALL {
+                assert_eq!(
+                    c.allowed_in(s),
+                    c.allowed_states().contains(&s),
+                    "{} in {}",
+                    c.name(),
+                    s.name()
+                );
+            }
+        }
+    }
+
+    #[test]
     fn state_roundtrip() {
         for s in State::ALL {
             assert_eq!(State::from_u8(s as u8), Some(s));
@@ -366,6 +406,19 @@ mod tests {
         )
         .with_start(Start::Real(1.0));
 
+        for v in [
+            &input,
+            &output,
+            &tunable,
+            &fixed,
+            &calc,
+            &approx_out,
+            &constant,
+        ] {
+            for s in State::ALL {
+                assert_eq!(settable_mask(v) & s.bit() != 0, may_set(v, s));
+            }
+        }
         for s in [Instantiated, InitializationMode, StepComplete] {
             assert!(may_set(&input, s));
             assert!(!may_set(&output, s));
