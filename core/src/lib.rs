@@ -14,7 +14,7 @@ pub mod estimator;
 /// `dst.copy_from_slice(src)` for the short per-channel vectors of the hot path: lengths up to
 /// 4 are copied inline (a library `memcpy` call costs more than the copy itself at m = 2).
 #[inline(always)]
-pub(crate) fn copy_words(dst: &mut [f64], src: &[f64]) {
+pub(crate) fn copy_words<T: Copy>(dst: &mut [T], src: &[T]) {
     match (dst.len(), src.len()) {
         (1, 1) => dst[0] = src[0],
         (2, 2) => dst[..2].copy_from_slice(&src[..2]),

@@ -896,9 +896,9 @@ impl Controller {
         {
             crate::copy_words(&mut cp.words[k * m..(k + 1) * m], v);
         }
-        cp.est.copy_from_slice(&self.est);
-        cp.refs.copy_from_slice(&self.refs);
-        cp.gen.copy_from_slice(&self.gen);
+        crate::copy_words(&mut cp.est, &self.est);
+        crate::copy_words(&mut cp.refs, &self.refs);
+        crate::copy_words(&mut cp.gen, &self.gen);
         cp.counters = (self.bad_count, self.samples, self.last_t);
         for (c, e) in cp.y_est.iter_mut().zip(&self.y_est) {
             e.save_checkpoint(c);
@@ -924,9 +924,9 @@ impl Controller {
         {
             crate::copy_words(v, &cp.words[k * m..(k + 1) * m]);
         }
-        self.est.copy_from_slice(&cp.est);
-        self.refs.copy_from_slice(&cp.refs);
-        self.gen.copy_from_slice(&cp.gen);
+        crate::copy_words(&mut self.est, &cp.est);
+        crate::copy_words(&mut self.refs, &cp.refs);
+        crate::copy_words(&mut self.gen, &cp.gen);
         (self.bad_count, self.samples, self.last_t) = cp.counters;
         for (c, e) in cp.y_est.iter().zip(self.y_est.iter_mut()) {
             e.rollback(c);

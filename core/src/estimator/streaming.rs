@@ -241,7 +241,14 @@ impl Estimator {
         };
         cp.slot = self.buf[next];
         crate::copy_words(&mut cp.out, &self.out);
-        cp.acc = self.moments.as_ref().map(|m| m.acc);
+        // Accumulator by accumulator: each is small enough to be copied inline.
+        match (&mut cp.acc, &self.moments) {
+            (Some(dst), Some(m)) => {
+                dst[0] = m.acc[0];
+                dst[1] = m.acc[1];
+            }
+            (dst, m) => *dst = m.as_ref().map(|m| m.acc),
+        }
     }
 
     /// Undo the one push made since `cp` was saved (no allocation). O(1) in the window.
@@ -258,8 +265,9 @@ impl Estimator {
         self.pos = cp.pos;
         self.pushed = cp.pushed;
         crate::copy_words(&mut self.out, &cp.out);
-        if let (Some(m), Some(acc)) = (self.moments.as_mut(), cp.acc) {
-            m.acc = acc;
+        if let (Some(m), Some(acc)) = (self.moments.as_mut(), &cp.acc) {
+            m.acc[0] = acc[0];
+            m.acc[1] = acc[1];
         }
     }
 

@@ -135,39 +135,52 @@ pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
     )
 }
 
-/// Input values held between sampling instants.
+/// Input values held between sampling instants: six blocks of m values (y, y_ref, dy_ref,
+/// ddy_ref, setpoint, u_applied) in one vector, so that remembering and comparing them is one
+/// pass.
 #[derive(Clone, Debug)]
 struct Inputs {
-    y: Vec<f64>,
-    y_ref: Vec<f64>,
-    dy_ref: Vec<f64>,
-    ddy_ref: Vec<f64>,
-    setpoint: Vec<f64>,
-    u_applied: Vec<f64>,
+    m: usize,
+    v: Vec<f64>,
 }
 
 impl Inputs {
-    /// The inputs in their fixed order (FMU state, change detection).
-    fn blocks(&self) -> [&Vec<f64>; 6] {
-        [
-            &self.y,
-            &self.y_ref,
-            &self.dy_ref,
-            &self.ddy_ref,
-            &self.setpoint,
-            &self.u_applied,
-        ]
+    const BLOCKS: usize = 6;
+
+    fn block(&self, k: usize) -> &[f64] {
+        &self.v[k * self.m..(k + 1) * self.m]
+    }
+    fn y(&self) -> &[f64] {
+        self.block(0)
+    }
+    fn y_ref(&self) -> &[f64] {
+        self.block(1)
+    }
+    fn dy_ref(&self) -> &[f64] {
+        self.block(2)
+    }
+    fn ddy_ref(&self) -> &[f64] {
+        self.block(3)
+    }
+    fn setpoint(&self) -> &[f64] {
+        self.block(4)
+    }
+    fn u_applied(&self) -> &[f64] {
+        self.block(5)
     }
 
-    fn blocks_mut(&mut self) -> [&mut Vec<f64>; 6] {
-        [
-            &mut self.y,
-            &mut self.y_ref,
-            &mut self.dy_ref,
-            &mut self.ddy_ref,
-            &mut self.setpoint,
-            &mut self.u_applied,
-        ]
+    /// Position in `v` of an input binding (None for anything else).
+    fn slot(&self, b: Binding) -> Option<usize> {
+        let (k, j) = match b {
+            Binding::Y(j) => (0, j),
+            Binding::YRef(j) => (1, j),
+            Binding::DyRef(j) => (2, j),
+            Binding::DdyRef(j) => (3, j),
+            Binding::Setpoint(j) => (4, j),
+            Binding::UApplied(i) => (5, i),
+            _ => return None,
+        };
+        Some(k * self.m + j)
     }
 }
 
@@ -209,14 +222,17 @@ impl ControllerFmu {
     fn build(cfg: ControllerConfig, config_text: Arc<str>, logger: Logger) -> ModelResult<Self> {
         let ctrl = Controller::new(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
         let m = cfg.m();
+        let initial_ref = || cfg.channel.iter().map(|c| c.initial_reference);
         let inputs = Inputs {
-            y: vec![0.0; m],
-            y_ref: cfg.channel.iter().map(|c| c.initial_reference).collect(),
-            dy_ref: vec![0.0; m],
-            ddy_ref: vec![0.0; m],
-            setpoint: cfg.channel.iter().map(|c| c.initial_reference).collect(),
-            u_applied: cfg.input.iter().map(|i| i.u0).collect(),
+            m,
+            v: std::iter::repeat_n(0.0, m)
+                .chain(initial_ref())
+                .chain(std::iter::repeat_n(0.0, 2 * m))
+                .chain(initial_ref())
+                .chain(cfg.input.iter().map(|i| i.u0))
+                .collect(),
         };
+        debug_assert_eq!(inputs.v.len(), Inputs::BLOCKS * m);
         let report = stability::report(&cfg);
         let r_max = report.iter().map(|r| r.r_max).collect();
         for w in report.iter().filter_map(|r| r.warning.as_deref()) {
@@ -255,7 +271,10 @@ impl ControllerFmu {
         if sp == 0.0 {
             return true;
         }
-        let k = ((t - self.start_time) / sp).round();
+        // Nearest whole number of periods; `as i64` rather than `round()`, which is a library
+        // call on the x86-64 baseline (no SSE4.1). |q| < 4.5e15 (checked by do_step).
+        let q = (t - self.start_time) / sp;
+        let k = (q + 0.5f64.copysign(q)) as i64 as f64;
         (t - (self.start_time + k * sp)).abs() <= 1e-9 * t.abs().max(1.0)
     }
 
@@ -290,12 +309,7 @@ impl ControllerFmu {
     /// Remember the inputs the sample about to be taken uses (tunables are remembered lazily,
     /// by the first change after it: see [`ControllerFmu::tune`]).
     fn record_sample_inputs(&mut self) {
-        let mut at = 0;
-        for v in self.inputs.blocks() {
-            let n = v.len();
-            self.sampled_inputs[at..at + n].copy_from_slice(v);
-            at += n;
-        }
+        self.sampled_inputs.copy_from_slice(&self.inputs.v);
         self.tuned = false;
         self.force_redo = false;
     }
@@ -335,12 +349,8 @@ impl ControllerFmu {
         }
         let differ =
             |a: &[f64], b: &[f64]| a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
-        let mut at = 0;
-        for v in self.inputs.blocks() {
-            if differ(v, &self.sampled_inputs[at..at + v.len()]) {
-                return true;
-            }
-            at += v.len();
+        if differ(&self.inputs.v, &self.sampled_inputs) {
+            return true;
         }
         if !self.tuned {
             return false;
@@ -364,20 +374,20 @@ impl ControllerFmu {
         let inp = &self.inputs;
         let reference = match self.cfg.reference {
             ReferenceSource::External => modelfree_core::controller::Reference::External {
-                y: &inp.y_ref,
-                dy: &inp.dy_ref,
-                ddy: &inp.ddy_ref,
+                y: inp.y_ref(),
+                dy: inp.dy_ref(),
+                ddy: inp.ddy_ref(),
             },
             ReferenceSource::Generator => {
-                modelfree_core::controller::Reference::Setpoint(&inp.setpoint)
+                modelfree_core::controller::Reference::Setpoint(inp.setpoint())
             }
         };
         let s = Sample {
             t,
-            y: &inp.y,
+            y: inp.y(),
             reference,
             u_applied: if self.cfg.u_applied {
-                Some(&inp.u_applied)
+                Some(inp.u_applied())
             } else {
                 None
             },
@@ -414,16 +424,10 @@ impl ControllerFmu {
     }
 
     fn set_input(&mut self, b: Binding, v: f64) {
-        let inp = &mut self.inputs;
-        let slot = match b {
-            Binding::Y(j) => &mut inp.y[j],
-            Binding::YRef(j) => &mut inp.y_ref[j],
-            Binding::DyRef(j) => &mut inp.dy_ref[j],
-            Binding::DdyRef(j) => &mut inp.ddy_ref[j],
-            Binding::Setpoint(j) => &mut inp.setpoint[j],
-            Binding::UApplied(i) => &mut inp.u_applied[i],
-            _ => return,
+        let Some(k) = self.inputs.slot(b) else {
+            return;
         };
+        let slot = &mut self.inputs.v[k];
         if slot.to_bits() != v.to_bits() {
             *slot = v;
             self.dirty = true;
@@ -502,9 +506,7 @@ impl ControllerFmu {
             (self.sampled_at.is_some() && self.pending_change(&mut Vec::new())) as u8 as f64,
             self.cfg.sample_period,
         ];
-        for v in self.inputs.blocks() {
-            w.extend_from_slice(v);
-        }
+        w.extend_from_slice(&self.inputs.v);
         w.extend(self.cfg.channel.iter().map(|c| c.estimator.window));
         self.ctrl.save_state(&mut w);
         self.checkpoint.save(&mut w);
@@ -591,12 +593,12 @@ impl Model for ControllerFmu {
         let c = &self.ctrl;
         let inp = &self.inputs;
         match b {
-            Binding::Y(j) => inp.y[j],
-            Binding::YRef(j) => inp.y_ref[j],
-            Binding::DyRef(j) => inp.dy_ref[j],
-            Binding::DdyRef(j) => inp.ddy_ref[j],
-            Binding::Setpoint(j) => inp.setpoint[j],
-            Binding::UApplied(i) => inp.u_applied[i],
+            Binding::Y(j) => inp.y()[j],
+            Binding::YRef(j) => inp.y_ref()[j],
+            Binding::DyRef(j) => inp.dy_ref()[j],
+            Binding::DdyRef(j) => inp.ddy_ref()[j],
+            Binding::Setpoint(j) => inp.setpoint()[j],
+            Binding::UApplied(i) => inp.u_applied()[i],
             Binding::UManual(i) => c.manual(i),
             Binding::U(i) => c.u()[i],
             Binding::F(j) => c.f()[j],
@@ -777,11 +779,7 @@ impl Model for ControllerFmu {
         next.time = w[2];
         next.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
         next.dirty = w[4] != 0.0;
-        let mut i = 6;
-        for v in next.inputs.blocks_mut() {
-            v.copy_from_slice(&w[i..i + m]);
-            i += m;
-        }
+        next.inputs.v.copy_from_slice(&w[6..6 + Inputs::BLOCKS * m]);
         // With no change pending the restored inputs are those of the restored sample.
         next.record_sample_inputs();
         next.force_redo = next.dirty;
