@@ -604,3 +604,37 @@ fn rollback_undoes_exactly_one_step() {
         }
     }
 }
+
+#[test]
+fn rollback_keeps_tunables_set_since() {
+    // A redone sample uses the tunables set since the checkpoint: rolling back must not undo a
+    // transition time (or gains) changed between the provisional sample and the redo.
+    let cfg = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
+    let mut c = Controller::new(&cfg).unwrap();
+    let mut cp = c.new_checkpoint();
+    let sample = |t: f64| Sample {
+        t,
+        y: &[0.1, -0.2],
+        reference: Reference::Setpoint(&[1.0, 0.5]),
+        u_applied: None,
+    };
+    c.step(&sample(0.0)).unwrap();
+    c.save_checkpoint(&mut cp);
+    c.step(&sample(0.01)).unwrap();
+    c.set_transition_time(0, 7.5).unwrap();
+    let mut g = c.gains(1);
+    g.kp = 3.25;
+    c.set_gains(1, g).unwrap();
+    c.rollback(&cp);
+    assert_eq!(c.transition_time(0), 7.5);
+    assert_eq!(c.gains(1).kp, 3.25);
+    // The generator's transition itself (set by the sample's setpoint) is undone.
+    let mut twin = Controller::new(&cfg).unwrap();
+    twin.step(&sample(0.0)).unwrap();
+    twin.set_transition_time(0, 7.5).unwrap();
+    twin.set_gains(1, g).unwrap();
+    c.step(&sample(0.01)).unwrap();
+    twin.step(&sample(0.01)).unwrap();
+    assert_eq!(c.u(), twin.u());
+    assert_eq!(c.reference(0), twin.reference(0));
+}

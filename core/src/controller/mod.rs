@@ -20,7 +20,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 use core::fmt;
 use linalg::Factored;
-use reference::Generator;
+use reference::{Generator, Transition};
 
 /// The reference for one sample.
 #[derive(Clone, Copy, Debug)]
@@ -113,7 +113,8 @@ pub struct Checkpoint {
     words: Vec<f64>,
     est: Vec<[f64; 3]>,
     refs: Vec<[f64; 3]>,
-    gen: Vec<Generator>,
+    /// The generators' transitions (not their transition times: tunables).
+    gen: Vec<Transition>,
     /// (bad_count, samples, last_t).
     counters: (u32, u64, f64),
     y_est: Vec<crate::estimator::Checkpoint>,
@@ -152,8 +153,8 @@ impl Checkpoint {
             i += 6;
         }
         for g in self.gen.iter_mut() {
-            g.restore(w.get(i..i + 11)?);
-            i += 11;
+            g.restore(w.get(i..i + Transition::WORDS)?);
+            i += Transition::WORDS;
         }
         let c = w.get(i..i + 3)?;
         self.counters = (c[0] as u32, c[1] as u64, c[2]);
@@ -870,7 +871,7 @@ impl Controller {
             words: vec![0.0; 6 * self.m],
             est: self.est.clone(),
             refs: self.refs.clone(),
-            gen: self.gen.clone(),
+            gen: self.gen.iter().map(Generator::transition).collect(),
             counters: (0, 0, 0.0),
             y_est: self.y_est.iter().map(Estimator::new_checkpoint).collect(),
             u_est: self.u_est.iter().map(Estimator::new_checkpoint).collect(),
@@ -898,7 +899,9 @@ impl Controller {
         }
         crate::copy_words(&mut cp.est, &self.est);
         crate::copy_words(&mut cp.refs, &self.refs);
-        crate::copy_words(&mut cp.gen, &self.gen);
+        for (c, g) in cp.gen.iter_mut().zip(&self.gen) {
+            *c = g.transition();
+        }
         cp.counters = (self.bad_count, self.samples, self.last_t);
         for (c, e) in cp.y_est.iter_mut().zip(&self.y_est) {
             e.save_checkpoint(c);
@@ -926,7 +929,9 @@ impl Controller {
         }
         crate::copy_words(&mut self.est, &cp.est);
         crate::copy_words(&mut self.refs, &cp.refs);
-        crate::copy_words(&mut self.gen, &cp.gen);
+        for (g, c) in self.gen.iter_mut().zip(&cp.gen) {
+            g.set_transition(c);
+        }
         (self.bad_count, self.samples, self.last_t) = cp.counters;
         for (c, e) in cp.y_est.iter().zip(self.y_est.iter_mut()) {
             e.rollback(c);

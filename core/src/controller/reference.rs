@@ -43,7 +43,50 @@ fn inverse_powers(d: f64) -> [f64; 4] {
     [1.0, 1.0 / d, 1.0 / (d * d), 1.0 / (d * d * d)]
 }
 
+/// What a sample can change in a generator: the transition under way (coefficients, start,
+/// target). The transition time is a tunable and not part of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    coef: [f64; 8],
+    t0: f64,
+    target: f64,
+}
+
+impl Transition {
+    /// Number of f64 words [`Transition::save`] writes.
+    pub const WORDS: usize = 10;
+
+    /// Append as f64 words.
+    pub fn save(&self, out: &mut alloc::vec::Vec<f64>) {
+        out.extend_from_slice(&self.coef);
+        out.extend_from_slice(&[self.t0, self.target]);
+    }
+
+    /// Restore from [`Transition::WORDS`] words written by [`Transition::save`].
+    pub fn restore(&mut self, w: &[f64]) {
+        self.coef.copy_from_slice(&w[..8]);
+        self.t0 = w[8];
+        self.target = w[9];
+    }
+}
+
 impl Generator {
+    /// The transition under way (what [`Generator::set_setpoint`] changes).
+    pub fn transition(&self) -> Transition {
+        Transition {
+            coef: self.coef,
+            t0: self.t0,
+            target: self.target,
+        }
+    }
+
+    /// Go back to a transition saved by [`Generator::transition`]; the transition time is kept.
+    pub fn set_transition(&mut self, t: &Transition) {
+        self.coef = t.coef;
+        self.t0 = t.t0;
+        self.target = t.target;
+    }
+
     /// Start at rest at `value`; transitions will take `duration` seconds.
     pub fn new(value: f64, duration: f64) -> Self {
         let mut coef = [0.0; 8];

@@ -553,6 +553,10 @@ impl Model for ControllerFmu {
         )
     }
 
+    fn set_real_cannot_fail(&self, vr: u32) -> bool {
+        self.inputs.slot(self.binding(vr)).is_some()
+    }
+
     fn setup_experiment(
         &mut self,
         start_time: f64,

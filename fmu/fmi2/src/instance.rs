@@ -158,6 +158,8 @@ struct SetRule {
     /// Bounds checked by the layer (parameters only; ±inf otherwise).
     min: f64,
     max: f64,
+    /// The model never refuses a value that passed these checks ([`Model::set_real_cannot_fail`]).
+    infallible: bool,
 }
 
 impl SetRule {
@@ -169,6 +171,8 @@ impl SetRule {
                 && model.accepts_non_finite(v.value_reference)),
             min: v.min.filter(|_| param).unwrap_or(f64::NEG_INFINITY),
             max: v.max.filter(|_| param).unwrap_or(f64::INFINITY),
+            infallible: v.scalar_type == ScalarType::Real
+                && model.set_real_cannot_fail(v.value_reference),
         }
     }
 }
@@ -578,6 +582,7 @@ impl<M: Model> Instance<M> {
         }
         // Validate everything first so that a refused call changes nothing. The precomputed
         // rule decides; a refusal takes the slow path for its message.
+        let mut infallible = true;
         for (&vr, &x) in vrs.iter().zip(values) {
             let rule = self
                 .model
@@ -590,8 +595,10 @@ impl<M: Model> Instance<M> {
                     && !(x < r.min || x > r.max)
             });
             if ok {
+                infallible &= rule.is_some_and(|r| r.infallible);
                 continue;
             }
+            infallible = false;
             let v = match self.check_set(call, ScalarType::Real, vr) {
                 Ok(v) => v,
                 Err(s) => return s,
@@ -605,6 +612,15 @@ impl<M: Model> Instance<M> {
             if let Err(s) = self.check_bounds(call, v, x) {
                 return s;
             }
+        }
+        if infallible {
+            // Plain inputs: nothing to put back (a refusal here breaks the model's promise).
+            for (&vr, &x) in vrs.iter().zip(values) {
+                if let Err(e) = self.model.set_real(vr, x) {
+                    return self.model_failed(call, e, false);
+                }
+            }
+            return Status::Ok;
         }
         // The model may still refuse a value (e.g. limits that contradict each other); then the
         // values already applied are put back, in reverse order, so that nothing changes. The

@@ -187,8 +187,17 @@ impl Logger {
         }
     }
 
-    /// Logs a message (formatted only if it will be delivered).
+    /// Logs a message (formatted only if it will be delivered). Inlined so that a disabled
+    /// trace on the hot path costs one load and a compare.
+    #[inline]
     pub fn log_fmt(&self, status: LogStatus, category: &str, args: fmt::Arguments<'_>) {
+        if status == LogStatus::Ok && self.inner.mask.load(Ordering::Relaxed) == 0 {
+            return;
+        }
+        self.log_fmt_checked(status, category, args);
+    }
+
+    fn log_fmt_checked(&self, status: LogStatus, category: &str, args: fmt::Arguments<'_>) {
         if !self.enabled(status, category) {
             return;
         }

@@ -135,6 +135,14 @@ pub trait Model: Sized + Send + 'static {
         false
     }
 
+    /// Whether `set_real` of this variable always succeeds once the layer's checks (state,
+    /// finiteness, bounds) have passed, as for plain inputs. A batch of such variables is then
+    /// applied without first reading the old values to put back (default: no). A property of
+    /// the variable: the layer asks once per variable, when the instance is created.
+    fn set_real_cannot_fail(&self, _vr: u32) -> bool {
+        false
+    }
+
     fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
         Err(ModelError::Error(format!("no Integer variable {vr}")))
     }

@@ -270,6 +270,10 @@ impl Model for PassThrough {
         }
     }
 
+    fn set_real_cannot_fail(&self, vr: u32) -> bool {
+        matches!(vr, vr::Y | vr::GAIN | vr::BIAS)
+    }
+
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
         match vr {
             vr::Y => self.v.y = value,

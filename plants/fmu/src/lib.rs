@@ -181,6 +181,10 @@ impl Model for PlantFmu {
         self.param(vr).unwrap_or(f64::NAN)
     }
 
+    fn set_real_cannot_fail(&self, vr: u32) -> bool {
+        (VR_U..VR_U + 2).contains(&vr)
+    }
+
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
         if (VR_U..VR_U + 2).contains(&vr) {
             self.u[(vr - VR_U) as usize] = value;
