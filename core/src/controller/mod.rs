@@ -681,17 +681,18 @@ impl Controller {
                 }
             }
         }
-        // F_j = [y^(n)]_e - Σ_i α_ji u_i (held, or smoothed) - β_j.
+        // F_j = [y^(n)]_e - Σ_i α_ji u_i (held, or smoothed) - β_j. The loops below run over
+        // slices cut to exactly m first, so that the compiler can drop the per-element checks.
         {
             let (alpha, u_last) = (&self.alpha[..m * m], &self.u_last[..m]);
+            let (f, est, gains, order) = (
+                &mut self.f[..m],
+                &self.est[..m],
+                &self.gains[..m],
+                &self.order[..m],
+            );
             let smoothed = !self.u_est.is_empty();
-            for (j, ((f, est), (g, &n))) in self
-                .f
-                .iter_mut()
-                .zip(&self.est)
-                .zip(self.gains.iter().zip(&self.order))
-                .enumerate()
-            {
+            for j in 0..m {
                 let row = &alpha[j * m..j * m + m];
                 let mut au = 0.0;
                 for i in 0..m {
@@ -702,7 +703,7 @@ impl Controller {
                     };
                     au += row[i] * ui;
                 }
-                *f = est[n] - au - g.beta;
+                f[j] = est[j][order[j]] - au - gains[j].beta;
             }
         }
         self.samples += 1;
@@ -710,28 +711,27 @@ impl Controller {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
         }
-        let raw = self.cfg.error_from == ErrorFrom::Raw;
-        for (j, ((e, de), (r, est))) in self
-            .e
-            .iter_mut()
-            .zip(&mut self.de)
-            .zip(self.refs.iter().zip(&self.est))
-            .enumerate()
-        {
-            let measured = if raw { s.y[j] } else { est[0] };
-            *e = r[0] - measured;
-            *de = r[1] - est[1];
-        }
         let classical = self.mode == Mode::ClassicalPid;
-        // The integrators advance into `integ_try` (swapped in below), so that conditional
-        // integration can go back to the old value without keeping a copy.
-        for ((next, &now), (g, &e)) in self
-            .integ_try
-            .iter_mut()
-            .zip(&self.integ)
-            .zip(self.gains.iter().zip(&self.e))
         {
-            *next = now + g.ki * e * self.ts;
+            let raw = self.cfg.error_from == ErrorFrom::Raw;
+            let (e, de, refs, est, y) = (
+                &mut self.e[..m],
+                &mut self.de[..m],
+                &self.refs[..m],
+                &self.est[..m],
+                &s.y[..m],
+            );
+            for j in 0..m {
+                let measured = if raw { y[j] } else { est[j][0] };
+                e[j] = refs[j][0] - measured;
+                de[j] = refs[j][1] - est[j][1];
+            }
+            // The integrators advance into `integ_try` (swapped in below), so that conditional
+            // integration can go back to the old value without keeping a copy.
+            let (next, now, gains) = (&mut self.integ_try[..m], &self.integ[..m], &self.gains[..m]);
+            for j in 0..m {
+                next[j] = now[j] + gains[j].ki * e[j] * self.ts;
+            }
         }
         core::mem::swap(&mut self.integ, &mut self.integ_try);
         let clamped = self.compute_u(classical, dt);
@@ -784,19 +784,27 @@ impl Controller {
     /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
     /// Returns whether a limit or the rate changed some u_i (u ≠ u_unc).
     fn compute_u(&mut self, classical: bool, dt: f64) -> bool {
-        for (v, (((g, &n), (&e, &de)), ((&integ, r), &f))) in self.v.iter_mut().zip(
-            self.gains
-                .iter()
-                .zip(&self.order)
-                .zip(self.e.iter().zip(&self.de))
-                .zip(self.integ.iter().zip(&self.refs).zip(&self.f)),
-        ) {
-            let pid = g.kp * e + integ + g.kd * de;
-            *v = if classical {
-                pid
-            } else {
-                r[n] - f - g.beta + pid
-            };
+        let m = self.m;
+        {
+            let (v, gains, order, e, de, integ, refs, f) = (
+                &mut self.v[..m],
+                &self.gains[..m],
+                &self.order[..m],
+                &self.e[..m],
+                &self.de[..m],
+                &self.integ[..m],
+                &self.refs[..m],
+                &self.f[..m],
+            );
+            for j in 0..m {
+                let g = gains[j];
+                let pid = g.kp * e[j] + integ[j] + g.kd * de[j];
+                v[j] = if classical {
+                    pid
+                } else {
+                    refs[j][order[j]] - f[j] - g.beta + pid
+                };
+            }
         }
         if self.mode == Mode::Manual {
             crate::copy_words(&mut self.u_unc, &self.manual);
@@ -804,27 +812,29 @@ impl Controller {
             self.factored.solve(&self.v, &mut self.u_unc);
         }
         let mut clamped = false;
-        for ((u_out, &u_unc), (l, &u_last)) in self
-            .u
-            .iter_mut()
-            .zip(&self.u_unc)
-            .zip(self.limits.iter().zip(&self.u_last))
-        {
-            let mut u = u_unc;
-            if !u.is_finite() {
-                u = u_last;
+        let (u, u_unc, limits, u_last) = (
+            &mut self.u[..m],
+            &self.u_unc[..m],
+            &self.limits[..m],
+            &self.u_last[..m],
+        );
+        for i in 0..m {
+            let l = limits[i];
+            let mut x = u_unc[i];
+            if !x.is_finite() {
+                x = u_last[i];
             }
             // max/min rather than clamp: they cannot panic, whatever the limits hold. An
             // infinite rate_max gives an infinite (or, with dt = 0, NaN) step: no rate limit.
             if l.rate_max.is_finite() {
                 let step = l.rate_max * dt;
                 if step.is_finite() && step >= 0.0 {
-                    u = u.max(u_last - step).min(u_last + step);
+                    x = x.max(u_last[i] - step).min(u_last[i] + step);
                 }
             }
-            let u = u.max(l.u_min).min(l.u_max);
-            clamped |= u != u_unc;
-            *u_out = u;
+            let x = x.max(l.u_min).min(l.u_max);
+            clamped |= x != u_unc[i];
+            u[i] = x;
         }
         clamped
     }

@@ -401,19 +401,26 @@ struct Moments {
     /// Number of moments (polynomial degree + 1).
     k: usize,
     len: usize,
-    /// coef[order][k]: taps of that order = Σ_k coef x^k (+ sparse end corrections).
-    coef: Vec<[f64; K_MAX]>,
-    /// ends[order] = residual taps (newest, oldest) not captured by the polynomial (e.g. the
-    /// moment correction's or the trapezoidal rule's end taps); interior taps have none.
-    ends: Vec<[f64; 2]>,
+    /// One row per derivative order: how its estimate is read from the moments.
+    orders: Vec<OrderRow>,
     /// shift[k][r] = C(k, r) δ^{k-r}, δ = 1/h: (x + δ)^k = Σ_r shift[k][r] x^r.
     shift: [[f64; K_MAX]; K_MAX],
     /// x_0^k (newest) and x_{L-1}^k (oldest).
     x_new: [f64; K_MAX],
     x_old: [f64; K_MAX],
     acc: [Accumulator; 2],
-    /// Σ_j p_o(x_j): sum of each order's polynomial taps, to add the offset back.
-    poly_sum: Vec<f64>,
+}
+
+/// The taps of one derivative order in the moment representation.
+#[derive(Clone, Copy, Debug)]
+struct OrderRow {
+    /// Taps = Σ_k coef[k] x^k on the interior (+ `ends`).
+    coef: [f64; K_MAX],
+    /// Σ_j p(x_j): sum of the polynomial taps, to add the accumulator's offset back.
+    sum: f64,
+    /// Residual taps (newest, oldest) not captured by the polynomial (e.g. the moment
+    /// correction's or the trapezoidal rule's end taps); interior taps have none.
+    ends: [f64; 2],
 }
 
 /// Why taps cannot be evaluated by sliding moments.
@@ -448,14 +455,16 @@ impl Moments {
         if len < 2 * k + 8 {
             return Err(FitFail::TooShort(2 * k + 8));
         }
-        let mut ends = Vec::with_capacity(coefs.len());
-        let mut coef = Vec::with_capacity(coefs.len());
+        let mut orders = Vec::with_capacity(coefs.len());
         for (t, c) in taps.iter().zip(coefs.iter_mut()) {
             c.resize(k, 0.0);
-            ends.push([0, len - 1].map(|j| t.taps()[j] - horner(c, Self::x(len, j))));
-            let mut row = [0.0; K_MAX];
-            row[..k].copy_from_slice(c);
-            coef.push(row);
+            let mut coef = [0.0; K_MAX];
+            coef[..k].copy_from_slice(c);
+            orders.push(OrderRow {
+                coef,
+                sum: (0..len).map(|j| horner(c, Self::x(len, j))).sum(),
+                ends: [0, len - 1].map(|j| t.taps()[j] - horner(c, Self::x(len, j))),
+            });
         }
         let delta = 1.0 / ((len as f64 - 1.0) / 2.0).max(1.0);
         let mut shift = [[0.0; K_MAX]; K_MAX];
@@ -471,10 +480,6 @@ impl Moments {
             }
             v
         };
-        let poly_sum = coefs
-            .iter()
-            .map(|c| (0..len).map(|j| horner(c, Self::x(len, j))).sum())
-            .collect();
         let acc = Accumulator {
             m: [0.0; K_MAX],
             age: 0,
@@ -483,19 +488,17 @@ impl Moments {
         Ok(Moments {
             k,
             len,
-            coef,
-            ends,
+            orders,
             shift,
             x_new: powers(Self::x(len, 0)),
             x_old: powers(Self::x(len, len - 1)),
             acc: [acc, acc],
-            poly_sum,
         })
     }
 
     /// Multiply-adds per sample, to decide whether the engine pays.
     fn cost(&self) -> usize {
-        2 * self.k * (self.k + 1) / 2 + self.coef.len() * (self.k + 2)
+        2 * self.k * (self.k + 1) / 2 + self.orders.len() * (self.k + 2)
     }
 
     /// Start on a full window (the pre-filled buffer): accumulator 0 computed exactly,
@@ -544,26 +547,40 @@ impl Moments {
             if a.age == 0 {
                 a.offset = y_new;
             }
-            let (new, old) = (y_new - a.offset, y_oldest - a.offset);
-            let m = &mut a.m[..K];
-            // The oldest sample leaves first (once the window is full), then every age grows by
-            // one (binomial shift, from the highest power down so that it can be done in place:
-            // moment p only reads the lower ones), then the new sample enters at age 0.
-            if a.age >= len {
-                for r in 0..K {
-                    m[r] -= self.x_old[r] * old;
-                }
-            }
-            for p in (0..K).rev() {
-                let row = &self.shift[p];
-                let mut s = self.x_new[p] * new;
-                for r in 0..=p {
-                    s += row[r] * m[r];
-                }
-                m[p] = s;
-            }
-            a.age += 1;
         }
+        let [a0, a1] = &mut self.acc;
+        let (new0, old0) = (y_new - a0.offset, y_oldest - a0.offset);
+        let (new1, old1) = (y_new - a1.offset, y_oldest - a1.offset);
+        let (full0, full1) = (a0.age >= len, a1.age >= len);
+        let (m0, m1) = (&mut a0.m[..K], &mut a1.m[..K]);
+        // The oldest sample leaves first (once the window is full), then every age grows by
+        // one (binomial shift, from the highest power down so that it can be done in place:
+        // moment p only reads the lower ones), then the new sample enters at age 0. Both
+        // accumulators in one pass: the shift coefficients are loaded once, and the two
+        // independent chains overlap; each accumulator's arithmetic is unchanged.
+        if full0 {
+            for r in 0..K {
+                m0[r] -= self.x_old[r] * old0;
+            }
+        }
+        if full1 {
+            for r in 0..K {
+                m1[r] -= self.x_old[r] * old1;
+            }
+        }
+        for p in (0..K).rev() {
+            let row = &self.shift[p];
+            let mut s0 = self.x_new[p] * new0;
+            let mut s1 = self.x_new[p] * new1;
+            for r in 0..=p {
+                s0 += row[r] * m0[r];
+                s1 += row[r] * m1[r];
+            }
+            m0[p] = s0;
+            m1[p] = s1;
+        }
+        a0.age += 1;
+        a1.age += 1;
     }
 
     fn evaluate(&self, window: &[f64], out: &mut [f64]) {
@@ -588,19 +605,14 @@ impl Moments {
             &self.acc[1]
         };
         let (newest, oldest) = (window[0], window[self.len - 1]);
-        for (((o, c), sum), end) in out
-            .iter_mut()
-            .zip(&self.coef)
-            .zip(&self.poly_sum)
-            .zip(&self.ends)
-        {
-            let poly = c[..K]
+        for (o, row) in out.iter_mut().zip(&self.orders) {
+            let poly = row.coef[..K]
                 .iter()
                 .zip(&a.m[..K])
                 .map(|(c, m)| c * m)
                 .sum::<f64>()
-                + a.offset * sum;
-            *o = poly + end[0] * newest + end[1] * oldest;
+                + a.offset * row.sum;
+            *o = poly + row.ends[0] * newest + row.ends[1] * oldest;
         }
     }
 }

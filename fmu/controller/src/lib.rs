@@ -731,7 +731,11 @@ impl Model for ControllerFmu {
         self.ensure_sample().map_err(ModelError::Error)?;
         let end = current_time + step;
         if sp > 0.0 {
-            let mut k = ((current_time - self.start_time) / sp).floor() + 1.0;
+            // floor() is a library call on the x86-64 baseline; |q| < 4.5e15 (checked above),
+            // so the truncation through i64 is exact.
+            let q = (current_time - self.start_time) / sp;
+            let t = q as i64 as f64;
+            let mut k = if t > q { t - 1.0 } else { t } + 1.0;
             for _ in 0..(MAX_SAMPLES_PER_STEP as usize + 2) {
                 let tk = self.start_time + k * sp;
                 if tk >= end - 1e-9 * end.abs().max(1.0) {
