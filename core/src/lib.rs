@@ -23,3 +23,14 @@ pub(crate) fn copy_words<T: Copy>(dst: &mut [T], src: &[T]) {
         _ => dst.copy_from_slice(src),
     }
 }
+
+/// `dst[..m].copy_from_slice(&src[..m])`, with m = M known at compile time when M > 0 (then
+/// copied inline), or m given at run time when M = 0.
+#[inline(always)]
+pub(crate) fn copy_m<T: Copy, const M: usize>(dst: &mut [T], src: &[T], m: usize) {
+    if M > 0 {
+        dst[..M].copy_from_slice(&src[..M]);
+    } else {
+        dst[..m].copy_from_slice(&src[..m]);
+    }
+}

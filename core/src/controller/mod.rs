@@ -594,7 +594,20 @@ impl Controller {
 
     /// Process one sample; returns whether it was normal or held. On error nothing changes.
     pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
-        let m = self.m;
+        // One body, compiled for each small m (loops over channels then have a constant trip
+        // count and unroll) and once for any m (M = 0).
+        match self.m {
+            1 => self.step_m::<1>(s),
+            2 => self.step_m::<2>(s),
+            3 => self.step_m::<3>(s),
+            4 => self.step_m::<4>(s),
+            _ => self.step_m::<0>(s),
+        }
+    }
+
+    /// [`Controller::step`] for m = M (M > 0), or for m = self.m (M = 0).
+    fn step_m<const M: usize>(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
+        let m = if M == 0 { self.m } else { M };
         Self::check_len("y", s.y, m)?;
         match s.reference {
             Reference::External { y, dy, ddy } => {
@@ -635,7 +648,7 @@ impl Controller {
             self.bad_count += 1;
         } else {
             self.bad_count = 0;
-            crate::copy_words(&mut self.last_good_y, s.y);
+            crate::copy_m::<_, M>(&mut self.last_good_y, s.y, m);
         }
         let dt = if self.last_t.is_finite() {
             (s.t - self.last_t).max(0.0)
@@ -645,9 +658,9 @@ impl Controller {
         self.last_t = s.t;
         // What the plant received over the last interval.
         if let Some(ua) = s.u_applied {
-            crate::copy_words(&mut self.u_last, ua);
+            crate::copy_m::<_, M>(&mut self.u_last, ua, m);
         } else {
-            crate::copy_words(&mut self.u_last, &self.u);
+            crate::copy_m::<_, M>(&mut self.u_last, &self.u, m);
         }
         // Estimation: a bad sample is replaced by the last good one so the time base stays uniform.
         let first_bad = self.samples == 0 && bad;
@@ -734,7 +747,7 @@ impl Controller {
             }
         }
         core::mem::swap(&mut self.integ, &mut self.integ_try);
-        let clamped = self.compute_u(classical, dt);
+        let clamped = self.compute_u::<M>(classical, dt);
         if self.mode != Mode::Manual {
             match self.cfg.anti_windup {
                 AntiWindup::None => {}
@@ -755,7 +768,7 @@ impl Controller {
                         }
                     }
                     if frozen {
-                        self.compute_u(classical, dt);
+                        self.compute_u::<M>(classical, dt);
                     }
                 }
                 AntiWindup::BackCalculation => {
@@ -783,8 +796,8 @@ impl Controller {
 
     /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
     /// Returns whether a limit or the rate changed some u_i (u ≠ u_unc).
-    fn compute_u(&mut self, classical: bool, dt: f64) -> bool {
-        let m = self.m;
+    fn compute_u<const M: usize>(&mut self, classical: bool, dt: f64) -> bool {
+        let m = if M == 0 { self.m } else { M };
         {
             let (v, gains, order, e, de, integ, refs, f) = (
                 &mut self.v[..m],
@@ -893,7 +906,18 @@ impl Controller {
     /// (gains, α, limits, mode, manual values) are not part of it: a redone sample uses the
     /// values set since.
     pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
-        let m = self.m;
+        match self.m {
+            1 => self.save_checkpoint_m::<1>(cp),
+            2 => self.save_checkpoint_m::<2>(cp),
+            3 => self.save_checkpoint_m::<3>(cp),
+            4 => self.save_checkpoint_m::<4>(cp),
+            _ => self.save_checkpoint_m::<0>(cp),
+        }
+    }
+
+    /// [`Controller::save_checkpoint`] for m = M (M > 0), or for m = self.m (M = 0).
+    fn save_checkpoint_m<const M: usize>(&self, cp: &mut Checkpoint) {
+        let m = if M == 0 { self.m } else { M };
         for (k, v) in [
             &self.integ,
             &self.u,
@@ -905,15 +929,15 @@ impl Controller {
         .iter()
         .enumerate()
         {
-            crate::copy_words(&mut cp.words[k * m..(k + 1) * m], v);
+            crate::copy_m::<_, M>(&mut cp.words[k * m..(k + 1) * m], v, m);
         }
-        crate::copy_words(&mut cp.est, &self.est);
-        crate::copy_words(&mut cp.refs, &self.refs);
-        for (c, g) in cp.gen.iter_mut().zip(&self.gen) {
+        crate::copy_m::<_, M>(&mut cp.est, &self.est, m);
+        crate::copy_m::<_, M>(&mut cp.refs, &self.refs, m);
+        for (c, g) in cp.gen[..m].iter_mut().zip(&self.gen[..m]) {
             *c = g.transition();
         }
         cp.counters = (self.bad_count, self.samples, self.last_t);
-        for (c, e) in cp.y_est.iter_mut().zip(&self.y_est) {
+        for (c, e) in cp.y_est[..m].iter_mut().zip(&self.y_est[..m]) {
             e.save_checkpoint(c);
         }
         for (c, e) in cp.u_est.iter_mut().zip(&self.u_est) {
@@ -923,7 +947,18 @@ impl Controller {
 
     /// Undo the one [`Controller::step`] made since `cp` was saved (no allocation).
     pub fn rollback(&mut self, cp: &Checkpoint) {
-        let m = self.m;
+        match self.m {
+            1 => self.rollback_m::<1>(cp),
+            2 => self.rollback_m::<2>(cp),
+            3 => self.rollback_m::<3>(cp),
+            4 => self.rollback_m::<4>(cp),
+            _ => self.rollback_m::<0>(cp),
+        }
+    }
+
+    /// [`Controller::rollback`] for m = M (M > 0), or for m = self.m (M = 0).
+    fn rollback_m<const M: usize>(&mut self, cp: &Checkpoint) {
+        let m = if M == 0 { self.m } else { M };
         for (k, v) in [
             &mut self.integ,
             &mut self.u,
@@ -935,15 +970,15 @@ impl Controller {
         .into_iter()
         .enumerate()
         {
-            crate::copy_words(v, &cp.words[k * m..(k + 1) * m]);
+            crate::copy_m::<_, M>(v, &cp.words[k * m..(k + 1) * m], m);
         }
-        crate::copy_words(&mut self.est, &cp.est);
-        crate::copy_words(&mut self.refs, &cp.refs);
-        for (g, c) in self.gen.iter_mut().zip(&cp.gen) {
+        crate::copy_m::<_, M>(&mut self.est, &cp.est, m);
+        crate::copy_m::<_, M>(&mut self.refs, &cp.refs, m);
+        for (g, c) in self.gen[..m].iter_mut().zip(&cp.gen[..m]) {
             g.set_transition(c);
         }
         (self.bad_count, self.samples, self.last_t) = cp.counters;
-        for (c, e) in cp.y_est.iter().zip(self.y_est.iter_mut()) {
+        for (c, e) in cp.y_est[..m].iter().zip(self.y_est[..m].iter_mut()) {
             e.rollback(c);
         }
         for (c, e) in cp.u_est.iter().zip(self.u_est.iter_mut()) {
@@ -1076,5 +1111,57 @@ impl Controller {
             self.update_inverse();
         }
         Some(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The body compiled for a fixed m gives, to the bit, what the one for any m gives (both
+    /// shipped examples, saturating limits and bad samples included).
+    #[test]
+    fn fixed_m_bodies_match_the_general_one() {
+        for name in ["linear2x2", "three_tanks"] {
+            let text = std::fs::read_to_string(alloc::format!(
+                "{}/../examples/{name}.toml",
+                env!("CARGO_MANIFEST_DIR")
+            ))
+            .unwrap();
+            let cfg = ControllerConfig::from_toml(&text).unwrap();
+            let (mut a, mut b) = (
+                Controller::new(&cfg).unwrap(),
+                Controller::new(&cfg).unwrap(),
+            );
+            let m = a.m();
+            assert_eq!(m, 2);
+            for k in 0..2000u32 {
+                let t = f64::from(k) * cfg.design_period();
+                let y: Vec<f64> = (0..m)
+                    .map(|j| match k % 211 {
+                        17 => f64::NAN,
+                        _ => 0.3 * libm::sin(0.01 * f64::from(k) + j as f64),
+                    })
+                    .collect();
+                let sp: Vec<f64> = (0..m)
+                    .map(|j| f64::from((k / 500) % 2) * (j + 1) as f64)
+                    .collect();
+                let s = Sample {
+                    t,
+                    y: &y,
+                    reference: Reference::Setpoint(&sp),
+                    u_applied: None,
+                };
+                let ra = a.step_m::<2>(&s);
+                let rb = b.step_m::<0>(&s);
+                assert_eq!(ra, rb);
+                let bits = |c: &Controller| -> Vec<u64> {
+                    let mut w = Vec::new();
+                    c.save_state(&mut w);
+                    w.iter().map(|v| v.to_bits()).collect()
+                };
+                assert_eq!(bits(&a), bits(&b), "{name} k={k}");
+            }
+        }
     }
 }
