@@ -6,8 +6,9 @@
 //! * `c_api/{set-step-get,set-get-step}-{steady,moving}/{taps}`: the same controller packaged as an
 //!   FMU, through the C API from a libloading host: fmi2SetReal(y[1], y[2], setpoint[1],
 //!   setpoint[2]), fmi2DoStep and fmi2GetReal(u[1], u[2]), in the two orders a master uses;
-//! * `c_api/passthrough-{set-step-get,set-get-step}/{1in1out,4in2out}`: the same harness on the
-//!   pass-through FMU (the API floor), measured in the same run;
+//! * `c_api/passthrough{,_c}-{set-step-get,set-get-step}/{1in1out,4in2out}`: the same harness on
+//!   the pass-through FMUs (the API floor), in Rust on the same generic FMI layer as the
+//!   controller, and in C (benches/c/passthrough.c), measured in the same run;
 //! * `parts/*`: pieces of the cycle (a full state copy, the FMU's checkpoint, one estimator
 //!   push, the reference generator) beside prototypes of the recommended changes (benches/src/proto.rs);
 //! * `fma/*`: the machine's floating-point rate (register-only FMA/mul+add loops), a dot
@@ -117,37 +118,42 @@ fn c_api(c: &mut Criterion) {
     let inputs = Inputs::new();
     let mut g = c.benchmark_group("c_api");
     // The API floor first, then the controller, all in this one run.
-    let pt = Fmu::load(&dir.join("passthrough.fmu")).expect("passthrough.fmu (run bench-prepare)");
-    for pattern in Pattern::ALL {
-        for (label, vr_in, vr_out) in [
-            ("1in1out", vec!["y"], vec!["u"]),
-            ("4in2out", vec!["y", "gain", "y", "gain"], vec!["u", "u"]),
-        ] {
-            let inst = pt.instance("floor", &[]).expect("instantiate passthrough");
-            let n_in = vr_in.len();
-            let mut cy = Cycle {
-                inst,
-                vr_in: pt.vrs(&vr_in),
-                vr_out: pt.vrs(&vr_out),
-                values: vec![0.0; n_in],
-                out: vec![0.0; vr_out.len()],
-                k: 0,
-            };
-            g.bench_function(
-                BenchmarkId::new(format!("passthrough-{}", pattern.name()), label),
-                |b| {
-                    b.iter(|| {
-                        let y = inputs.y(cy.k);
-                        cy.values[0] = y[0];
-                        if n_in == 4 {
-                            cy.values[1] = 1.0;
-                            cy.values[2] = y[1];
-                            cy.values[3] = 1.0;
-                        }
-                        cy.run(pattern)
-                    })
-                },
-            );
+    let rust_floor =
+        Fmu::load(&dir.join("passthrough.fmu")).expect("passthrough.fmu (run bench-prepare)");
+    let c_floor =
+        Fmu::load_dir(&dir.join("passthrough_c")).expect("passthrough_c (run bench-prepare)");
+    for (floor, pt) in [("passthrough", &rust_floor), ("passthrough_c", &c_floor)] {
+        for pattern in Pattern::ALL {
+            for (label, vr_in, vr_out) in [
+                ("1in1out", vec!["y"], vec!["u"]),
+                ("4in2out", vec!["y", "gain", "y", "gain"], vec!["u", "u"]),
+            ] {
+                let inst = pt.instance("floor", &[]).expect("instantiate passthrough");
+                let n_in = vr_in.len();
+                let mut cy = Cycle {
+                    inst,
+                    vr_in: pt.vrs(&vr_in),
+                    vr_out: pt.vrs(&vr_out),
+                    values: vec![0.0; n_in],
+                    out: vec![0.0; vr_out.len()],
+                    k: 0,
+                };
+                g.bench_function(
+                    BenchmarkId::new(format!("{floor}-{}", pattern.name()), label),
+                    |b| {
+                        b.iter(|| {
+                            let y = inputs.y(cy.k);
+                            cy.values[0] = y[0];
+                            if n_in == 4 {
+                                cy.values[1] = 1.0;
+                                cy.values[2] = y[1];
+                                cy.values[3] = 1.0;
+                            }
+                            cy.run(pattern)
+                        })
+                    },
+                );
+            }
         }
     }
     for taps in TAPS {

@@ -5,6 +5,7 @@
 //!   sequence every benchmark feeds (the same in Rust, through the C API and in numpy);
 //! * [`host`]: a minimal FMI 2.0 co-simulation host on `libloading` (extract, load, instantiate,
 //!   set/step/get) used by the C-API and closed-loop benchmarks;
+//! * [`cfmu`]: the pass-through FMU written in C (the FMI floor of a C implementation);
 //! * [`fmuzip`]: the few lines of ZIP reading that extracting an FMU needs;
 //! * [`counting`]: a counting global allocator (allocation test, instance memory);
 //! * [`inproc`]: the controller FMU linked as an rlib, its `fmi2*` functions called in-process;
@@ -12,6 +13,7 @@
 //! * [`proto`]: prototypes of the recommended core changes, benchmarked beside the current code;
 //! * [`results`]: reading criterion's estimates and the JSON files the report is made of.
 
+pub mod cfmu;
 pub mod counting;
 pub mod flops;
 pub mod fmuzip;

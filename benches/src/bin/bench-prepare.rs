@@ -2,7 +2,8 @@
 //! `controller_taps{10,100,1000}.fmu` from temporary configurations (the paper's
 //! examples/linear2x2.toml with both windows at taps × Ts) with `target/release/modelfree
 //! package`, and copies of target/fmus/{passthrough,linear2x2,controller_linear2x2}.fmu
-//! (built by scripts/build-fmus and the pass-through packager).
+//! (built by scripts/build-fmus and the pass-through packager), and the C pass-through FMU
+//! (benches/c, unpacked in `passthrough_c/`).
 //!
 //! Usage: bench-prepare   (run from anywhere; needs target/release/modelfree)
 
@@ -67,4 +68,6 @@ fn main() {
         });
         println!("{}", out.join(name).display());
     }
+    let c = modelfree_bench::cfmu::build_c_passthrough(&out).expect("the C pass-through FMU");
+    println!("{}", c.display());
 }
