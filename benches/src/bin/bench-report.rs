@@ -69,8 +69,13 @@ impl Data {
     fn capi(&self, pattern: &str, regime: &str, taps: usize) -> f64 {
         self.best(&format!("c_api/{pattern}-{regime}/{taps}"))
     }
+    /// The Rust pass-through (same FMI layer as the controller).
     fn floor(&self, pattern: &str, label: &str) -> f64 {
         self.best(&format!("c_api/passthrough-{pattern}/{label}"))
+    }
+    /// The pass-through written in C (benches/c/passthrough.c).
+    fn floor_c(&self, pattern: &str, label: &str) -> f64 {
+        self.best(&format!("c_api/passthrough_c-{pattern}/{label}"))
     }
     /// "best (median)" of a criterion benchmark.
     fn both(&self, id: &str) -> String {
@@ -205,6 +210,7 @@ fn targets(o: &mut String, d: &Data) {
     let r_core_m = pym / d.core("moving", 100);
     let r_capi = pys / sgs;
     let r_capi_m = pym / sgs_m;
+    let (r_capi2, r_capi2_m) = (pys / ssg, pym / ssg_m);
     let cl = d.json("closed_loop_rust.json");
     let sps = f(&cl["steps_per_s_best"]);
     let mem = d.json("memory.json");
@@ -223,18 +229,32 @@ fn targets(o: &mut String, d: &Data) {
         ns(sgs), ns(sgs_m), ns(ssg), ns(ssg_m),
         yes(ok(sgs)), yes(ok(sgs_m)), yes(ok(ssg)), yes(ok(ssg_m))
     );
+    let (c_ssg, c_sgs) = (
+        d.floor_c("set-step-get", "1in1out"),
+        d.floor_c("set-get-step", "1in1out"),
+    );
+    let (f4_ssg, f4_sgs) = (
+        d.floor("set-step-get", "4in2out"),
+        d.floor("set-get-step", "4in2out"),
+    );
+    let within = |a: f64, b: f64| a <= TARGET_FLOOR_RATIO && b <= TARGET_FLOOR_RATIO;
     let _ = writeln!(
         o,
-        "| ≤ 3 × the pass-through cycle of the same harness, same run | pass-through {} (set → get → doStep), {} (set → doStep → get); controller / pass-through at 100 taps: {:.1} and {:.1} at rest, {:.1} and {:.1} moving | {} |",
-        ns(f_sgs), ns(f_ssg), sgs / f_sgs, ssg / f_ssg, sgs_m / f_sgs, ssg_m / f_ssg,
-        yes(sgs / f_sgs <= TARGET_FLOOR_RATIO && ssg / f_ssg <= TARGET_FLOOR_RATIO)
+        "| ≤ 3 × the pass-through cycle of the same harness, same run | at 100 taps, reference at rest, set → get → doStep / set → doStep → get: against the Rust pass-through 1in1out ({} / {}) {:.1} × / {:.1} ×; against the C pass-through 1in1out ({} / {}) {:.1} × / {:.1} ×; against the Rust pass-through moving the same 4 values in and 2 out ({} / {}) {:.1} × / {:.1} × | Rust 1in1out {}, C 1in1out {}, Rust 4in2out {} |",
+        ns(f_sgs), ns(f_ssg), sgs / f_sgs, ssg / f_ssg,
+        ns(c_sgs), ns(c_ssg), sgs / c_sgs, ssg / c_ssg,
+        ns(f4_sgs), ns(f4_ssg), sgs / f4_sgs, ssg / f4_ssg,
+        yes(within(sgs / f_sgs, ssg / f_ssg)),
+        yes(within(sgs / c_sgs, ssg / c_ssg)),
+        yes(within(sgs / f4_sgs, ssg / f4_ssg))
     );
     let _ = writeln!(
         o,
-        "| ≥ 100 × faster than the numpy version (the same computation, in-process) | numpy {} per cycle at 100 taps at rest, {} moving: the Rust `Controller::step` is {:.0} × and {:.0} × faster; through the C API (set → get → doStep) {:.0} × and {:.0} × | core {}; through the C API {} |",
-        ns(pys), ns(pym), r_core, r_core_m, r_capi, r_capi_m,
+        "| ≥ 100 × faster than the numpy version (the same computation, in-process) | numpy {} per cycle at 100 taps at rest, {} moving: the Rust `Controller::step` is {:.0} × and {:.0} × faster; through the C API, set → get → doStep (one sample per cycle, like numpy's) {:.0} × and {:.0} ×, set → doStep → get (two samples per cycle) {:.0} × and {:.0} × | core {}; C API one sample per cycle {}, two samples {} |",
+        ns(pys), ns(pym), r_core, r_core_m, r_capi, r_capi_m, r_capi2, r_capi2_m,
         yes(r_core >= TARGET_NUMPY_RATIO && r_core_m >= TARGET_NUMPY_RATIO),
-        yes(r_capi >= TARGET_NUMPY_RATIO && r_capi_m >= TARGET_NUMPY_RATIO)
+        yes(r_capi >= TARGET_NUMPY_RATIO && r_capi_m >= TARGET_NUMPY_RATIO),
+        yes(r_capi2 >= TARGET_NUMPY_RATIO && r_capi2_m >= TARGET_NUMPY_RATIO)
     );
     let _ = writeln!(
         o,
@@ -304,18 +324,20 @@ fn capi_table(o: &mut String, d: &Data) {
     let _ = writeln!(o, "A small libloading host (benches/src/host.rs) extracts each FMU, loads `binaries/linux64/<id>.so`, calls fmi2Instantiate with `file:///…/resources`, setup / enter / exit initialisation, then per cycle fmi2SetReal(y[1], y[2], setpoint[1], setpoint[2]), fmi2DoStep(t, 0.01) and fmi2GetReal(u[1], u[2]) through function pointers. Controller FMUs for each window are packaged with `target/release/modelfree package` from temporary configurations (bench-prepare). Two call orders:\n");
     let _ = writeln!(o, "* **set → doStep → get** (the order in the issue): u read after the step is the sample at the step's end, taken with the inputs held; when the next inputs arrive the FMU undoes that sample and takes it again (its documented direct-feedthrough semantics), so every cycle computes **two** samples;");
     let _ = writeln!(o, "* **set → get → doStep** (direct feedthrough, the order of python/modelfree_py/closed_loop.py and of the closed-loop benchmark): one sample per cycle.\n");
-    let _ = writeln!(o, "The pass-through FMU (u = gain·y) on the same harness in the same run is the API floor: `1in1out` sets y and gets u (the issue's floor); `4in2out` moves as many values as the controller cycle (set y, gain, y, gain; get u, u). Best sample (median).\n");
+    let _ = writeln!(o, "Two pass-through FMUs (u = gain·y) on the same harness in the same run give the API floor: the Rust one (fmu/passthrough) on the same generic FMI layer as the controller, and one written in C for the benchmark (benches/c/passthrough.c: instance, state, value-reference, NULL and time checks in the manner of the Reference FMUs, nothing else). `1in1out` sets y and gets u (the issue's floor); `4in2out` moves as many values as the controller cycle (set y, gain, y, gain; get u, u). Best sample (median).\n");
     let _ = writeln!(
         o,
         "| FMU | set → doStep → get | set → get → doStep |\n|---|---|---|"
     );
-    for label in ["1in1out", "4in2out"] {
-        let _ = writeln!(
-            o,
-            "| pass-through, {label} | {} | {} |",
-            d.both(&format!("c_api/passthrough-set-step-get/{label}")),
-            d.both(&format!("c_api/passthrough-set-get-step/{label}")),
-        );
+    for (id, lang) in [("passthrough", "Rust"), ("passthrough_c", "C")] {
+        for label in ["1in1out", "4in2out"] {
+            let _ = writeln!(
+                o,
+                "| pass-through ({lang}), {label} | {} | {} |",
+                d.both(&format!("c_api/{id}-set-step-get/{label}")),
+                d.both(&format!("c_api/{id}-set-get-step/{label}")),
+            );
+        }
     }
     let f1 = d.floor("set-step-get", "1in1out");
     let f2 = d.floor("set-get-step", "1in1out");
@@ -334,7 +356,7 @@ fn capi_table(o: &mut String, d: &Data) {
             );
         }
     }
-    let _ = writeln!(o, "\n\"× floor\" is the ratio of the best figures to the pass-through `1in1out` cycle in the same order; \"core + …\" is what the FMU adds to `Controller::step` (section 1) in the one-sample order: the layer's checks, the undo record for redoable samples, the sampling-instant logic.\n");
+    let _ = writeln!(o, "\n\"× floor\" is the ratio of the best figures to the Rust pass-through `1in1out` cycle in the same order; \"core + …\" is what the FMU adds to `Controller::step` (section 1) in the one-sample order: the layer's checks, the undo record for redoable samples, the sampling-instant logic.\n");
 }
 
 fn closed_loop(o: &mut String, d: &Data) {
@@ -669,9 +691,10 @@ fn analysis(o: &mut String, d: &Data) {
     let push_now = d.best("parts/estimator_push_core/100");
     let push_proto = d.best("parts/estimator_push_fixed_arrays/100");
     let _ = writeln!(o, "What the measurements say:\n");
-    let _ = writeln!(o, "1. **The core step is bound by control flow and dependent chains, not by floating-point throughput.** At 100 taps `Controller::step` takes {} for {:.0} floating-point operations, whose time at the machine's peak rate would be {:.1} ns: {:.0} ×. The work per sample is short loops of run-time length (k ≤ 9 moments, m ≤ 16 channels, 3 orders), each a chain of dependent multiply-adds, with per-sample checks around them (lengths, finiteness of y, setpoints and time, pending α, bad samples, mode, anti-windup); at these sizes the vector units stay idle and loop control, bounds checks and data movement make up most of the instructions.{}", ns(c100), ops(100, "steady"), ops(100, "steady") / peak, c100 / (ops(100, "steady") / peak), about("core 100 taps steady", "Controller::step", 1.0, "per `Controller::step`"));
+    let per_step = cg(&prof, "core 100 taps steady", "Controller::step");
+    let _ = writeln!(o, "1. **The core step is bound by the number of instructions, not by floating-point work.** At 100 taps `Controller::step` takes {} for {:.0} floating-point operations, whose time at the machine's peak rate would be {:.1} ns: {:.0} ×. The work per sample is short loops (k ≤ 9 moments, m ≤ 16 channels, 3 orders) with the checks a controller owes its inputs (lengths, finiteness of y, setpoints and time, pending α, bad samples, mode, limits, anti-windup). The step is compiled for each m ≤ 4 and the moment engine for each k, so that these loops have constant trip counts and unroll.{}", ns(c100), ops(100, "steady"), ops(100, "steady") / peak, c100 / (ops(100, "steady") / peak), per_step.map_or(String::new(), |v| format!(" The profile counts about {v:.0} instructions per `Controller::step`, {:.1} per ns at the measured time: the core retires instructions about as fast as this CPU can, so only fewer instructions make it faster.", v / c100)));
     if push_proto.is_finite() && push_now.is_finite() {
-        let _ = writeln!(o, "   One sliding-moment `Estimator::push` (3 orders, k = 5) takes {}; the same work written with the number of moments known at compile time (benches/src/proto.rs `FixedMoments<5>`, fully unrolled) takes {} (see [Pieces of the cycle](#pieces-of-the-cycle-and-prototypes-of-the-fixes)).{}", ns(push_now), ns(push_proto), about("core 100 taps steady", "Estimator::push", 2.0, "per push (two per cycle)"));
+        let _ = writeln!(o, "   One sliding-moment `Estimator::push` (3 orders, k = 5) takes {}; the prototype with everything a compile-time constant (benches/src/proto.rs `FixedMoments<5>`: no offset, no start-up, three orders fixed) takes {} (see [Pieces of the cycle](#pieces-of-the-cycle-and-prototypes)).{}", ns(push_now), ns(push_proto), about("core 100 taps steady", "Estimator::push", 2.0, "per push (two per cycle)"));
     }
     let gen = m100 - c100;
     if gen > 50.0 {
@@ -680,15 +703,16 @@ fn analysis(o: &mut String, d: &Data) {
         let _ = writeln!(o, "2. The reference generator costs little: a cycle with it mid-transition takes {} against {} at rest (100 taps).", ns(m100), ns(c100));
     }
     if t.fmu_full_copy {
-        let _ = writeln!(o, "3. **The FMU copies the whole controller state before every sample.** `ControllerFmu::ensure_sample` and the sampling loop of `do_step` (fmu/controller/src/lib.rs) call `backup.copy_state_from(&ctrl)` so that the sample can be redone; `Estimator::copy_state_from` copies the whole doubled ring buffer, 2L words per channel: {} at 10 taps, {} at 100, {} at 1000 taps (parts table). What the FMU adds to the core step grows accordingly: {} at 10 taps, {} at 100, {} at 1000.", ns(d.best("parts/copy_state_from/10")), ns(d.best("parts/copy_state_from/100")), ns(d.best("parts/copy_state_from/1000")), ns(sgs10 - c10), ns(sgs100 - c100), ns(sgs1000 - c1000));
+        let _ = writeln!(o, "3. **The FMU copies the whole controller state before every sample** (`backup.copy_state_from`): {} at 10 taps, {} at 100, {} at 1000 taps (parts table).", ns(d.best("parts/copy_state_from/10")), ns(d.best("parts/copy_state_from/100")), ns(d.best("parts/copy_state_from/1000")));
     } else if t.fmu_checkpoint {
-        let _ = writeln!(o, "3. The FMU records an O(m·k) checkpoint before each sample and rolls back to it to redo a sample (fmu/controller/src/lib.rs, `Controller::save_checkpoint` / `rollback`), independent of the window: what the FMU adds to the core step is {} at 10 taps, {} at 100, {} at 1000.", ns(sgs10 - c10), ns(sgs100 - c100), ns(sgs1000 - c1000));
+        let _ = writeln!(o, "3. The FMU records an O(m·k) checkpoint before each sample ({} at 100 taps, parts table) and rolls back to it to redo a sample (fmu/controller/src/lib.rs, `Controller::save_checkpoint` / `rollback`), independent of the window: what the FMU adds to the core step in the one-sample order is {} at 10 taps, {} at 100, {} at 1000.", ns(d.best("parts/save_checkpoint/100")), ns(sgs10 - c10), ns(sgs100 - c100), ns(sgs1000 - c1000));
     }
-    let _ = writeln!(o, "4. **In the set → doStep → get order every cycle computes two samples.** The get after fmi2DoStep samples t+h with the inputs held; the next fmi2SetReal marks the inputs dirty, so the next fmi2DoStep undoes that sample and takes it again with the new inputs: two `Controller::step` per cycle ({} against {} in the set → get → doStep order at 100 taps). This is the FMU's documented direct-feedthrough semantics (the u read after a step must reflect the inputs at that instant), not a defect; a master that reads outputs before stepping, as closed_loop.py does, pays one sample.", ns(ssg100), ns(sgs100));
+    let _ = writeln!(o, "4. **In the set → doStep → get order every cycle computes two samples.** The get after fmi2DoStep samples t+h with the inputs held; the next fmi2SetReal changes the inputs, so the next fmi2DoStep undoes that sample and takes it again with the new inputs: two `Controller::step` per cycle ({} against {} in the set → get → doStep order at 100 taps). This is the FMU's documented direct-feedthrough semantics (the u read after a step must reflect the inputs at that instant), not a defect; a master that reads outputs before stepping, as closed_loop.py does, pays one sample.", ns(ssg100), ns(sgs100));
     let set_per_value =
-        cg(&prof, "C API 10 taps steady set-get-step", "fmi2SetReal").map(|v| v / 4.0);
-    let _ = writeln!(o, "5. **The FMI layer and the FMU's dispatch are the rest**: the pass-through cycle (one value in, one out) takes {}; the controller's cycle moves 4 values in and 2 out, and fmi2GetReal of u goes through the model's binding and its sampling-instant check (`is_sampling_instant`, `ensure_sample`) for each value read.{} At 10 taps the FMU adds {} to the core step{}.", ns(floor), set_per_value.map_or(String::new(), |v| format!(" fmi2SetReal costs about {v:.0} instructions per value (state table, variable lookup, causality/variability for the state, finiteness, bounds, then the binding).")), ns(sgs10 - c10), if t.fmu_full_copy { format!(", of which the state copy is {}", ns(d.best("parts/copy_state_from/10"))) } else { String::new() });
-    let _ = writeln!(o, "6. For the 3 × pass-through target the whole controller cycle would have to fit in {} — two pass-through cycles' worth of work on top of the FMI calls — while `Controller::step` alone takes {} at 100 taps: the target cannot be met by the FMU layer alone; it needs the core step itself several times faster.\n", ns(3.0 * floor), ns(c100));
+        cg(&prof, "C API 100 taps steady set-get-step", "fmi2SetReal").map(|v| v / 4.0);
+    let floor_c = d.floor_c("set-get-step", "1in1out");
+    let _ = writeln!(o, "5. **The FMI layer**: the pass-through cycle (one value in, one out) takes {} on the generic Rust layer and {} in plain C: the layer's explicit state table, value-reference table, per-variable set rules and panic containment cost about {} per cycle over a minimal C FMU.{} The controller's cycle moves 4 values in and 2 out; at 100 taps the FMU adds {} to the core step (layer, checkpoint, sampling-instant logic).", ns(floor), ns(floor_c), ns(floor - floor_c), set_per_value.map_or(String::new(), |v| format!(" In the controller's cycle fmi2SetReal costs about {v:.0} instructions per value (state, value reference, set rule, then the model's binding).")), ns(sgs100 - c100));
+    let _ = writeln!(o, "6. For the 3 × pass-through target the whole controller cycle would have to fit in {} (Rust floor) or {} (C floor), while `Controller::step` alone takes {} at 100 taps: no FMU overhead removed can reach it; it needs the 2×2 controller's estimators and control law in well under half their time.\n", ns(3.0 * floor), ns(3.0 * floor_c), ns(c100));
     let inst = d
         .json("memory.json")
         .as_array()
@@ -698,8 +722,8 @@ fn analysis(o: &mut String, d: &Data) {
 }
 
 fn parts_table(o: &mut String, d: &Data) {
-    let _ = writeln!(o, "### Pieces of the cycle, and prototypes of the fixes\n");
-    let _ = writeln!(o, "Criterion group `parts`: `Controller::copy_state_from` (a full copy of the dynamic state) beside `Controller::save_checkpoint` (the undo record the FMU keeps to redo a sample), one sliding-moment `Estimator::push` (channel 2 at 100 taps: three orders, k = 5) beside the same work with the number of moments a compile-time constant (benches/src/proto.rs `FixedMoments<5>`: finiteness check, doubled ring buffer, two-accumulator update with the removal once per moment, evaluation of three orders, six end-tap corrections; a unit test checks its moments against a direct sum), and the reference generator's evaluation mid-transition beside one with 1/d^k and the falling factorials precomputed (`CachedGenerator`, checked against core's to 1e-12). Best sample (median).\n");
+    let _ = writeln!(o, "### Pieces of the cycle, and prototypes\n");
+    let _ = writeln!(o, "Criterion group `parts`: `Controller::copy_state_from` (a full copy of the dynamic state) beside `Controller::save_checkpoint` (the undo record the FMU keeps to redo a sample), one sliding-moment `Estimator::push` (channel 2 at 100 taps: three orders, k = 5) beside the same work with everything a compile-time constant (benches/src/proto.rs `FixedMoments<5>`: finiteness check, doubled ring buffer, two-accumulator update with the removal once per moment, evaluation of three orders, six end-tap corrections, but no offset and no start-up; a unit test checks its moments against a direct sum), and the reference generator's evaluation mid-transition beside one with 1/d^k and the falling factorials precomputed (`CachedGenerator`, checked against core's to 1e-12). Best sample (median).\n");
     let _ = writeln!(o, "| piece | now | prototype |\n|---|---|---|");
     for taps in TAPS {
         let _ = writeln!(
@@ -732,34 +756,23 @@ fn parts_table(o: &mut String, d: &Data) {
 fn recommendations(o: &mut String, d: &Data) {
     let t = tree();
     let prof = callgrind(d);
-    let _ = writeln!(
-        o,
-        "## 7. What would close the gap (changes in core/ and fmu/, not made here)\n"
-    );
+    let _ = writeln!(o, "## 7. What is left (not done)\n");
     let mut n = 0;
     let mut item = |o: &mut String, s: String| {
         n += 1;
         let _ = writeln!(o, "{n}. {s}");
     };
-    if t.fmu_full_copy {
-        item(o, "fmu/controller/src/lib.rs: replace `backup.copy_state_from(&ctrl)` before each sample by an undo record of what one `Controller::step` changes (per estimator: the overwritten ring slot, `pos`, `pushed`, `out`, the two moment accumulators; per controller: its m-vectors and counters), e.g. `Controller::save_checkpoint(&self, &mut Checkpoint)` / `Controller::rollback(&mut self, &Checkpoint)`: O(m·k) instead of O(m·L) per sample, which removes the growth with the window.".into());
+    if t.fmu_checkpoint {
+        item(o, format!("core/src/controller/mod.rs: the undo record ({} per sample at 100 taps) could go if the small dynamic state (per channel: integrator, u, F, estimates, references; per estimator: the two accumulators) lived twice, the sample writing the spare copy and fmi2DoStep swapping them: a redo would rewrite the spare copy, nothing would be copied.", ns(d.best("parts/save_checkpoint/100"))));
     }
+    item(o, "Set → doStep → get: the provisional sample at t+h and its redo differ only by the newest inputs, and everything up to the limits is affine in them (the moment update adds x_new^p (y - offset), the estimates are linear in the moments). A redo could add the difference instead of rolling back and running the step again; not done, because the result would then depend on the call order at the level of rounding.".into());
     let push_now = d.best("parts/estimator_push_core/100");
     let push_proto = d.best("parts/estimator_push_fixed_arrays/100");
     if push_now > 1.3 * push_proto {
-        item(o, format!("core/src/estimator/streaming.rs `Moments::push`/`evaluate`: make the number of moments a compile-time constant (a `match k` over monomorphised `push_k::<K>()` for K = 1..=9, or const-generic accumulators), so that the triangular shift unrolls into straight-line multiply-adds: {} → {} per push in the prototype.", ns(push_now), ns(push_proto)));
-    }
-    let gen_now = d.best("parts/generator_eval_core");
-    let gen_proto = d.best("parts/generator_eval_cached");
-    if gen_now > 2.0 * gen_proto {
-        item(o, format!("core/src/controller/reference.rs `Generator::eval`: precompute 1/d^k (in `new`, `set_duration`, `restore`) and the falling factorials: {} → {}.", ns(gen_now), ns(gen_proto)));
+        item(o, format!("core/src/estimator/streaming.rs `Estimator::push`: {} → {} per push in the fully fixed prototype; what remains is the generality the prototype lacks (offset per accumulator, start-up, a run-time number of orders).", ns(push_now), ns(push_proto)));
     }
     if let Some(cu) = cg(&prof, "core 10 taps steady", "compute_u") {
-        item(o, format!("core/src/controller/mod.rs `compute_u` and linalg.rs `Factored::solve`: about {cu:.0} instructions per cycle for a 2 × 2 system; applying the stored α⁻¹ (`alpha_inv`, already kept up to date) as an m × m matrix-vector product, with a fixed-size path for m ≤ 4, and folding the limit/rate clamps into the same loop would make it a few tens."));
-    }
-    item(o, "core/src/controller/mod.rs `Controller::step`: validate the sample in one pass (lengths, finiteness of y, setpoints and t) and skip the anti-windup test and the rate-limit arithmetic when all limits are infinite (decided when limits are set), which is the paper's configuration.".into());
-    if let Some(v) = cg(&prof, "C API 10 taps steady set-get-step", "fmi2SetReal") {
-        item(o, format!("fmu/fmi2 `Instance::set_real` / `get_real` (about {:.0} instructions per value set): precompute at instantiation, per value reference, a small record (settable in which states, accepts non-finite, bounds or none, binding) so that a set is one table load and a few compares; and in fmu/controller `get_real`, take the sample once per fmi2GetReal call rather than once per value read.", v / 4.0));
+        item(o, format!("core/src/controller/mod.rs `compute_u`: about {cu:.0} instructions per cycle for a 2 × 2 system (v, the LU solve written out for m = 2, rate and range limits); applying the stored α⁻¹ as a matrix-vector product would save a few tens but change the rounding of u."));
     }
     let inst = d
         .json("memory.json")
@@ -769,7 +782,8 @@ fn recommendations(o: &mut String, d: &Data) {
     if inst > 0.1 {
         item(o, format!("core/src/controller/stability.rs (fmi2Instantiate, {inst:.2} s at 1000 taps): `max_gain_ratio` evaluates the loop gain on 8·L frequencies, each an L-term polynomial, i.e. O(L²) per channel, plus 60 bisection steps per phase crossing; the whole grid is one FFT of the zero-padded taps (O(N log N)), after which only the bisection needs direct evaluations."));
     }
-    item(o, "Hosts and documentation: state that reading outputs before fmi2DoStep (set → get → doStep, as closed_loop.py does) costs one sample per cycle, and set → doStep → get two.".into());
+    item(o, "The FMUs are built for the x86-64 baseline (SSE2, no FMA) so that one binary runs on every 64-bit PC; a build for x86-64-v3 (AVX2, FMA), or run-time dispatch between the two, would shorten the multiply-add chains of the moment update.".into());
+    item(o, "Hosts and documentation: reading outputs before fmi2DoStep (set → get → doStep, as closed_loop.py does) costs one sample per cycle, set → doStep → get two (README, timing).".into());
     let _ = writeln!(o);
 }
 
