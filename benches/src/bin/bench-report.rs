@@ -105,6 +105,15 @@ impl Data {
     }
 }
 
+/// The clock /proc/cpuinfo reports (MHz).
+fn cpu_mhz() -> Option<f64> {
+    text(Path::new("/proc/cpuinfo"))?
+        .lines()
+        .find(|l| l.starts_with("cpu MHz"))
+        .and_then(|l| l.split(':').nth(1))
+        .and_then(|s| s.trim().parse().ok())
+}
+
 fn machine(o: &mut String, d: &Data) {
     let cpuinfo = text(Path::new("/proc/cpuinfo")).unwrap_or_default();
     let model = cpuinfo
@@ -113,12 +122,7 @@ fn machine(o: &mut String, d: &Data) {
         .and_then(|l| l.split(':').nth(1))
         .map(|s| s.trim().to_string())
         .unwrap_or_else(|| "unknown".into());
-    let mhz = cpuinfo
-        .lines()
-        .find(|l| l.starts_with("cpu MHz"))
-        .and_then(|l| l.split(':').nth(1))
-        .map(|s| s.trim().to_string())
-        .unwrap_or_else(|| "?".into());
+    let mhz = cpu_mhz().map_or_else(|| "?".into(), |v| format!("{v}"));
     let flags = cpuinfo
         .lines()
         .find(|l| l.starts_with("flags"))
@@ -692,7 +696,7 @@ fn analysis(o: &mut String, d: &Data) {
     let push_proto = d.best("parts/estimator_push_fixed_arrays/100");
     let _ = writeln!(o, "What the measurements say:\n");
     let per_step = cg(&prof, "core 100 taps steady", "Controller::step");
-    let _ = writeln!(o, "1. **The core step is bound by the number of instructions, not by floating-point work.** At 100 taps `Controller::step` takes {} for {:.0} floating-point operations, whose time at the machine's peak rate would be {:.1} ns: {:.0} ×. The work per sample is short loops (k ≤ 9 moments, m ≤ 16 channels, 3 orders) with the checks a controller owes its inputs (lengths, finiteness of y, setpoints and time, pending α, bad samples, mode, limits, anti-windup). The step is compiled for each m ≤ 4 and the moment engine for each k, so that these loops have constant trip counts and unroll.{}", ns(c100), ops(100, "steady"), ops(100, "steady") / peak, c100 / (ops(100, "steady") / peak), per_step.map_or(String::new(), |v| format!(" The profile counts about {v:.0} instructions per `Controller::step`, {:.1} per ns at the measured time: the core retires instructions about as fast as this CPU can, so only fewer instructions make it faster.", v / c100)));
+    let _ = writeln!(o, "1. **The core step is bound by the number of instructions, not by floating-point work.** At 100 taps `Controller::step` takes {} for {:.0} floating-point operations, whose time at the machine's peak rate would be {:.1} ns: {:.0} ×. The work per sample is short loops (k ≤ 9 moments, m ≤ 16 channels, 3 orders) with the checks a controller owes its inputs (lengths, finiteness of y, setpoints and time, pending α, bad samples, mode, limits, anti-windup). The step is compiled for each m ≤ 4 and the moment engine for each k, so that these loops have constant trip counts and unroll.{}", ns(c100), ops(100, "steady"), ops(100, "steady") / peak, c100 / (ops(100, "steady") / peak), per_step.map_or(String::new(), |v| format!(" The profile counts about {v:.0} instructions per `Controller::step`, {:.1} per ns at the measured time ({:.1} per cycle at the reported clock, near what a core retires at best): only fewer instructions make it faster.", v / c100, v / c100 / (cpu_mhz().unwrap_or(f64::NAN) / 1e3))));
     if push_proto.is_finite() && push_now.is_finite() {
         let _ = writeln!(o, "   One sliding-moment `Estimator::push` (3 orders, k = 5) takes {}; the prototype with everything a compile-time constant (benches/src/proto.rs `FixedMoments<5>`: no offset, no start-up, three orders fixed) takes {} (see [Pieces of the cycle](#pieces-of-the-cycle-and-prototypes)).{}", ns(push_now), ns(push_proto), about("core 100 taps steady", "Estimator::push", 2.0, "per push (two per cycle)"));
     }
