@@ -22,6 +22,20 @@ use core::fmt;
 use linalg::Factored;
 use reference::{Generator, Transition};
 
+/// `self.f::<M>(args)` with M = m for m ≤ 4 (bodies with constant trip counts), else with
+/// M = 0 (the body for any m).
+macro_rules! by_m {
+    ($self:ident . $f:ident ($($a:expr),*)) => {
+        match $self.m {
+            1 => $self.$f::<1>($($a),*),
+            2 => $self.$f::<2>($($a),*),
+            3 => $self.$f::<3>($($a),*),
+            4 => $self.$f::<4>($($a),*),
+            _ => $self.$f::<0>($($a),*),
+        }
+    };
+}
+
 /// The reference for one sample.
 #[derive(Clone, Copy, Debug)]
 pub enum Reference<'a> {
@@ -594,15 +608,7 @@ impl Controller {
 
     /// Process one sample; returns whether it was normal or held. On error nothing changes.
     pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
-        // One body, compiled for each small m (loops over channels then have a constant trip
-        // count and unroll) and once for any m (M = 0).
-        match self.m {
-            1 => self.step_m::<1>(s),
-            2 => self.step_m::<2>(s),
-            3 => self.step_m::<3>(s),
-            4 => self.step_m::<4>(s),
-            _ => self.step_m::<0>(s),
-        }
+        by_m!(self.step_m(s))
     }
 
     /// [`Controller::step`] for m = M (M > 0), or for m = self.m (M = 0).
@@ -906,13 +912,7 @@ impl Controller {
     /// (gains, α, limits, mode, manual values) are not part of it: a redone sample uses the
     /// values set since.
     pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
-        match self.m {
-            1 => self.save_checkpoint_m::<1>(cp),
-            2 => self.save_checkpoint_m::<2>(cp),
-            3 => self.save_checkpoint_m::<3>(cp),
-            4 => self.save_checkpoint_m::<4>(cp),
-            _ => self.save_checkpoint_m::<0>(cp),
-        }
+        by_m!(self.save_checkpoint_m(cp))
     }
 
     /// [`Controller::save_checkpoint`] for m = M (M > 0), or for m = self.m (M = 0).
@@ -947,13 +947,7 @@ impl Controller {
 
     /// Undo the one [`Controller::step`] made since `cp` was saved (no allocation).
     pub fn rollback(&mut self, cp: &Checkpoint) {
-        match self.m {
-            1 => self.rollback_m::<1>(cp),
-            2 => self.rollback_m::<2>(cp),
-            3 => self.rollback_m::<3>(cp),
-            4 => self.rollback_m::<4>(cp),
-            _ => self.rollback_m::<0>(cp),
-        }
+        by_m!(self.rollback_m(cp))
     }
 
     /// [`Controller::rollback`] for m = M (M > 0), or for m = self.m (M = 0).

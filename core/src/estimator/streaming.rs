@@ -395,6 +395,24 @@ struct Accumulator {
 /// Most moments the engine keeps (polynomial degree 8).
 const K_MAX: usize = 9;
 
+/// `self.f::<K>(args)` with K = the number of moments (one body per K, so that the moment loops
+/// unroll).
+macro_rules! by_k {
+    ($self:ident . $f:ident ($($a:expr),*)) => {
+        match $self.k {
+            1 => $self.$f::<1>($($a),*),
+            2 => $self.$f::<2>($($a),*),
+            3 => $self.$f::<3>($($a),*),
+            4 => $self.$f::<4>($($a),*),
+            5 => $self.$f::<5>($($a),*),
+            6 => $self.$f::<6>($($a),*),
+            7 => $self.$f::<7>($($a),*),
+            8 => $self.$f::<8>($($a),*),
+            _ => $self.$f::<K_MAX>($($a),*),
+        }
+    };
+}
+
 /// Sliding power moments in the centred, scaled age x_j = (j - c)/h ∈ [-1, 1].
 #[derive(Clone, Debug)]
 struct Moments {
@@ -523,17 +541,7 @@ impl Moments {
     /// monomorphised body per k) so that the triangular shift unrolls into straight-line
     /// multiply-adds; the arithmetic, and its order, is the same for every k.
     fn push(&mut self, y_new: f64, y_oldest: f64) {
-        match self.k {
-            1 => self.push_k::<1>(y_new, y_oldest),
-            2 => self.push_k::<2>(y_new, y_oldest),
-            3 => self.push_k::<3>(y_new, y_oldest),
-            4 => self.push_k::<4>(y_new, y_oldest),
-            5 => self.push_k::<5>(y_new, y_oldest),
-            6 => self.push_k::<6>(y_new, y_oldest),
-            7 => self.push_k::<7>(y_new, y_oldest),
-            8 => self.push_k::<8>(y_new, y_oldest),
-            _ => self.push_k::<K_MAX>(y_new, y_oldest),
-        }
+        by_k!(self.push_k(y_new, y_oldest))
     }
 
     #[inline(always)]
@@ -584,17 +592,7 @@ impl Moments {
     }
 
     fn evaluate(&self, window: &[f64], out: &mut [f64]) {
-        match self.k {
-            1 => self.evaluate_k::<1>(window, out),
-            2 => self.evaluate_k::<2>(window, out),
-            3 => self.evaluate_k::<3>(window, out),
-            4 => self.evaluate_k::<4>(window, out),
-            5 => self.evaluate_k::<5>(window, out),
-            6 => self.evaluate_k::<6>(window, out),
-            7 => self.evaluate_k::<7>(window, out),
-            8 => self.evaluate_k::<8>(window, out),
-            _ => self.evaluate_k::<K_MAX>(window, out),
-        }
+        by_k!(self.evaluate_k(window, out))
     }
 
     #[inline(always)]
