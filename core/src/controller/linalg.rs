@@ -115,17 +115,13 @@ impl Factored {
 
     /// Solve α x = b into `x` (no allocation).
     pub fn solve(&self, b: &[f64], x: &mut [f64]) {
-        let m = self.m;
-        if m == 2 {
-            // The general loops below for m = 2, written out (same operations in the same
-            // order, so the same result to the bit): the paper's case, on every sample.
-            let (lu, p) = (&self.lu[..4], &self.perm[..2]);
-            let x0 = b[p[0]];
-            let x1 = (b[p[1]] - lu[2] * x0) / lu[3];
-            x[1] = x1;
-            x[0] = (x0 - lu[1] * x1) / lu[0];
-            return;
-        }
+        self.solve_m::<0>(b, x)
+    }
+
+    /// [`Factored::solve`] for m = M known at compile time (M > 0: the loops unroll, same
+    /// operations in the same order), or m = self.m (M = 0).
+    pub(crate) fn solve_m<const M: usize>(&self, b: &[f64], x: &mut [f64]) {
+        let m = if M == 0 { self.m } else { M };
         for i in 0..m {
             let mut s = b[self.perm[i]];
             for k in 0..i {
@@ -164,7 +160,7 @@ mod tests {
         let mut x = [0.0; 2];
         f.solve(&[4.0, 5.0], &mut x);
         assert!((x[0] - 1.0).abs() < 1e-15 && (x[1] - 2.0).abs() < 1e-15);
-        // The written-out 2×2 path gives, to the bit, what the general loops give.
+        // The loops compiled for m = 2 give, to the bit, what the general ones give.
         let g = Factored::new(&[
             vec![0.3, -1.7, 0.0],
             vec![2.9, 0.4, 0.0],
@@ -174,7 +170,7 @@ mod tests {
         let f2 = Factored::new(&[vec![0.3, -1.7], vec![2.9, 0.4]]).unwrap();
         let (mut x3, mut x2) = ([0.0; 3], [0.0; 2]);
         g.solve(&[0.7, -0.11, 0.0], &mut x3);
-        f2.solve(&[0.7, -0.11], &mut x2);
+        f2.solve_m::<2>(&[0.7, -0.11], &mut x2);
         assert_eq!(
             [x3[0].to_bits(), x3[1].to_bits()],
             [x2[0].to_bits(), x2[1].to_bits()]

@@ -826,9 +826,9 @@ impl Controller {
             }
         }
         if self.mode == Mode::Manual {
-            crate::copy_words(&mut self.u_unc, &self.manual);
+            crate::copy_m::<_, M>(&mut self.u_unc, &self.manual, m);
         } else {
-            self.factored.solve(&self.v, &mut self.u_unc);
+            self.factored.solve_m::<M>(&self.v, &mut self.u_unc);
         }
         let mut clamped = false;
         let (u, u_unc, limits, u_last) = (

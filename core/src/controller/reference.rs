@@ -5,7 +5,7 @@
 //! changes in the middle of a transition.
 
 /// A reference generator for one channel.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Generator {
     /// Polynomial coefficients in the normalised time x = (t - t0)/duration.
     coef: [f64; 8],

@@ -238,7 +238,8 @@ impl ControllerFmu {
         for w in report.iter().filter_map(|r| r.warning.as_deref()) {
             logger.log(LogStatus::Warning, "logController", w);
         }
-        Ok(ControllerFmu {
+        let n_inputs = inputs.v.len();
+        let mut fmu = ControllerFmu {
             model: describe(&cfg).model,
             checkpoint: ctrl.new_checkpoint(),
             ctrl,
@@ -248,18 +249,24 @@ impl ControllerFmu {
             time: 0.0,
             sampled_at: None,
             dirty: false,
-            sampled_inputs: vec![0.0; 6 * m],
-            sampled_tunables: Vec::with_capacity(m * m + 9 * m + 1),
+            sampled_inputs: vec![0.0; n_inputs],
+            sampled_tunables: Vec::new(),
             tuned: false,
             force_redo: false,
-            sig_scratch: Vec::with_capacity(m * m + 9 * m + 1),
+            sig_scratch: Vec::new(),
             r_max,
             rebuild: false,
             warned_step: false,
             failure: None,
             cfg,
             config_text,
-        })
+        };
+        // Room for the tunables' record, sized by the record itself (no allocation later).
+        let mut t = Vec::new();
+        fmu.tunables(&mut t);
+        fmu.sig_scratch = Vec::with_capacity(t.len());
+        fmu.sampled_tunables = t;
+        Ok(fmu)
     }
 
     fn binding(&self, vr: u32) -> Binding {
@@ -772,11 +779,11 @@ impl Model for ControllerFmu {
             .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
             .collect();
         let m = self.cfg.m();
-        let head = 6 + 6 * m + m;
+        let head = 6 + Inputs::BLOCKS * m + m;
         if w.len() < head || w[0] != STATE_VERSION {
             return Err(err("controller state: unknown version or truncated"));
         }
-        let windows = &w[6 + 6 * m..head];
+        let windows = &w[6 + Inputs::BLOCKS * m..head];
         let mut cfg = self.cfg.clone();
         for (c, win) in cfg.channel.iter_mut().zip(windows) {
             c.estimator.window = *win;
