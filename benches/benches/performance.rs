@@ -11,6 +11,8 @@
 //!   controller, and in C (benches/c/passthrough.c), measured in the same run;
 //! * `parts/*`: pieces of the cycle (a full state copy, the FMU's checkpoint, one estimator
 //!   push, the reference generator) beside prototypes of the recommended changes (benches/src/proto.rs);
+//! * `fmu_state/{get,set}/{taps}`: fmi2GetFMUstate (into a state handle it reuses) and
+//!   fmi2SetFMUstate of the controller FMU, what a master that rolls steps back pays;
 //! * `fma/*`: the machine's floating-point rate (register-only FMA/mul+add loops), a dot
 //!   product with a single running sum, and core's direct FIR (`Taps::apply`) at 1000 taps.
 //!
@@ -189,6 +191,37 @@ fn c_api(c: &mut Criterion) {
                 );
             }
         }
+    }
+    g.finish();
+}
+
+/// fmi2GetFMUstate and fmi2SetFMUstate on a running controller (a master rolling a step back).
+fn fmu_state(c: &mut Criterion) {
+    let dir = modelfree_bench::fmu_dir();
+    let inputs = Inputs::new();
+    let mut g = c.benchmark_group("fmu_state");
+    for taps in TAPS {
+        let fmu = Fmu::load(&dir.join(format!("controller_taps{taps}.fmu")))
+            .expect("controller FMU (run bench-prepare)");
+        let mut inst = fmu
+            .instance("controller", &[])
+            .expect("instantiate controller");
+        let vr_in = fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]);
+        let vr_out = fmu.vrs(&["u[1]", "u[2]"]);
+        let mut u = [0.0; 2];
+        for k in 0..3 * taps + 10 {
+            let y = inputs.y(k as u64);
+            inst.set(&vr_in, &[y[0], y[1], 1.0, 0.5]);
+            inst.get(&vr_out, &mut u);
+            inst.step(k as f64 * H, H);
+        }
+        inst.save_state();
+        g.bench_function(BenchmarkId::new("get", taps), |b| {
+            b.iter(|| inst.save_state())
+        });
+        g.bench_function(BenchmarkId::new("set", taps), |b| {
+            b.iter(|| inst.restore_state())
+        });
     }
     g.finish();
 }
@@ -464,6 +497,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = fma, core_step, parts, c_api
+    targets = fma, core_step, parts, c_api, fmu_state
 }
 criterion_main!(benches);

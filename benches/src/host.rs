@@ -50,6 +50,18 @@ type SetIntegerFn = unsafe extern "C" fn(
 ) -> sys::fmi2Status;
 type DoStepFn =
     unsafe extern "C" fn(sys::fmi2Component, f64, f64, sys::fmi2Boolean) -> sys::fmi2Status;
+/// fmi2GetFMUstate and fmi2FreeFMUstate.
+type StatePtrFn =
+    unsafe extern "C" fn(sys::fmi2Component, *mut sys::fmi2FMUstate) -> sys::fmi2Status;
+type SetStateFn = unsafe extern "C" fn(sys::fmi2Component, sys::fmi2FMUstate) -> sys::fmi2Status;
+
+/// The FMU-state functions (absent from the C pass-through, which has no state to save).
+#[derive(Clone, Copy)]
+struct StateApi {
+    get: StatePtrFn,
+    set: SetStateFn,
+    free: StatePtrFn,
+}
 
 /// The FMI functions a co-simulation master needs, resolved once.
 #[derive(Clone, Copy)]
@@ -64,6 +76,7 @@ struct Api {
     get_real: GetRealFn,
     set_integer: SetIntegerFn,
     do_step: DoStepFn,
+    state: Option<StateApi>,
 }
 
 /// An extracted and loaded FMU.
@@ -183,6 +196,14 @@ impl Fmu {
             get_real: sym!("fmi2GetReal"),
             set_integer: sym!("fmi2SetInteger"),
             do_step: sym!("fmi2DoStep"),
+            state: (|| -> Result<StateApi, String> {
+                Ok(StateApi {
+                    get: sym!("fmi2GetFMUstate"),
+                    set: sym!("fmi2SetFMUstate"),
+                    free: sym!("fmi2FreeFMUstate"),
+                })
+            })()
+            .ok(),
         };
         Ok(Fmu {
             dir: dir.to_path_buf(),
@@ -259,6 +280,8 @@ pub struct Instance<'a> {
     _guid: CString,
     _uri: CString,
     _callbacks: Box<sys::fmi2CallbackFunctions>,
+    /// The state of [`Instance::save_state`] (null until then).
+    saved: sys::fmi2FMUstate,
 }
 
 impl<'a> Instance<'a> {
@@ -298,6 +321,7 @@ impl<'a> Instance<'a> {
             _guid: guid,
             _uri: uri,
             _callbacks: callbacks,
+            saved: std::ptr::null_mut(),
         })
     }
 
@@ -335,6 +359,29 @@ impl<'a> Instance<'a> {
         unsafe { (self.fmu.api.do_step)(self.c, t, h, 1) }
     }
 
+    fn state_api(&self) -> StateApi {
+        self.fmu
+            .api
+            .state
+            .unwrap_or_else(|| panic!("{}: no fmi2GetFMUstate", self.fmu.model_identifier))
+    }
+
+    /// fmi2GetFMUstate into the instance's one saved state (allocated by the first call,
+    /// overwritten by the next ones, freed with the instance), panicking unless fmi2OK.
+    pub fn save_state(&mut self) {
+        // SAFETY: live instance; `saved` is null or a state this instance returned.
+        let s = unsafe { (self.state_api().get)(self.c, &mut self.saved) };
+        assert_eq!(s, 0, "fmi2GetFMUstate returned {s}");
+    }
+
+    /// fmi2SetFMUstate of the state saved by [`Instance::save_state`], panicking unless fmi2OK.
+    pub fn restore_state(&mut self) {
+        assert!(!self.saved.is_null(), "no state saved");
+        // SAFETY: live instance and a state it returned, not yet freed.
+        let s = unsafe { (self.state_api().set)(self.c, self.saved) };
+        assert_eq!(s, 0, "fmi2SetFMUstate returned {s}");
+    }
+
     /// fmi2SetReal that panics unless it returns fmi2OK.
     #[inline]
     pub fn set(&mut self, vr: &[u32], v: &[f64]) {
@@ -359,6 +406,10 @@ impl<'a> Instance<'a> {
 
 impl Drop for Instance<'_> {
     fn drop(&mut self) {
+        if let (false, Some(api)) = (self.saved.is_null(), self.fmu.api.state) {
+            // SAFETY: live instance and the state it returned, freed once, before the instance.
+            unsafe { (api.free)(self.c, &mut self.saved) };
+        }
         // SAFETY: live instance, freed exactly once.
         unsafe {
             (self.fmu.api.terminate)(self.c);

@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use fmi2_slave::fmustate::{fnv1a64, HEADER_LEN, TRAILER_LEN};
+use fmi2_slave::fmustate::{checksum, HEADER_LEN, TRAILER_LEN};
 use fmi2_slave::model_description::{Causality, ScalarType, Variability};
 use fmi2_slave::sys;
 
@@ -1385,7 +1385,7 @@ impl Gen {
             }
             if crafted && b.len() >= HEADER_LEN + TRAILER_LEN {
                 let end = b.len() - TRAILER_LEN;
-                let sum = fnv1a64(&b[..end]);
+                let sum = checksum(&b[..end]);
                 b[end..].copy_from_slice(&sum.to_le_bytes());
             }
             b

@@ -17,7 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from fmi2_ctypes import DISCARD, ERROR, OK, WARNING, Host, model_description, value_references
-from modelfree_build import EXAMPLES, FMU_DIR, package
+from modelfree_build import EXAMPLES, FMU_DIR, controller_fmu, package
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fmubuild import FMI2_CS_FUNCTIONS  # noqa: E402
@@ -203,6 +203,75 @@ def test_state_save_restore_and_serialisation_continue_bit_identically(linear_fm
         s.deSerializeFMUstate(bytes(corrupt))
     with pytest.raises(Exception):
         s.deSerializeFMUstate(bytes(blob[: len(blob) // 2]))
+
+
+def test_restoring_a_state_is_done_in_place_without_logging_the_instantiation_warnings_again(tmp_path):
+    # The tanks configuration as shipped triggers the stability-margin warning at fmi2Instantiate;
+    # fmi2SetFMUstate restores the dynamic state and the tunables, it does not instantiate again.
+    fmu = controller_fmu("three_tanks")
+    d = tmp_path / "tanks"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(d)
+    (so,) = (d / "binaries" / "linux64").glob("*.so")
+    h = Host(C.CDLL(str(so)), model_description(fmu).get("guid"), (d / "resources").as_uri())
+    vr = {k: v for k, (_, v) in value_references(fmu).items()}
+    c = h.ready()
+    warnings = [r.message for r in h.records if r.status == WARNING]
+    assert any("margin" in w for w in warnings), warnings
+
+    def run(k0, k1):
+        out = []
+        for k in range(k0, k1):
+            assert h.set_real(c, [vr["y[1]"], vr["y[2]"]], [0.3 + 0.01 * np.sin(k), 0.2]) == OK
+            out.append(h.get_real(c, vr["u[1]"], vr["u[2]"], vr["F[1]"])[1])
+            assert h.fmi2DoStep(c, k * 1.0, 1.0, 1) == OK
+        return out
+
+    run(0, 20)
+    state = C.c_void_p()
+    assert h.fmi2GetFMUstate(c, C.byref(state)) == OK
+    kp = h.get_real(c, vr["Kp[1]"])[1][0]
+    first = run(20, 60)
+    assert h.set_real(c, [vr["Kp[1]"]], [3.0 * kp]) == OK
+    run(60, 70)
+    h.clear()
+    assert h.fmi2SetFMUstate(c, state) == OK
+    assert [r.message for r in h.records if r.status == WARNING] == []
+    assert h.get_real(c, vr["Kp[1]"])[1][0] == kp  # the tunable comes back with the state
+    assert run(20, 60) == first
+    assert h.fmi2FreeFMUstate(c, C.byref(state)) == OK
+    h.fmi2FreeInstance(c)
+
+
+def test_a_state_saved_with_other_windows_is_restored_by_rebuilding_for_them(linear_fmu):
+    a, vr = open_slave(linear_fmu, "a")
+
+    def run(s, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            s.setReal([vr["y[1]"], vr["y[2]"], vr["setpoint[2]"]], [0.01 * np.sin(k), 0.02 * np.cos(k), 0.5])
+            out.append(s.getReal([vr["u[1]"], vr["u[2]"], vr["dy[1]"]]))
+            s.doStep(k * 0.01, 0.01)
+        return out
+
+    run(a, 0, 40)
+    blob = a.serializeFMUstate(a.getFMUstate())
+    window = a.getReal([vr["window[1]"]])[0]
+    expected = run(a, 40, 100)
+    # Another instance of the same FMU, its window changed before initialisation.
+    md = read_model_description(str(linear_fmu))
+    b = FMU2Slave(guid=md.guid, unzipDirectory=str(_EXTRACTED[linear_fmu]), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b")
+    b.instantiate()
+    b.setupExperiment(startTime=0.0)
+    b.enterInitializationMode()
+    b.setReal([vr["window[1]"]], [2 * window])
+    b.exitInitializationMode()
+    run(b, 0, 10)
+    b.setFMUstate(b.deSerializeFMUstate(blob))
+    assert b.getReal([vr["window[1]"]]) == [window]
+    assert run(b, 40, 100) == expected
+    b.terminate()
+    b.freeInstance()
 
 
 # ---------------------------------------------------------------- libcosimpy

@@ -778,12 +778,31 @@ def test_get_fmu_state_null_pointer_refused(host):
     host.fmi2FreeInstance(c)
 
 
+_FNV_BASIS, _FNV_PRIME, _MASK = 0xCBF29CE484222325, 0x100000001B3, 0xFFFFFFFFFFFFFFFF
+
+
 def _fnv1a64(data: bytes) -> int:
-    h = 0xCBF29CE484222325
+    """FNV-1a 64 over bytes: how the layer hashes the GUID into a state blob."""
+    h = _FNV_BASIS
     for b in data:
-        h ^= b
-        h = (h * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+        h = ((h ^ b) * _FNV_PRIME) & _MASK
     return h
+
+
+def _checksum(data: bytes) -> int:
+    """The blob checksum as fmustate.rs documents it (written independently here): FNV-1a steps
+    on little-endian 64-bit words in four interleaved lanes, the tail zero-padded, then the
+    lanes and the length folded in."""
+    step = lambda h, w: ((h ^ w) * _FNV_PRIME) & _MASK  # noqa: E731
+    padded = data + bytes(32 - len(data) % 32)
+    lanes = [_FNV_BASIS] * 4
+    for at in range(0, len(padded), 32):
+        for i in range(4):
+            lanes[i] = step(lanes[i], int.from_bytes(padded[at + 8 * i : at + 8 * i + 8], "little"))
+    h = _FNV_BASIS
+    for lane in lanes:
+        h = step(h, lane)
+    return step(h, len(data))
 
 
 def _blob(host):
@@ -828,7 +847,7 @@ def test_deserialize_foreign_fmu_state_refused(host):
     # Same layout, valid checksum, but another FMU's GUID hash.
     foreign = bytearray(blob)
     foreign[12:20] = _fnv1a64(b"some-other-guid").to_bytes(8, "little")
-    foreign[-8:] = _fnv1a64(bytes(foreign[:-8])).to_bytes(8, "little")
+    foreign[-8:] = _checksum(bytes(foreign[:-8])).to_bytes(8, "little")
     st, s = _deserialize(host, c, bytes(foreign))
     assert st == ERROR
     refused(host, "another FMU", "fmi2DeSerializeFMUstate")
@@ -839,7 +858,7 @@ def test_deserialize_unknown_format_version_refused(host):
     c, blob = _blob(host)
     v = bytearray(blob)
     v[8:12] = (99).to_bytes(4, "little")
-    v[-8:] = _fnv1a64(bytes(v[:-8])).to_bytes(8, "little")
+    v[-8:] = _checksum(bytes(v[:-8])).to_bytes(8, "little")
     st, _ = _deserialize(host, c, bytes(v))
     assert st == ERROR
     refused(host, "version 99", "fmi2DeSerializeFMUstate")

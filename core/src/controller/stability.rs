@@ -32,11 +32,17 @@ pub fn pulse_response(taps: &[f64], n: usize, ts: f64) -> Vec<f64> {
             (libm::pow(t, n as f64) - tail) / factorial(n)
         }
     };
-    (0..taps.len() + 1)
+    // y at the sample offsets i + 1 - l ∈ [1 - L, L + 1], each computed once (O(L) powers, not
+    // O(L²)); values[s + L - 1] = y(s ts).
+    let len = taps.len();
+    let values: Vec<f64> = (0..2 * len + 1)
+        .map(|k| y((k as f64 - (len as f64 - 1.0)) * ts))
+        .collect();
+    (0..len + 1)
         .map(|i| {
             taps.iter()
                 .enumerate()
-                .map(|(l, d)| d * y((i as f64 + 1.0 - l as f64) * ts))
+                .map(|(l, d)| d * values[i + len - l])
                 .sum()
         })
         .collect()
@@ -102,9 +108,15 @@ pub fn max_gain_ratio(form: FForm, c: &[f64], a: &[f64]) -> f64 {
         }
         if prev == 0.0 || (prev < 0.0) != (cur < 0.0) {
             let (mut lo, mut hi) = (prev_w, w);
+            // The sign at lo never changes (lo only moves to points of the same sign); once lo
+            // and hi are adjacent floats the midpoint is one of them and nothing moves again.
+            let lo_negative = prev < 0.0;
             for _ in 0..60 {
                 let mid = 0.5 * (lo + hi);
-                if (im(mid) < 0.0) == (im(lo) < 0.0) {
+                if mid == lo || mid == hi {
+                    break;
+                }
+                if (im(mid) < 0.0) == lo_negative {
                     lo = mid;
                 } else {
                     hi = mid;

@@ -219,7 +219,14 @@ fn err(e: impl std::fmt::Display) -> ModelError {
 }
 
 impl ControllerFmu {
-    fn build(cfg: ControllerConfig, config_text: Arc<str>, logger: Logger) -> ModelResult<Self> {
+    /// The instance for a validated configuration; `margins` is its stability report
+    /// (computed by the caller, which decides whether to log its warnings).
+    fn build(
+        cfg: ControllerConfig,
+        config_text: Arc<str>,
+        logger: Logger,
+        margins: &[stability::ChannelMargin],
+    ) -> ModelResult<Self> {
         let ctrl = Controller::new(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
         let m = cfg.m();
         let initial_ref = || cfg.channel.iter().map(|c| c.initial_reference);
@@ -233,11 +240,7 @@ impl ControllerFmu {
                 .collect(),
         };
         debug_assert_eq!(inputs.v.len(), Inputs::BLOCKS * m);
-        let report = stability::report(&cfg);
-        let r_max = report.iter().map(|r| r.r_max).collect();
-        for w in report.iter().filter_map(|r| r.warning.as_deref()) {
-            logger.log(LogStatus::Warning, "logController", w);
-        }
+        let r_max = margins.iter().map(|r| r.r_max).collect();
         let n_inputs = inputs.v.len();
         let mut fmu = ControllerFmu {
             model: describe(&cfg).model,
@@ -519,6 +522,35 @@ impl ControllerFmu {
         self.checkpoint.save(&mut w);
         w
     }
+
+    /// Take the state `w` (from [`ControllerFmu::words`] of an instance with this one's
+    /// structure: windows and sample period); on failure nothing changes.
+    fn apply_words(&mut self, w: &[f64]) -> ModelResult<()> {
+        let m = self.cfg.m();
+        let head = 6 + Inputs::BLOCKS * m + m;
+        let rest = &w[head..];
+        let mut probe = Vec::new();
+        self.ctrl.save_state(&mut probe);
+        let n = probe.len();
+        let mismatch = || err("controller state: does not match this configuration");
+        let mut checkpoint = self.checkpoint.clone();
+        if rest.len() < n || checkpoint.restore(&rest[n..]) != Some(rest.len() - n) {
+            return Err(mismatch());
+        }
+        // Atomic: refuses without changing the controller.
+        self.ctrl.restore_state(&rest[..n]).map_err(err)?;
+        self.checkpoint = checkpoint;
+        self.start_time = w[1];
+        self.time = w[2];
+        self.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
+        self.dirty = w[4] != 0.0;
+        self.inputs.v.copy_from_slice(&w[6..6 + Inputs::BLOCKS * m]);
+        // With no change pending the restored inputs are those of the restored sample.
+        self.record_sample_inputs();
+        self.force_redo = self.dirty;
+        self.failure = None;
+        Ok(())
+    }
 }
 
 impl Model for ControllerFmu {
@@ -540,7 +572,11 @@ impl Model for ControllerFmu {
                 ctx.guid, d.guid
             )));
         }
-        Self::build(cfg, Arc::from(text), ctx.logger.clone())
+        let margins = stability::report(&cfg);
+        for w in margins.iter().filter_map(|r| r.warning.as_deref()) {
+            ctx.logger.log(LogStatus::Warning, "logController", w);
+        }
+        Self::build(cfg, Arc::from(text), ctx.logger.clone(), &margins)
     }
 
     fn variables(&self) -> &VariableTable {
@@ -784,32 +820,27 @@ impl Model for ControllerFmu {
             return Err(err("controller state: unknown version or truncated"));
         }
         let windows = &w[6 + Inputs::BLOCKS * m..head];
+        let same_structure = !self.rebuild
+            && w[5].to_bits() == self.cfg.sample_period.to_bits()
+            && (self.cfg.channel.iter())
+                .zip(windows)
+                .all(|(c, win)| c.estimator.window.to_bits() == win.to_bits());
+        if same_structure {
+            // The common case (a master rolling back a step): the taps, the moment fit and the
+            // stability report are those of this instance already; only the dynamic state and
+            // the tunables are copied in.
+            return self.apply_words(&w);
+        }
+        // Windows or sample period differ from this instance's: rebuild for the saved ones.
         let mut cfg = self.cfg.clone();
         for (c, win) in cfg.channel.iter_mut().zip(windows) {
             c.estimator.window = *win;
         }
         cfg.sample_period = w[5];
-        let mut next = ControllerFmu::build(cfg, self.config_text.clone(), self.logger.clone())?;
-        next.start_time = w[1];
-        next.time = w[2];
-        next.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
-        next.dirty = w[4] != 0.0;
-        next.inputs.v.copy_from_slice(&w[6..6 + Inputs::BLOCKS * m]);
-        // With no change pending the restored inputs are those of the restored sample.
-        next.record_sample_inputs();
-        next.force_redo = next.dirty;
-        let rest = &w[head..];
-        let mut probe = Vec::new();
-        next.ctrl.save_state(&mut probe);
-        let n = probe.len();
-        let mismatch = || err("controller state: does not match this configuration");
-        if rest.len() < n {
-            return Err(mismatch());
-        }
-        next.ctrl.restore_state(&rest[..n]).map_err(err)?;
-        if next.checkpoint.restore(&rest[n..]) != Some(rest.len() - n) {
-            return Err(mismatch());
-        }
+        let margins = stability::report(&cfg);
+        let mut next =
+            ControllerFmu::build(cfg, self.config_text.clone(), self.logger.clone(), &margins)?;
+        next.apply_words(&w)?;
         next.warned_step = self.warned_step;
         *self = next;
         Ok(())

@@ -17,26 +17,55 @@
 //! | 48 | 8 | last successful time |
 //! | 56 | 8 | model payload length *n* |
 //! | 64 | *n* | model payload ([`crate::Model::save_state`]) |
-//! | 64+*n* | 8 | FNV-1a 64 of bytes 0 .. 64+*n* |
+//! | 64+*n* | 8 | [`checksum`] of bytes 0 .. 64+*n* |
 //!
-//! FNV-1a is not cryptographic; it detects corruption and truncation, and the
-//! GUID hash detects blobs of another FMU (or another version of it).
+//! The checksum is not cryptographic; it detects corruption and truncation, and
+//! the GUID hash detects blobs of another FMU (or another version of it).
+//! Format 1 (a byte-wise FNV-1a checksum, about 1.5 ns per byte: most of the
+//! cost of fmi2GetFMUstate and fmi2SetFMUstate) is refused as unsupported.
 
 use crate::state::State;
 
 pub const MAGIC: [u8; 8] = *b"MFRFMU2S";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 pub const HEADER_LEN: usize = 64;
 pub const TRAILER_LEN: usize = 8;
 
 /// 64-bit FNV-1a (offset basis 0xcbf29ce484222325, prime 0x100000001b3).
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    bytes
+        .iter()
+        .fold(FNV_BASIS, |h, &b| (h ^ b as u64).wrapping_mul(FNV_PRIME))
+}
+
+const FNV_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+/// Blob checksum: the FNV-1a step applied to little-endian 64-bit words instead of bytes, in
+/// four interleaved lanes (word i in lane i mod 4; the tail zero-padded), the lanes and the
+/// length folded in at the end. Each step is a bijection of the lane, so a change confined to
+/// one word always changes the sum; a kilobyte costs about 0.1 µs, not 1.5 µs byte-wise.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    let step = |h: u64, w: u64| (h ^ w).wrapping_mul(FNV_PRIME);
+    let word = |c: &[u8], i: usize| {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(&c[8 * i..8 * i + 8]);
+        u64::from_le_bytes(w)
+    };
+    let mut lanes = [FNV_BASIS; 4];
+    let mut chunks = bytes.chunks_exact(32);
+    for c in &mut chunks {
+        for (i, h) in lanes.iter_mut().enumerate() {
+            *h = step(*h, word(c, i));
+        }
     }
-    h
+    let mut tail = [0u8; 32];
+    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
+    for (i, h) in lanes.iter_mut().enumerate() {
+        *h = step(*h, word(&tail, i));
+    }
+    let folded = lanes.into_iter().fold(FNV_BASIS, step);
+    step(folded, bytes.len() as u64)
 }
 
 /// The layer's part of an FMU state.
@@ -116,7 +145,7 @@ pub fn encode(
     write_payload(out);
     let n = (out.len() - HEADER_LEN) as u64;
     out[len_at..len_at + 8].copy_from_slice(&n.to_le_bytes());
-    let sum = fnv1a64(out);
+    let sum = checksum(out);
     out.extend_from_slice(&sum.to_le_bytes());
 }
 
@@ -148,7 +177,7 @@ pub fn decode(blob: &[u8], guid_hash: u64) -> Result<(LayerState, &[u8]), BlobEr
         return Err(BlobError::LengthMismatch { declared, actual });
     }
     let body_end = blob.len() - TRAILER_LEN;
-    if fnv1a64(&blob[..body_end]) != u64_at(blob, body_end) {
+    if checksum(&blob[..body_end]) != u64_at(blob, body_end) {
         return Err(BlobError::Checksum);
     }
     if u64_at(blob, 12) != guid_hash {
@@ -213,6 +242,24 @@ mod tests {
     }
 
     #[test]
+    fn checksum_sees_every_single_word_change_and_the_length() {
+        let base: Vec<u8> = (0..203u32).map(|i| (i * 37 % 251) as u8).collect();
+        let sum = checksum(&base);
+        for i in 0..base.len() {
+            for bit in [0x01, 0x80] {
+                let mut c = base.clone();
+                c[i] ^= bit;
+                assert_ne!(checksum(&c), sum, "flip {bit:#x} at {i}");
+            }
+        }
+        // Zero padding of the tail is not mistaken for data.
+        let mut longer = base.clone();
+        longer.push(0);
+        assert_ne!(checksum(&longer), sum);
+        assert_ne!(checksum(&[]), checksum(&[0]));
+    }
+
+    #[test]
     fn roundtrip() {
         let b = blob(b"model-bytes");
         let (l, p) = decode(&b, 42).unwrap();
@@ -239,10 +286,10 @@ mod tests {
             assert!(decode(&c, 42).is_err(), "flip at {i}");
         }
         let mut v = b.clone();
-        v[8] = 2;
+        v[8] = 1;
         assert!(matches!(
             decode(&v, 42),
-            Err(BlobError::UnsupportedVersion(2)) | Err(BlobError::Checksum)
+            Err(BlobError::UnsupportedVersion(1)) | Err(BlobError::Checksum)
         ));
         assert_eq!(
             decode(b"not a blob at all, not at all....", 42),

@@ -57,7 +57,7 @@ fn crafted_limits(fx: &Fixture, inst: &Inst<'_>) {
             }
         }
         let end = blob.len() - 8;
-        let sum = fmi2_slave::fmustate::fnv1a64(&blob[..end]);
+        let sum = fmi2_slave::fmustate::checksum(&blob[..end]);
         blob[end..].copy_from_slice(&sum.to_le_bytes());
         println!("swapped {swapped}");
         let mut crafted = std::ptr::null_mut();
