@@ -532,15 +532,21 @@ fn memory(o: &mut String, d: &Data) {
 }
 
 fn fmu_state_table(o: &mut String, d: &Data) {
-    let _ = writeln!(o, "## FMU state: what a rollback costs
-");
+    let _ = writeln!(
+        o,
+        "## FMU state: what a rollback costs
+"
+    );
     let _ = writeln!(o, "A master that rejects and retries steps, or iterates a coupling, saves the controller's state with fmi2GetFMUstate and puts it back with fmi2SetFMUstate. Criterion group `fmu_state`, on the same harness, after 3·taps + 10 cycles: fmi2GetFMUstate into a state the instance already returned (the blob is rewritten in place), and fmi2SetFMUstate of it. The state holds the layer's fields, the inputs, the controller's dynamic state and tunables, both windows' samples and the undo record, under a checksum. Restoring keeps this instance's taps, moment fit and stability report when the state has the same windows and sample period (otherwise it rebuilds for the saved ones). fmi2Instantiate (Memory per instance) is the cost of building an instance, for comparison. Best sample (median).\n");
     let _ = writeln!(o, "| taps | fmi2GetFMUstate | fmi2SetFMUstate | fmi2SetFMUstate in control cycles (set → get → doStep) | fmi2Instantiate |\n|---|---|---|---|---|");
     let m = d.json("memory.json");
     for taps in TAPS {
         let inst = m
             .as_array()
-            .and_then(|a| a.iter().find(|r| r["label"] == format!("{taps} taps").as_str()))
+            .and_then(|a| {
+                a.iter()
+                    .find(|r| r["label"] == format!("{taps} taps").as_str())
+            })
             .map_or(f64::NAN, |r| f(&r["instantiate_s"]));
         let set = d.best(&format!("fmu_state/set/{taps}"));
         let _ = writeln!(
@@ -806,8 +812,8 @@ fn recommendations(o: &mut String, d: &Data) {
         .as_array()
         .and_then(|a| a.iter().find(|r| r["label"] == "1000 taps"))
         .map_or(f64::NAN, |r| f(&r["instantiate_s"]));
-    if inst > 0.1 {
-        item(o, format!("core/src/controller/stability.rs (fmi2Instantiate, {inst:.2} s at 1000 taps; no longer paid by fmi2SetFMUstate): `max_gain_ratio` evaluates the loop gain by Horner on 8·L frequencies, each an L-term chain of dependent complex multiply-adds, i.e. O(L²) per channel, plus a bisection per phase crossing (about 40 evaluations, down to adjacent floats; a 1000-tap window has about a thousand crossings). The grid is one FFT of the zero-padded taps (O(N log N)), and a bracketed secant (Illinois) would find each crossing in under ten evaluations; both change r_max in its last bits (checked here to be unchanged to the bit by the two changes made so far), so neither is done yet."));
+    if inst > 0.02 {
+        item(o, format!("core/src/controller/stability.rs (fmi2Instantiate, {inst:.2} s at 1000 taps; no longer paid by fmi2SetFMUstate): `max_gain_ratio` evaluates the loop gain on 8·L frequencies, each an L-term polynomial (four interleaved Horner chains), i.e. O(L²) per channel, then finds each phase crossing by regula falsi (Illinois). The grid is one FFT of the zero-padded taps (O(N log N)); not done, the sweep being a few tens of ms at 1000 taps."));
     }
     item(o, "The FMUs are built for the x86-64 baseline (SSE2, no FMA) so that one binary runs on every 64-bit PC; a build for x86-64-v3 (AVX2, FMA), or run-time dispatch between the two, would shorten the multiply-add chains of the moment update.".into());
     item(o, "Hosts and documentation: reading outputs before fmi2DoStep (set → get → doStep, as closed_loop.py does) costs one sample per cycle, set → doStep → get two (README, timing).".into());

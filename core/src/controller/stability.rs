@@ -63,12 +63,27 @@ impl C64 {
     }
 }
 
-/// Σ_i w_i z^{-i} at z = e^{jω}, by Horner in z^{-1} (one sine/cosine pair per frequency).
+/// Σ_i w_i z^{-i} at z = e^{jω} (one sine/cosine pair per frequency): Horner in z^{-4} on the
+/// four residue classes of i, which are independent chains (a single Horner chain waits on one
+/// complex multiply-add per tap), then combined by Horner in z^{-1}.
 fn poly(w: &[f64], omega: f64) -> C64 {
     let zinv = C64(libm::cos(omega), -libm::sin(omega));
-    w.iter().rev().fold(C64(0.0, 0.0), |acc, v| {
+    let z2 = zinv.mul(zinv);
+    let z4 = z2.mul(z2);
+    let mut lanes = [C64(0.0, 0.0); 4];
+    let whole = w.len() / 4 * 4;
+    for r in (0..w.len() - whole).rev() {
+        lanes[r] = C64(w[whole + r], 0.0);
+    }
+    for q in w[..whole].chunks_exact(4).rev() {
+        for (l, v) in lanes.iter_mut().zip(q) {
+            let m = l.mul(z4);
+            *l = C64(m.0 + v, m.1);
+        }
+    }
+    lanes.iter().rev().fold(C64(0.0, 0.0), |acc, l| {
         let m = acc.mul(zinv);
-        C64(m.0 + v, m.1)
+        C64(m.0 + l.0, m.1 + l.1)
     })
 }
 
@@ -106,28 +121,56 @@ pub fn max_gain_ratio(form: FForm, c: &[f64], a: &[f64]) -> f64 {
         if k == points {
             consider(pi); // Im L(-1) = 0 for real taps
         }
-        if prev == 0.0 || (prev < 0.0) != (cur < 0.0) {
-            let (mut lo, mut hi) = (prev_w, w);
-            // The sign at lo never changes (lo only moves to points of the same sign); once lo
-            // and hi are adjacent floats the midpoint is one of them and nothing moves again.
-            let lo_negative = prev < 0.0;
-            for _ in 0..60 {
-                let mid = 0.5 * (lo + hi);
-                if mid == lo || mid == hi {
-                    break;
-                }
-                if (im(mid) < 0.0) == lo_negative {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            consider(0.5 * (lo + hi));
+        if prev == 0.0 {
+            consider(prev_w);
+        } else if (prev < 0.0) != (cur < 0.0) {
+            consider(crossing(&im, (prev_w, prev), (w, cur)));
         }
         prev_w = w;
         prev = cur;
     }
     best
+}
+
+/// The ω in (a, b) where `im` changes sign, given its values at both ends (of opposite signs):
+/// regula falsi with the Illinois modification (the value kept at an end is halved when that end
+/// is kept twice in a row), so that both ends close in and each crossing takes a handful of
+/// evaluations instead of the ~40 of a bisection down to adjacent floats.
+fn crossing(
+    im: &impl Fn(f64) -> f64,
+    (mut a, mut fa): (f64, f64),
+    (mut b, mut fb): (f64, f64),
+) -> f64 {
+    let mut kept = 0i8; // +1: a was kept by the last step, -1: b was
+    for _ in 0..100 {
+        if b - a <= 4.0 * f64::EPSILON * b.abs() {
+            break;
+        }
+        let mut x = (a * fb - b * fa) / (fb - fa);
+        if !(x > a && x < b) {
+            x = 0.5 * (a + b);
+        }
+        let fx = im(x);
+        if fx == 0.0 {
+            return x;
+        }
+        if (fx < 0.0) == (fa < 0.0) {
+            a = x;
+            fa = fx;
+            if kept < 0 {
+                fb *= 0.5;
+            }
+            kept = -1;
+        } else {
+            b = x;
+            fb = fx;
+            if kept > 0 {
+                fa *= 0.5;
+            }
+            kept = 1;
+        }
+    }
+    0.5 * (a + b)
 }
 
 /// r_max for one channel: derivative order n, its estimator spec, design period ts.
