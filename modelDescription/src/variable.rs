@@ -427,7 +427,9 @@ impl VariableTable {
         self.position_by_vr(scalar_type, vr).map(|i| &self.vars[i])
     }
 
-    /// 0-based position of (type, vr); does not allocate.
+    /// 0-based position of (type, vr); does not allocate. Inlined: it is on the path of every
+    /// value of fmi2SetReal and fmi2GetReal (the map for large value references is not).
+    #[inline]
     pub fn position_by_vr(&self, scalar_type: ScalarType, vr: u32) -> Option<usize> {
         if vr < DENSE_VR_LIMIT {
             match self.dense[scalar_type as usize].get(vr as usize) {
@@ -435,8 +437,13 @@ impl VariableTable {
                 _ => None,
             }
         } else {
-            self.sparse.get(&(scalar_type, vr)).copied()
+            self.sparse_position(scalar_type, vr)
         }
+    }
+
+    #[inline(never)]
+    fn sparse_position(&self, scalar_type: ScalarType, vr: u32) -> Option<usize> {
+        self.sparse.get(&(scalar_type, vr)).copied()
     }
 
     /// 0-based position in ModelVariables.

@@ -596,8 +596,16 @@ impl Model for ControllerFmu {
         )
     }
 
-    fn set_real_cannot_fail(&self, vr: u32) -> bool {
-        self.inputs.slot(self.binding(vr)).is_some()
+    fn input_cell(&self, vr: u32) -> Option<usize> {
+        self.inputs.slot(self.binding(vr))
+    }
+
+    fn input_cells(&mut self) -> &mut [f64] {
+        &mut self.inputs.v
+    }
+
+    fn inputs_written(&mut self) {
+        self.dirty = true;
     }
 
     fn setup_experiment(

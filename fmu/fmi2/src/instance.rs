@@ -158,21 +158,32 @@ struct SetRule {
     /// Bounds checked by the layer (parameters only; ±inf otherwise).
     min: f64,
     max: f64,
-    /// The model never refuses a value that passed these checks ([`Model::set_real_cannot_fail`]).
+    /// The model never refuses a value that passed these checks ([`Model::set_real_cannot_fail`],
+    /// or an input cell).
     infallible: bool,
+    /// The model's [`Model::input_cell`] for the variable ([`SetRule::NO_CELL`]: none).
+    cell: u32,
 }
 
 impl SetRule {
+    const NO_CELL: u32 = u32::MAX;
+
     fn of<M: Model>(model: &M, v: &Variable) -> SetRule {
         let param = v.causality == Causality::Parameter;
+        let real = v.scalar_type == ScalarType::Real;
+        let cell = real
+            .then(|| model.input_cell(v.value_reference))
+            .flatten()
+            .and_then(|c| u32::try_from(c).ok())
+            .filter(|&c| c != Self::NO_CELL);
         SetRule {
+            cell: cell.unwrap_or(Self::NO_CELL),
             states: settable_mask(v),
             finite_only: !(v.scalar_type == ScalarType::Real
                 && model.accepts_non_finite(v.value_reference)),
             min: v.min.filter(|_| param).unwrap_or(f64::NEG_INFINITY),
             max: v.max.filter(|_| param).unwrap_or(f64::INFINITY),
-            infallible: v.scalar_type == ScalarType::Real
-                && model.set_real_cannot_fail(v.value_reference),
+            infallible: cell.is_some() || (real && model.set_real_cannot_fail(v.value_reference)),
         }
     }
 }
@@ -615,10 +626,25 @@ impl<M: Model> Instance<M> {
         }
         if infallible {
             // Plain inputs: nothing to put back (a refusal here breaks the model's promise).
+            // Input cells are written here, the model told once.
+            let mut written = false;
             for (&vr, &x) in vrs.iter().zip(values) {
+                let cell = (self.model.variables())
+                    .position_by_vr(ScalarType::Real, vr)
+                    .map_or(SetRule::NO_CELL, |p| self.rules[p].cell);
+                if cell != SetRule::NO_CELL {
+                    if let Some(c) = self.model.input_cells().get_mut(cell as usize) {
+                        written |= c.to_bits() != x.to_bits();
+                        *c = x;
+                        continue;
+                    }
+                }
                 if let Err(e) = self.model.set_real(vr, x) {
                     return self.model_failed(call, e, false);
                 }
+            }
+            if written {
+                self.model.inputs_written();
             }
             return Status::Ok;
         }

@@ -143,6 +143,24 @@ pub trait Model: Sized + Send + 'static {
         false
     }
 
+    /// Where the model keeps a Real input that it only stores (never refuses, nothing to do
+    /// when it is set): an index into [`Model::input_cells`]. fmi2SetReal then writes such
+    /// values itself instead of calling `set_real`, and calls [`Model::inputs_written`] when
+    /// one of them changed; a batch that also holds a variable the model may refuse still
+    /// goes through `set_real` for every value. Asked once per variable, when the instance is
+    /// created (default: none).
+    fn input_cell(&self, _vr: u32) -> Option<usize> {
+        None
+    }
+
+    /// The storage the [`Model::input_cell`] indices point into.
+    fn input_cells(&mut self) -> &mut [f64] {
+        &mut []
+    }
+
+    /// fmi2SetReal changed at least one input cell (to another bit pattern).
+    fn inputs_written(&mut self) {}
+
     fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
         Err(ModelError::Error(format!("no Integer variable {vr}")))
     }

@@ -249,3 +249,93 @@ fn restore_across_states() {
     assert_eq!(j.state(), State::Instantiated);
     assert_eq!(j.setup_experiment(None, 0.0, None), Status::Ok);
 }
+
+/// A model whose two inputs are input cells ([`Model::input_cell`]) and whose parameter is set
+/// through `set_real`.
+struct Celled {
+    table: VariableTable,
+    cells: [f64; 2],
+    k: f64,
+    written: u32,
+    set_calls: u32,
+}
+
+impl Model for Celled {
+    fn instantiate(_ctx: &InstantiateContext<'_>) -> ModelResult<Self> {
+        let mut table = VariableTable::new();
+        for (name, vr) in [("a", 0), ("b", 1)] {
+            table
+                .add(Variable::real_input(name, vr, 0.0))
+                .map_err(|e| e.to_string())?;
+        }
+        table
+            .add(Variable::real_parameter("k", 2, Variability::Tunable, 1.0).with_max(10.0))
+            .map_err(|e| e.to_string())?;
+        Ok(Celled {
+            table,
+            cells: [0.0; 2],
+            k: 1.0,
+            written: 0,
+            set_calls: 0,
+        })
+    }
+    fn variables(&self) -> &VariableTable {
+        &self.table
+    }
+    fn get_real(&mut self, vr: u32) -> f64 {
+        match vr {
+            0 | 1 => self.cells[vr as usize],
+            _ => self.k,
+        }
+    }
+    fn set_real(&mut self, vr: u32, v: f64) -> ModelResult<()> {
+        self.set_calls += 1;
+        match vr {
+            0 | 1 => self.cells[vr as usize] = v,
+            _ => self.k = v,
+        }
+        Ok(())
+    }
+    fn input_cell(&self, vr: u32) -> Option<usize> {
+        (vr < 2).then_some(vr as usize)
+    }
+    fn input_cells(&mut self) -> &mut [f64] {
+        &mut self.cells
+    }
+    fn inputs_written(&mut self) {
+        self.written += 1;
+    }
+    fn do_step(&mut self, _t: f64, _h: f64) -> ModelResult<()> {
+        Ok(())
+    }
+    fn save_state(&self, _out: &mut Vec<u8>) {}
+    fn restore_state(&mut self, _b: &[u8]) -> ModelResult<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn input_cells_are_written_by_the_layer_checked_first_and_the_model_told_once() {
+    let mut i: Instance<Celled> = Instance::new("t", "guid", None, logger()).expect("instantiates");
+    assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(i.enter_initialization_mode(), Status::Ok);
+    assert_eq!(i.exit_initialization_mode(), Status::Ok);
+    let seen = |i: &mut Instance<Celled>| {
+        let m = i.model_mut();
+        (m.cells, m.k, m.written, m.set_calls)
+    };
+    assert_eq!(i.set_real(&[0, 1], &[1.0, 2.0]), Status::Ok);
+    assert_eq!(seen(&mut i), ([1.0, 2.0], 1.0, 1, 0));
+    // The same bits again: nothing changed, the model is not told.
+    assert_eq!(i.set_real(&[1, 0], &[2.0, 1.0]), Status::Ok);
+    assert_eq!(seen(&mut i), ([1.0, 2.0], 1.0, 1, 0));
+    // A refused value anywhere in the batch: no cell is written.
+    assert_eq!(i.set_real(&[0, 2], &[5.0, 20.0]), Status::Error);
+    assert_eq!(i.set_real(&[1, 0], &[3.0, f64::NAN]), Status::Error);
+    assert_eq!(i.set_real(&[0, 7], &[5.0, 1.0]), Status::Error);
+    assert_eq!(seen(&mut i), ([1.0, 2.0], 1.0, 1, 0));
+    // A batch with a variable the model may refuse goes through set_real, cells included.
+    assert_eq!(i.set_real(&[1, 2], &[3.0, 4.0]), Status::Ok);
+    assert_eq!(seen(&mut i), ([1.0, 3.0], 4.0, 1, 2));
+    assert_eq!(i.get_real(&[0, 1, 2], &mut [0.0; 3]), Status::Ok);
+}
