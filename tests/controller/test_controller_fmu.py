@@ -177,16 +177,22 @@ def test_sample_period_holds_u_between_samples_and_variable_steps_are_handled(li
     assert len(set(us)) == len({int(np.floor(ti / 0.01 + 1e-9)) for ti in times})
 
 
+def drive(s, vr, k0, k1, setpoint=("setpoint[1]", 1.0), outputs=("u[1]", "u[2]", "F[2]")):
+    """Cycles k0..k1 of a fixed input pattern (y[1], y[2] and one setpoint) on an FMU2Slave,
+    reading `outputs` before each step; returns what was read."""
+    out = []
+    for k in range(k0, k1):
+        s.setReal([vr["y[1]"], vr["y[2]"], vr[setpoint[0]]], [0.01 * np.sin(k), 0.02 * np.cos(k), setpoint[1]])
+        out.append(s.getReal([vr[name] for name in outputs]))
+        s.doStep(k * 0.01, 0.01)
+    return out
+
+
 def test_state_save_restore_and_serialisation_continue_bit_identically(linear_fmu):
     s, vr = open_slave(linear_fmu, "st")
 
     def run(k0, k1):
-        out = []
-        for k in range(k0, k1):
-            s.setReal([vr["y[1]"], vr["y[2]"], vr["setpoint[1]"]], [0.01 * np.sin(k), 0.02 * np.cos(k), 1.0])
-            out.append(s.getReal([vr["u[1]"], vr["u[2]"], vr["F[2]"]]))
-            s.doStep(k * 0.01, 0.01)
-        return out
+        return drive(s, vr, k0, k1)
 
     run(0, 50)
     state = s.getFMUstate()
@@ -247,12 +253,7 @@ def test_a_state_saved_with_other_windows_is_restored_by_rebuilding_for_them(lin
     a, vr = open_slave(linear_fmu, "a")
 
     def run(s, k0, k1):
-        out = []
-        for k in range(k0, k1):
-            s.setReal([vr["y[1]"], vr["y[2]"], vr["setpoint[2]"]], [0.01 * np.sin(k), 0.02 * np.cos(k), 0.5])
-            out.append(s.getReal([vr["u[1]"], vr["u[2]"], vr["dy[1]"]]))
-            s.doStep(k * 0.01, 0.01)
-        return out
+        return drive(s, vr, k0, k1, setpoint=("setpoint[2]", 0.5), outputs=("u[1]", "u[2]", "dy[1]"))
 
     run(a, 0, 40)
     blob = a.serializeFMUstate(a.getFMUstate())
