@@ -63,6 +63,13 @@ impl Data {
     fn json(&self, name: &str) -> Value {
         load(&self.out.join(name)).unwrap_or(Value::Null)
     }
+    /// fmi2Instantiate time (s) of a bench-memory configuration ("paper", "1000 taps", ...).
+    fn instantiate_s(&self, label: &str) -> f64 {
+        self.json("memory.json")
+            .as_array()
+            .and_then(|a| a.iter().find(|r| r["label"] == label))
+            .map_or(f64::NAN, |r| f(&r["instantiate_s"]))
+    }
     fn core(&self, regime: &str, taps: usize) -> f64 {
         self.best(&format!("core_step/{regime}/{taps}"))
     }
@@ -539,15 +546,8 @@ fn fmu_state_table(o: &mut String, d: &Data) {
     );
     let _ = writeln!(o, "A master that rejects and retries steps, or iterates a coupling, saves the controller's state with fmi2GetFMUstate and puts it back with fmi2SetFMUstate. Criterion group `fmu_state`, on the same harness, after 3·taps + 10 cycles: fmi2GetFMUstate into a state the instance already returned (the blob is rewritten in place), and fmi2SetFMUstate of it. The state holds the layer's fields, the inputs, the controller's dynamic state and tunables, both windows' samples and the undo record, under a checksum. Restoring keeps this instance's taps, moment fit and stability report when the state has the same windows and sample period (otherwise it rebuilds for the saved ones). fmi2Instantiate (Memory per instance) is the cost of building an instance, for comparison. Best sample (median).\n");
     let _ = writeln!(o, "| taps | fmi2GetFMUstate | fmi2SetFMUstate | fmi2SetFMUstate in control cycles (set → get → doStep) | fmi2Instantiate |\n|---|---|---|---|---|");
-    let m = d.json("memory.json");
     for taps in TAPS {
-        let inst = m
-            .as_array()
-            .and_then(|a| {
-                a.iter()
-                    .find(|r| r["label"] == format!("{taps} taps").as_str())
-            })
-            .map_or(f64::NAN, |r| f(&r["instantiate_s"]));
+        let inst = d.instantiate_s(&format!("{taps} taps"));
         let set = d.best(&format!("fmu_state/set/{taps}"));
         let _ = writeln!(
             o,
@@ -746,11 +746,7 @@ fn analysis(o: &mut String, d: &Data) {
     let floor_c = d.floor_c("set-get-step", "1in1out");
     let _ = writeln!(o, "5. **The FMI layer**: the pass-through cycle (one value in, one out) takes {} on the generic Rust layer and {} in plain C: the layer's explicit state table, value-reference table, per-variable set rules and panic containment cost about {} per cycle over a minimal C FMU.{} The controller's cycle moves 4 values in and 2 out; at 100 taps the FMU adds {} to the core step (layer, checkpoint, sampling-instant logic).", ns(floor), ns(floor_c), ns(floor - floor_c), set_per_value.map_or(String::new(), |v| format!(" In the controller's cycle fmi2SetReal costs about {v:.0} instructions per value (state, value reference, set rule, then the model's binding).")), ns(sgs100 - c100));
     let _ = writeln!(o, "6. For the 3 × pass-through target the whole controller cycle would have to fit in {} (Rust floor) or {} (C floor), while `Controller::step` alone takes {} at 100 taps: no FMU overhead removed can reach it; it needs the 2×2 controller's estimators and control law in well under half their time.\n", ns(3.0 * floor), ns(3.0 * floor_c), ns(c100));
-    let inst = d
-        .json("memory.json")
-        .as_array()
-        .and_then(|a| a.iter().find(|r| r["label"] == "1000 taps"))
-        .map_or(f64::NAN, |r| f(&r["instantiate_s"]));
+    let inst = d.instantiate_s("1000 taps");
     let _ = writeln!(o, "Not per cycle: fmi2Instantiate takes {inst:.2} s at 1000 taps (see Memory per instance): the taps, their moment correction and polynomial fit, and the stability report are computed at instantiation.\n");
 }
 
@@ -807,11 +803,7 @@ fn recommendations(o: &mut String, d: &Data) {
     if let Some(cu) = cg(&prof, "core 10 taps steady", "compute_u") {
         item(o, format!("core/src/controller/mod.rs `compute_u`: about {cu:.0} instructions per cycle for a 2 × 2 system (v, the LU solve written out for m = 2, rate and range limits); applying the stored α⁻¹ as a matrix-vector product would save a few tens but change the rounding of u."));
     }
-    let inst = d
-        .json("memory.json")
-        .as_array()
-        .and_then(|a| a.iter().find(|r| r["label"] == "1000 taps"))
-        .map_or(f64::NAN, |r| f(&r["instantiate_s"]));
+    let inst = d.instantiate_s("1000 taps");
     if inst > 0.02 {
         item(o, format!("core/src/controller/stability.rs (fmi2Instantiate, {inst:.2} s at 1000 taps; no longer paid by fmi2SetFMUstate): `max_gain_ratio` evaluates the loop gain on 8·L frequencies, each an L-term polynomial (four interleaved Horner chains), i.e. O(L²) per channel, then finds each phase crossing by regula falsi (Illinois). The grid is one FFT of the zero-padded taps (O(N log N)); not done, the sweep being a few tens of ms at 1000 taps."));
     }

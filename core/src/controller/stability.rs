@@ -72,8 +72,8 @@ fn poly(w: &[f64], omega: f64) -> C64 {
     let z4 = z2.mul(z2);
     let mut lanes = [C64(0.0, 0.0); 4];
     let whole = w.len() / 4 * 4;
-    for r in (0..w.len() - whole).rev() {
-        lanes[r] = C64(w[whole + r], 0.0);
+    for (l, &v) in lanes.iter_mut().zip(&w[whole..]) {
+        *l = C64(v, 0.0);
     }
     for q in w[..whole].chunks_exact(4).rev() {
         for (l, v) in lanes.iter_mut().zip(q) {
