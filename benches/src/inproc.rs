@@ -127,6 +127,24 @@ impl Controller {
         // SAFETY: live instance.
         unsafe { fmi::fmi2DoStep(self.c, t, h, 1) }
     }
+
+    /// fmi2GetFMUstate into `state` (NULL: a new state; else one of this instance's, rewritten).
+    pub fn get_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` is NULL or a state this instance returned.
+        unsafe { fmi::fmi2GetFMUstate(self.c, state) }
+    }
+
+    /// fmi2SetFMUstate.
+    pub fn set_fmu_state(&mut self, state: sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` is a state this instance returned, not yet freed.
+        unsafe { fmi::fmi2SetFMUstate(self.c, state) }
+    }
+
+    /// fmi2FreeFMUstate (sets `state` to NULL).
+    pub fn free_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` is a state this instance returned, freed only here.
+        unsafe { fmi::fmi2FreeFMUstate(self.c, state) }
+    }
 }
 
 impl Drop for Controller {

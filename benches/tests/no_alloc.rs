@@ -3,7 +3,7 @@
 //! exported functions called in-process, a counting global allocator. Covered: 10 taps (direct
 //! FIR) and 1000 taps (sliding moments), and the three orders a master uses: set → doStep →
 //! get, set y → get u → doStep (direct feedthrough), and a redone sample (set → get → set other
-//! values at the same instant → get → doStep).
+//! values at the same instant → get → doStep). Also fmi2SetFMUstate of the instance's own state.
 
 use modelfree_bench::counting::{self, Counting};
 use modelfree_bench::inproc::{cycle_vrs, Controller, Resources};
@@ -82,6 +82,54 @@ fn check(taps: usize, sliding_moments: bool) {
             n.allocations, n.bytes_allocated
         );
     }
+}
+
+/// fmi2SetFMUstate of a state saved by the same instance (a master rolling back a step)
+/// restores in place: no allocation, and the run continues as from the saved instant.
+fn check_restore(taps: usize) {
+    let cfg = config_with_taps(taps);
+    let res = Resources::new(&cfg);
+    let (vr_in, vr_out) = cycle_vrs(&cfg);
+    let inputs = Inputs::new();
+    let mut c = Controller::instantiate(&res, "no-alloc-restore");
+    c.initialise();
+    let mut run = |c: &mut Controller, k0: u64, n: u64| -> Vec<f64> {
+        let mut us = Vec::new();
+        for k in k0..k0 + n {
+            let y = inputs.y(k);
+            let sp = Regime::Moving.setpoint(k);
+            let mut out = [0.0; 2];
+            assert_eq!(c.set_real(&vr_in, &[y[0], y[1], sp[0], sp[1]]), 0);
+            assert_eq!(c.get_real(&vr_out, &mut out), 0);
+            assert_eq!(c.do_step(k as f64 * H, H), 0);
+            us.extend_from_slice(&out);
+        }
+        us
+    };
+    let k0 = 3 * taps as u64 + 10;
+    run(&mut c, 0, k0);
+    let mut state = std::ptr::null_mut();
+    assert_eq!(c.get_fmu_state(&mut state), 0);
+    let first = run(&mut c, k0, 50);
+    for _ in 0..3 {
+        counting::start();
+        let status = c.set_fmu_state(state);
+        let n = counting::stop();
+        assert_eq!(status, 0);
+        assert_eq!(
+            n.allocations, 0,
+            "{taps} taps: fmi2SetFMUstate made {} allocations ({} bytes)",
+            n.allocations, n.bytes_allocated
+        );
+        assert_eq!(run(&mut c, k0, 50), first, "{taps} taps: the rerun differs");
+    }
+    assert_eq!(c.free_fmu_state(&mut state), 0);
+}
+
+#[test]
+fn restoring_a_state_in_place_allocates_nothing() {
+    check_restore(10);
+    check_restore(1000);
 }
 
 #[test]

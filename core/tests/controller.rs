@@ -557,6 +557,102 @@ fn reset_and_state_round_trip_are_exact() {
 }
 
 #[test]
+fn a_refused_state_changes_nothing_and_a_crafted_one_is_refused() {
+    let cfg = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
+    let sample = |t: f64| Sample {
+        t,
+        y: &[0.1, -0.2],
+        reference: Reference::Setpoint(&[1.0, 0.5]),
+        u_applied: None,
+    };
+    // The donor: distinctive tunables, so that their words can be found without knowing the
+    // layout.
+    let mut a = Controller::new(&cfg).unwrap();
+    for k in 0..50 {
+        a.step(&sample(k as f64 * 0.01)).unwrap();
+    }
+    a.set_transition_time(1, 7.25).unwrap();
+    let mut g = a.gains(0);
+    g.kd = 3.125;
+    a.set_gains(0, g).unwrap();
+    let mut l = a.limits(1);
+    (l.u_min, l.u_max) = (-123.25, 456.75);
+    a.set_limits(1, l).unwrap();
+    let mut words = Vec::new();
+    a.save_state(&mut words);
+    let at = |v: f64| {
+        let hits: Vec<usize> = (0..words.len()).filter(|&i| words[i] == v).collect();
+        assert_eq!(hits.len(), 1, "{v} must occur once in the state");
+        hits[0]
+    };
+    let (duration, kd, u_min, u_max) = (at(7.25), at(3.125), at(-123.25), at(456.75));
+    // The mode word: the one word that switching a fresh controller to manual sets to 1.
+    let fresh_words = |mode: Mode| {
+        let mut c = Controller::new(&cfg).unwrap();
+        c.set_mode(mode);
+        let mut w = Vec::new();
+        c.save_state(&mut w);
+        w
+    };
+    let (auto, manual) = (fresh_words(Mode::Automatic), fresh_words(Mode::Manual));
+    let mode = (0..words.len())
+        .find(|&i| manual[i] == 1.0 && auto[i] == 0.0)
+        .expect("the mode word");
+
+    let edit = |i: usize, v: f64| {
+        let mut w = words.clone();
+        w[i] = v;
+        w
+    };
+    let mut crafted = vec![
+        ("mode 3", edit(mode, 3.0)),
+        ("mode 0.5", edit(mode, 0.5)),
+        ("K_D NaN", edit(kd, f64::NAN)),
+        ("transition time 0", edit(duration, 0.0)),
+        ("transition time -1", edit(duration, -1.0)),
+        ("transition time NaN", edit(duration, f64::NAN)),
+        ("transition time inf", edit(duration, f64::INFINITY)),
+        ("u_max below u_min", edit(u_max, -200.0)),
+        ("u_min NaN", edit(u_min, f64::NAN)),
+        ("one word short", words[..words.len() - 1].to_vec()),
+    ];
+    let mut long = words.clone();
+    long.push(0.0);
+    crafted.push(("one word too many", long));
+
+    // The target has a history of its own; every refusal must leave it exactly as it was.
+    let mut b = Controller::new(&cfg).unwrap();
+    for k in 0..20 {
+        b.step(&sample(k as f64 * 0.02)).unwrap();
+    }
+    let mut before = Vec::new();
+    b.save_state(&mut before);
+    for (what, w) in &crafted {
+        assert!(b.restore_state(w).is_err(), "{what}: must be refused");
+        let mut after = Vec::new();
+        b.save_state(&mut after);
+        assert!(
+            before
+                .iter()
+                .zip(&after)
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{what}: a refused state changed the controller"
+        );
+        assert_eq!(b.transition_time(1), cfg.channel[1].transition_time);
+    }
+    // The genuine words are taken, tunables included, and the runs continue identically.
+    b.restore_state(&words).unwrap();
+    assert_eq!(b.transition_time(1), 7.25);
+    assert_eq!(b.gains(0).kd, 3.125);
+    assert_eq!(b.limits(1).u_max, 456.75);
+    for k in 50..80 {
+        a.step(&sample(k as f64 * 0.01)).unwrap();
+        b.step(&sample(k as f64 * 0.01)).unwrap();
+        assert_eq!(a.u(), b.u(), "k={k}");
+    }
+}
+
+#[test]
 fn rollback_undoes_exactly_one_step() {
     let base = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
     for (form, window) in [

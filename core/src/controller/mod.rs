@@ -156,9 +156,20 @@ impl Checkpoint {
         }
     }
 
+    /// Whether `w` starts with words [`Checkpoint::restore`] would take; the number of them.
+    pub fn check(&self, w: &[f64]) -> Option<usize> {
+        let mut i = self.words.len() + 6 * self.est.len() + Transition::WORDS * self.gen.len() + 3;
+        for cp in self.y_est.iter().chain(&self.u_est) {
+            i += cp.check(w.get(i..)?)?;
+        }
+        Some(i)
+    }
+
     /// Read words written by [`Checkpoint::save`] of a checkpoint of an identically configured
-    /// controller; returns the number of words read, None if they do not fit.
+    /// controller; returns the number of words read, None if they do not fit (and then
+    /// nothing changes).
     pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
+        self.check(w)?;
         let mut i = self.words.len();
         self.words.copy_from_slice(w.get(..i)?);
         for (e, r) in self.est.iter_mut().zip(self.refs.iter_mut()) {
@@ -1017,20 +1028,28 @@ impl Controller {
     }
 
     /// Restore a state written by [`Controller::save_state`] of an identically configured
-    /// controller; on failure nothing changes.
+    /// controller; on failure nothing changes. Nothing is cloned or allocated: a first pass over
+    /// the words only checks them, a second copies them in.
     pub fn restore_state(&mut self, w: &[f64]) -> Result<(), ControllerError> {
-        let mut next = self.clone();
-        next.restore_into(w).ok_or_else(|| {
-            ControllerError::Parameter(String::from(
+        if self.restore_pass(w, false).is_none() {
+            return Err(ControllerError::Parameter(String::from(
                 "state does not match this controller's configuration",
-            ))
-        })?;
-        *self = next;
+            )));
+        }
+        let written = self.restore_pass(w, true);
+        debug_assert!(written.is_some(), "the checking pass accepted these words");
         Ok(())
     }
 
-    fn restore_into(&mut self, w: &[f64]) -> Option<()> {
+    /// One pass over the layout of [`Controller::save_state`]: every check, and the writes only
+    /// when `write` (so that one function knows the layout, and a checking pass can go first).
+    fn restore_pass(&mut self, w: &[f64], write: bool) -> Option<()> {
         let m = self.m;
+        let put = |dst: &mut [f64], src: &[f64]| {
+            if write {
+                dst.copy_from_slice(src);
+            }
+        };
         let mut i = 0;
         let mut take = |n: usize| -> Option<&[f64]> {
             let s = w.get(i..i + n)?;
@@ -1038,40 +1057,52 @@ impl Controller {
             Some(s)
         };
         let head = take(4)?;
-        self.samples = head[0] as u64;
-        self.bad_count = head[1] as u32;
-        self.last_t = head[2];
-        self.mode = match head[3] as u8 {
-            0 => Mode::Automatic,
-            1 => Mode::Manual,
-            2 => Mode::ClassicalPid,
-            _ => return None,
-        };
-        self.integ.copy_from_slice(take(m)?);
-        self.u.copy_from_slice(take(m)?);
-        self.u_last.copy_from_slice(take(m)?);
-        self.manual.copy_from_slice(take(m)?);
-        self.f.copy_from_slice(take(m)?);
-        self.last_good_y.copy_from_slice(take(m)?);
-        self.alpha_pending.copy_from_slice(take(m * m)?);
+        let mode = [Mode::Automatic, Mode::Manual, Mode::ClassicalPid]
+            .into_iter()
+            .zip([0.0, 1.0, 2.0])
+            .find_map(|(mode, code)| (head[3] == code).then_some(mode))?;
+        if write {
+            self.samples = head[0] as u64;
+            self.bad_count = head[1] as u32;
+            self.last_t = head[2];
+            self.mode = mode;
+        }
+        for v in [
+            &mut self.integ,
+            &mut self.u,
+            &mut self.u_last,
+            &mut self.manual,
+            &mut self.f,
+            &mut self.last_good_y,
+        ] {
+            put(v, take(m)?);
+        }
+        put(&mut self.alpha_pending, take(m * m)?);
         for j in 0..m {
-            self.est[j].copy_from_slice(take(3)?);
-            self.refs[j].copy_from_slice(take(3)?);
+            put(&mut self.est[j], take(3)?);
+            put(&mut self.refs[j], take(3)?);
             let g = take(4)?;
             if g.iter().any(|v| !v.is_finite()) {
                 return None;
             }
-            self.gains[j] = Gains {
-                kp: g[0],
-                ki: g[1],
-                kd: g[2],
-                beta: g[3],
-            };
-            self.gen[j].restore(take(11)?);
+            let gen = take(11)?;
+            // The rule of set_transition_time (the duration is the 10th word).
+            if !(gen[9].is_finite() && gen[9] > 0.0) {
+                return None;
+            }
+            if write {
+                self.gains[j] = Gains {
+                    kp: g[0],
+                    ki: g[1],
+                    kd: g[2],
+                    beta: g[3],
+                };
+                self.gen[j].restore(gen);
+            }
         }
-        for l in self.limits.iter_mut() {
+        for j in 0..m {
             let v = take(3)?;
-            *l = Limits {
+            let l = Limits {
                 u_min: v[0],
                 u_max: v[1],
                 rate_max: v[2],
@@ -1085,24 +1116,27 @@ impl Controller {
             {
                 return None;
             }
+            if write {
+                self.limits[j] = l;
+            }
         }
         let mut rest = &w[i..];
         for e in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {
-            let used = e.restore_state(rest)?;
+            let used = if write {
+                e.restore_state(rest)?
+            } else {
+                e.check_state(rest)?
+            };
             rest = &rest[used..];
         }
         if !rest.is_empty() {
             return None;
         }
-        // α: re-factorise what was saved (it was valid when saved, or pending).
-        self.alpha_dirty = true;
-        if let Ok(()) = self.factored.clone().refactor(&self.alpha_pending) {
-            let mut f = self.factored.clone();
-            f.refactor(&self.alpha_pending).ok()?;
-            self.factored = f;
-            self.alpha.copy_from_slice(&self.alpha_pending);
-            self.alpha_dirty = false;
-            self.update_inverse();
+        if write {
+            // α: re-factorise what was saved (it was valid when saved, or pending); if it does
+            // not factorise, it stays pending and the next sample reports it.
+            self.alpha_dirty = true;
+            let _ = self.apply_alpha();
         }
         Some(())
     }

@@ -87,20 +87,24 @@ impl Checkpoint {
         }
     }
 
-    /// Read words written by [`Checkpoint::save`] of a checkpoint of the same estimator;
-    /// returns the number of words read.
-    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
+    /// Whether `w` starts with words [`Checkpoint::restore`] would take; the number of them.
+    pub fn check(&self, w: &[f64]) -> Option<usize> {
         let n = 3 + self.out.len() + self.acc.map_or(0, |_| 2 * (2 + K_MAX));
         let w = w.get(..n)?;
         let (pos, pushed) = (w[0], w[1]);
-        if !(pos >= 0.0
+        let valid = pos >= 0.0
             && pushed >= 0.0
             && libm::trunc(pos) == pos
             && libm::trunc(pushed) == pushed
-            && (pos as usize) < self.len)
-        {
-            return None;
-        }
+            && (pos as usize) < self.len;
+        valid.then_some(n)
+    }
+
+    /// Read words written by [`Checkpoint::save`] of a checkpoint of the same estimator;
+    /// returns the number of words read. On failure nothing changes.
+    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
+        let n = self.check(w)?;
+        let (pos, pushed) = (w[0], w[1]);
         self.pos = pos as usize;
         self.pushed = pushed as u64;
         self.slot = w[2];
@@ -343,21 +347,26 @@ impl Estimator {
         2 + self.len + self.out.len() + self.moments.as_ref().map_or(0, |m| 2 * (2 + m.k))
     }
 
+    /// Whether `words` starts with a state [`Estimator::restore_state`] would take; the number
+    /// of words it would read.
+    pub fn check_state(&self, words: &[f64]) -> Option<usize> {
+        let need = self.state_len();
+        let (&pushed, &pos) = (words.first()?, words.get(1)?);
+        let valid = words.len() >= need
+            && pushed >= 0.0
+            && pos >= 0.0
+            && (pos as usize) < self.len
+            && libm::trunc(pushed) == pushed
+            && libm::trunc(pos) == pos;
+        valid.then_some(need)
+    }
+
     /// Restore a state written by [`Estimator::save_state`] of an identically configured
     /// estimator. Returns the number of words read, or None if `words` is too short or invalid.
+    /// On failure nothing changes.
     pub fn restore_state(&mut self, words: &[f64]) -> Option<usize> {
-        let need = self.state_len();
-        if words.len() < need {
-            return None;
-        }
-        let pushed = words[0];
-        let pos = words[1];
-        if !(pushed >= 0.0 && pos >= 0.0 && (pos as usize) < self.len)
-            || libm::trunc(pushed) != pushed
-            || libm::trunc(pos) != pos
-        {
-            return None;
-        }
+        self.check_state(words)?;
+        let (pushed, pos) = (words[0], words[1]);
         let len = self.len;
         let mut i = 2;
         self.buf[..len].copy_from_slice(&words[i..i + len]);

@@ -212,6 +212,11 @@ pub struct ControllerFmu {
     rebuild: bool,
     warned_step: bool,
     failure: Option<String>,
+    /// Words of the controller's part of an FMU state: fixed by the configuration, measured
+    /// from a real save at build.
+    ctrl_words: usize,
+    /// Room to decode a state into, so that fmi2SetFMUstate allocates nothing.
+    words_scratch: Vec<f64>,
 }
 
 fn err(e: impl std::fmt::Display) -> ModelError {
@@ -261,9 +266,15 @@ impl ControllerFmu {
             rebuild: false,
             warned_step: false,
             failure: None,
+            ctrl_words: 0,
+            words_scratch: Vec::new(),
             cfg,
             config_text,
         };
+        let mut w = Vec::new();
+        fmu.ctrl.save_state(&mut w);
+        fmu.ctrl_words = w.len();
+        fmu.words_scratch = Vec::with_capacity(fmu.words().len());
         // Room for the tunables' record, sized by the record itself (no allocation later).
         let mut t = Vec::new();
         fmu.tunables(&mut t);
@@ -506,7 +517,9 @@ impl ControllerFmu {
     }
 
     fn words(&self) -> Vec<f64> {
-        let mut w = vec![
+        // Sized once (the scratch has the state's length after build): no regrowth.
+        let mut w = Vec::with_capacity(self.words_scratch.capacity());
+        w.extend_from_slice(&[
             STATE_VERSION,
             self.start_time,
             self.time,
@@ -515,7 +528,7 @@ impl ControllerFmu {
             // at the current instant there is nothing to redo.
             (self.sampled_at.is_some() && self.pending_change(&mut Vec::new())) as u8 as f64,
             self.cfg.sample_period,
-        ];
+        ]);
         w.extend_from_slice(&self.inputs.v);
         w.extend(self.cfg.channel.iter().map(|c| c.estimator.window));
         self.ctrl.save_state(&mut w);
@@ -529,17 +542,16 @@ impl ControllerFmu {
         let m = self.cfg.m();
         let head = 6 + Inputs::BLOCKS * m + m;
         let rest = &w[head..];
-        let mut probe = Vec::new();
-        self.ctrl.save_state(&mut probe);
-        let n = probe.len();
+        let n = self.ctrl_words;
         let mismatch = || err("controller state: does not match this configuration");
-        let mut checkpoint = self.checkpoint.clone();
-        if rest.len() < n || checkpoint.restore(&rest[n..]) != Some(rest.len() - n) {
+        // Atomic: the undo record is checked, then the controller restored (itself atomic),
+        // then the record copied, which can no longer fail.
+        if rest.len() < n || self.checkpoint.check(&rest[n..]) != Some(rest.len() - n) {
             return Err(mismatch());
         }
-        // Atomic: refuses without changing the controller.
         self.ctrl.restore_state(&rest[..n]).map_err(err)?;
-        self.checkpoint = checkpoint;
+        let restored = self.checkpoint.restore(&rest[n..]);
+        debug_assert!(restored.is_some(), "checked above");
         self.start_time = w[1];
         self.time = w[2];
         self.sampled_at = if w[3].is_nan() { None } else { Some(w[3]) };
@@ -818,10 +830,20 @@ impl Model for ControllerFmu {
                 "controller state: length is not a whole number of words",
             ));
         }
-        let w: Vec<f64> = bytes
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect();
+        let mut w = std::mem::take(&mut self.words_scratch);
+        w.clear();
+        w.extend(
+            (bytes.chunks_exact(8)).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))),
+        );
+        let res = self.restore_words(&w);
+        self.words_scratch = w;
+        res
+    }
+}
+
+impl ControllerFmu {
+    /// fmi2SetFMUstate on the decoded words.
+    fn restore_words(&mut self, w: &[f64]) -> ModelResult<()> {
         let m = self.cfg.m();
         let head = 6 + Inputs::BLOCKS * m + m;
         if w.len() < head || w[0] != STATE_VERSION {
@@ -837,7 +859,7 @@ impl Model for ControllerFmu {
             // The common case (a master rolling back a step): the taps, the moment fit and the
             // stability report are those of this instance already; only the dynamic state and
             // the tunables are copied in.
-            return self.apply_words(&w);
+            return self.apply_words(w);
         }
         // Windows or sample period differ from this instance's: rebuild for the saved ones.
         let mut cfg = self.cfg.clone();
@@ -848,7 +870,7 @@ impl Model for ControllerFmu {
         let margins = stability::report(&cfg);
         let mut next =
             ControllerFmu::build(cfg, self.config_text.clone(), self.logger.clone(), &margins)?;
-        next.apply_words(&w)?;
+        next.apply_words(w)?;
         next.warned_step = self.warned_step;
         *self = next;
         Ok(())
