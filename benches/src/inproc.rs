@@ -129,20 +129,29 @@ impl Controller {
     }
 
     /// fmi2GetFMUstate into `state` (NULL: a new state; else one of this instance's, rewritten).
-    pub fn get_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
-        // SAFETY: live instance; `state` is NULL or a state this instance returned.
+    ///
+    /// # Safety
+    /// `*state` is NULL or a state this instance returned and that is not freed.
+    pub unsafe fn get_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` as the caller guarantees.
         unsafe { fmi::fmi2GetFMUstate(self.c, state) }
     }
 
     /// fmi2SetFMUstate.
-    pub fn set_fmu_state(&mut self, state: sys::fmi2FMUstate) -> u32 {
-        // SAFETY: live instance; `state` is a state this instance returned, not yet freed.
+    ///
+    /// # Safety
+    /// `state` is a state this instance returned and that is not freed.
+    pub unsafe fn set_fmu_state(&mut self, state: sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` as the caller guarantees.
         unsafe { fmi::fmi2SetFMUstate(self.c, state) }
     }
 
     /// fmi2FreeFMUstate (sets `state` to NULL).
-    pub fn free_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
-        // SAFETY: live instance; `state` is a state this instance returned, freed only here.
+    ///
+    /// # Safety
+    /// `*state` is a state this instance returned and that is not freed yet.
+    pub unsafe fn free_fmu_state(&mut self, state: &mut sys::fmi2FMUstate) -> u32 {
+        // SAFETY: live instance; `state` as the caller guarantees.
         unsafe { fmi::fmi2FreeFMUstate(self.c, state) }
     }
 }

@@ -93,7 +93,7 @@ fn check_restore(taps: usize) {
     let inputs = Inputs::new();
     let mut c = Controller::instantiate(&res, "no-alloc-restore");
     c.initialise();
-    let mut run = |c: &mut Controller, k0: u64, n: u64| -> Vec<f64> {
+    let run = |c: &mut Controller, k0: u64, n: u64| -> Vec<f64> {
         let mut us = Vec::new();
         for k in k0..k0 + n {
             let y = inputs.y(k);
@@ -109,11 +109,13 @@ fn check_restore(taps: usize) {
     let k0 = 3 * taps as u64 + 10;
     run(&mut c, 0, k0);
     let mut state = std::ptr::null_mut();
-    assert_eq!(c.get_fmu_state(&mut state), 0);
+    // SAFETY (here and below): `state` is NULL, then the state this instance returned, freed
+    // once at the end.
+    assert_eq!(unsafe { c.get_fmu_state(&mut state) }, 0);
     let first = run(&mut c, k0, 50);
     for _ in 0..3 {
         counting::start();
-        let status = c.set_fmu_state(state);
+        let status = unsafe { c.set_fmu_state(state) };
         let n = counting::stop();
         assert_eq!(status, 0);
         assert_eq!(
@@ -123,7 +125,7 @@ fn check_restore(taps: usize) {
         );
         assert_eq!(run(&mut c, k0, 50), first, "{taps} taps: the rerun differs");
     }
-    assert_eq!(c.free_fmu_state(&mut state), 0);
+    assert_eq!(unsafe { c.free_fmu_state(&mut state) }, 0);
 }
 
 #[test]
