@@ -85,7 +85,8 @@ fn check(taps: usize, sliding_moments: bool) {
 }
 
 /// fmi2SetFMUstate of a state saved by the same instance (a master rolling back a step)
-/// restores in place: no allocation, and the run continues as from the saved instant.
+/// restores in place: after the first restore (which takes the decoding buffer) no
+/// allocation, and the run continues as from the saved instant.
 fn check_restore(taps: usize) {
     let cfg = config_with_taps(taps);
     let res = Resources::new(&cfg);
@@ -113,6 +114,12 @@ fn check_restore(taps: usize) {
     // once at the end.
     assert_eq!(unsafe { c.get_fmu_state(&mut state) }, 0);
     let first = run(&mut c, k0, 50);
+    assert_eq!(unsafe { c.set_fmu_state(state) }, 0);
+    assert_eq!(
+        run(&mut c, k0, 50),
+        first,
+        "{taps} taps: the first rerun differs"
+    );
     for _ in 0..3 {
         counting::start();
         let status = unsafe { c.set_fmu_state(state) };

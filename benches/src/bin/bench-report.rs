@@ -288,7 +288,7 @@ fn targets(o: &mut String, d: &Data) {
     );
     let _ = writeln!(
         o,
-        "| no heap allocation in fmi2SetReal / fmi2DoStep / fmi2GetReal after initialisation | `benches/tests/no_alloc.rs`: 10 000 cycles in each of three call orders, 10 taps (direct FIR) and 1000 taps (sliding moments): {} | {} |\n",
+        "| no heap allocation in fmi2SetReal / fmi2DoStep / fmi2GetReal after initialisation | `benches/tests/no_alloc.rs`: 10 000 cycles in each of three call orders, 10 taps (direct FIR) and 1000 taps (sliding moments), and fmi2SetFMUstate of the instance's own state after the first restore: {} | {} |\n",
         if alloc_ok { "0 allocations" } else { "see target/bench-performance/no_alloc.log" },
         yes(alloc_ok)
     );
@@ -544,7 +544,7 @@ fn fmu_state_table(o: &mut String, d: &Data) {
         "## FMU state: what a rollback costs
 "
     );
-    let _ = writeln!(o, "A master that rejects and retries steps, or iterates a coupling, saves the controller's state with fmi2GetFMUstate and puts it back with fmi2SetFMUstate. Criterion group `fmu_state`, on the same harness, after 3·taps + 10 cycles: fmi2GetFMUstate into a state the instance already returned (the blob is rewritten in place), and fmi2SetFMUstate of it. The state holds the layer's fields, the inputs, the controller's dynamic state and tunables, both windows' samples and the undo record, under a checksum. Restoring keeps this instance's taps, moment fit and stability report when the state has the same windows and sample period (otherwise it rebuilds for the saved ones). fmi2Instantiate (Memory per instance) is the cost of building an instance, for comparison. Best sample (median).\n");
+    let _ = writeln!(o, "A master that rejects and retries steps, or iterates a coupling, saves the controller's state with fmi2GetFMUstate and puts it back with fmi2SetFMUstate. Criterion group `fmu_state`, on the same harness, after 3·taps + 10 cycles: fmi2GetFMUstate into a state the instance already returned (the blob is rewritten in place), and fmi2SetFMUstate of it. The state holds the layer's fields, the inputs, the controller's dynamic state and tunables, both windows' samples and the undo record, under a checksum. Restoring keeps this instance's taps, moment fit and stability report when the state has the same windows and sample period (otherwise it rebuilds for the saved ones): the saved words are checked in a first pass and copied into the instance in a second, with no allocation after the first restore (benches/tests/no_alloc.rs). fmi2Instantiate (Memory per instance) is the cost of building an instance, for comparison. Best sample (median).\n");
     let _ = writeln!(o, "| taps | fmi2GetFMUstate | fmi2SetFMUstate | fmi2SetFMUstate in control cycles (set → get → doStep) | fmi2Instantiate |\n|---|---|---|---|---|");
     for taps in TAPS {
         let inst = d.instantiate_s(&format!("{taps} taps"));

@@ -212,10 +212,12 @@ pub struct ControllerFmu {
     rebuild: bool,
     warned_step: bool,
     failure: Option<String>,
-    /// Words of the controller's part of an FMU state: fixed by the configuration, measured
-    /// from a real save at build.
+    /// Words of the controller's part of an FMU state, and of the whole state: fixed by the
+    /// configuration, measured from a real save at build.
     ctrl_words: usize,
-    /// Room to decode a state into, so that fmi2SetFMUstate allocates nothing.
+    state_words: usize,
+    /// Room to decode a state into, taken at the first fmi2SetFMUstate (an instance that is
+    /// never rolled back does not carry it); later restores allocate nothing.
     words_scratch: Vec<f64>,
 }
 
@@ -267,6 +269,7 @@ impl ControllerFmu {
             warned_step: false,
             failure: None,
             ctrl_words: 0,
+            state_words: 0,
             words_scratch: Vec::new(),
             cfg,
             config_text,
@@ -274,7 +277,7 @@ impl ControllerFmu {
         let mut w = Vec::new();
         fmu.ctrl.save_state(&mut w);
         fmu.ctrl_words = w.len();
-        fmu.words_scratch = Vec::with_capacity(fmu.words().len());
+        fmu.state_words = fmu.words().len();
         // Room for the tunables' record, sized by the record itself (no allocation later).
         let mut t = Vec::new();
         fmu.tunables(&mut t);
@@ -517,8 +520,8 @@ impl ControllerFmu {
     }
 
     fn words(&self) -> Vec<f64> {
-        // Sized once (the scratch has the state's length after build): no regrowth.
-        let mut w = Vec::with_capacity(self.words_scratch.capacity());
+        // Sized once: no regrowth.
+        let mut w = Vec::with_capacity(self.state_words);
         w.extend_from_slice(&[
             STATE_VERSION,
             self.start_time,
@@ -832,6 +835,7 @@ impl Model for ControllerFmu {
         }
         let mut w = std::mem::take(&mut self.words_scratch);
         w.clear();
+        w.reserve_exact(self.state_words.max(bytes.len() / 8));
         w.extend(
             (bytes.chunks_exact(8)).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))),
         );
