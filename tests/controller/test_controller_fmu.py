@@ -268,6 +268,12 @@ def test_a_state_saved_with_other_windows_is_restored_by_rebuilding_for_them(lin
     b.setReal([vr["window[1]"]], [2 * window])
     b.exitInitializationMode()
     run(b, 0, 10)
+    # Its own state, with the window set at initialisation, is restored in place.
+    own = b.getFMUstate()
+    again = run(b, 10, 30)
+    b.setFMUstate(own)
+    assert run(b, 10, 30) == again
+    b.freeFMUstate(own)
     b.setFMUstate(b.deSerializeFMUstate(blob))
     assert b.getReal([vr["window[1]"]]) == [window]
     assert run(b, 40, 100) == expected

@@ -274,10 +274,7 @@ impl ControllerFmu {
             cfg,
             config_text,
         };
-        let mut w = Vec::new();
-        fmu.ctrl.save_state(&mut w);
-        fmu.ctrl_words = w.len();
-        fmu.state_words = fmu.words().len();
+        fmu.measure_state();
         // Room for the tunables' record, sized by the record itself (no allocation later).
         let mut t = Vec::new();
         fmu.tunables(&mut t);
@@ -516,7 +513,17 @@ impl ControllerFmu {
         self.checkpoint = fresh.new_checkpoint();
         self.ctrl = fresh;
         self.cfg = cfg;
+        self.measure_state();
         Ok(())
+    }
+
+    /// Record the FMU state's word counts for the controller as now built (at build, and
+    /// again when a window or the sample period changed the structure).
+    fn measure_state(&mut self) {
+        let mut w = Vec::new();
+        self.ctrl.save_state(&mut w);
+        self.ctrl_words = w.len();
+        self.state_words = self.words().len();
     }
 
     fn words(&self) -> Vec<f64> {
