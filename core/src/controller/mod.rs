@@ -159,6 +159,7 @@ impl Checkpoint {
     /// Whether `w` starts with words [`Checkpoint::restore`] would take; the number of them.
     pub fn check(&self, w: &[f64]) -> Option<usize> {
         let mut i = self.words.len() + 6 * self.est.len() + Transition::WORDS * self.gen.len() + 3;
+        w.get(..i)?;
         for cp in self.y_est.iter().chain(&self.u_est) {
             i += cp.check(w.get(i..)?)?;
         }
@@ -1100,7 +1101,7 @@ impl Controller {
                 self.gen[j].restore(gen);
             }
         }
-        for j in 0..m {
+        for j in 0..self.limits.len() {
             let v = take(3)?;
             let l = Limits {
                 u_min: v[0],
