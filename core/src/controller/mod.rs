@@ -1086,9 +1086,8 @@ impl Controller {
             if g.iter().any(|v| !v.is_finite()) {
                 return None;
             }
-            let gen = take(11)?;
-            // The rule of set_transition_time (the duration is the 10th word).
-            if !(gen[9].is_finite() && gen[9] > 0.0) {
+            let gen = take(Generator::WORDS)?;
+            if !Generator::words_valid(gen) {
                 return None;
             }
             if write {

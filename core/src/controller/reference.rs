@@ -168,7 +168,16 @@ impl Generator {
         out.extend_from_slice(&[self.t0, self.duration, self.target]);
     }
 
-    /// Restore from 11 words written by [`Generator::save`].
+    /// Number of f64 words [`Generator::save`] writes.
+    pub const WORDS: usize = 11;
+
+    /// Whether [`Generator::WORDS`] words hold a generator [`Generator::restore`] may take: a
+    /// transition time that is finite and > 0 (the rule of the controller's setter).
+    pub fn words_valid(w: &[f64]) -> bool {
+        w.len() == Self::WORDS && w[9].is_finite() && w[9] > 0.0
+    }
+
+    /// Restore from [`Generator::WORDS`] words written by [`Generator::save`].
     pub fn restore(&mut self, w: &[f64]) {
         self.coef.copy_from_slice(&w[..8]);
         self.t0 = w[8];
