@@ -6,6 +6,7 @@ use crate::{
     Causality, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit, Variability,
     Variable, VariableTable,
 };
+use modelfree_core::controller::config::{channel_label, input_label};
 use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
 
 /// What a value reference stands for (channel j and input i are 0-based here, 1-based in names).
@@ -141,22 +142,8 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         Variability::Tunable,
         Variability::Fixed,
     );
-    let ch = |j: usize| {
-        let n = &cfg.channel[j].name;
-        if n.is_empty() {
-            format!("channel {}", j + 1)
-        } else {
-            format!("channel {} ({n})", j + 1)
-        }
-    };
-    let ip = |i: usize| {
-        let n = &cfg.input[i].name;
-        if n.is_empty() {
-            format!("input {}", i + 1)
-        } else {
-            format!("input {} ({n})", i + 1)
-        }
-    };
+    let ch = |j: usize| channel_label(cfg, j);
+    let ip = |i: usize| input_label(cfg, i);
     // Inputs.
     for j in 0..m {
         b.add(

@@ -212,9 +212,17 @@ def test_state_save_restore_and_serialisation_continue_bit_identically(linear_fm
 
 
 def test_restoring_a_state_is_done_in_place_without_logging_the_instantiation_warnings_again(tmp_path):
-    # The tanks configuration as shipped triggers the stability-margin warning at fmi2Instantiate;
+    # The tanks configuration held to the default x2 margin rule (the shipped file lowers it to
+    # x1.4, see its comment) triggers the stability-margin warning at fmi2Instantiate;
     # fmi2SetFMUstate restores the dynamic state and the tunables, it does not instantiate again.
-    fmu = controller_fmu("three_tanks")
+    text = (EXAMPLES / "three_tanks.toml").read_text()
+    assert "margin_warning = 1.4" in text
+    cfg = tmp_path / "tanks_x2.toml"
+    cfg.write_text(text.replace("margin_warning = 1.4", "margin_warning = 2.0"))
+    fmu = tmp_path / "tanks_x2.fmu"
+    res = package(cfg, fmu)
+    assert res.returncode == 0, res.stderr
+    assert "margin" in res.stderr
     d = tmp_path / "tanks"
     with zipfile.ZipFile(fmu) as z:
         z.extractall(d)

@@ -309,6 +309,24 @@ impl EstimatorConfig {
     }
 }
 
+/// "channel 2" or "channel 2 (x2)": how reports and documentation name an output channel.
+pub fn channel_label(cfg: &ControllerConfig, j: usize) -> String {
+    label("channel", j, &cfg.channel[j].name)
+}
+
+/// "input 1" or "input 1 (u1)": how reports and documentation name a control input.
+pub fn input_label(cfg: &ControllerConfig, i: usize) -> String {
+    label("input", i, &cfg.input[i].name)
+}
+
+fn label(kind: &str, index: usize, name: &str) -> String {
+    if name.is_empty() {
+        format!("{kind} {}", index + 1)
+    } else {
+        format!("{kind} {} ({name})", index + 1)
+    }
+}
+
 impl ControllerConfig {
     /// Number of channels m.
     pub fn m(&self) -> usize {

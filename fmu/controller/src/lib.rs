@@ -22,6 +22,7 @@ use fmi2_slave::model_description::{
     guid_for, write_documentation_html, write_model_description, DocSection, VariableTable,
 };
 use fmi2_slave::{InstantiateContext, LogStatus, Logger, Model, ModelError, ModelResult};
+use modelfree_core::controller::config::channel_label;
 use modelfree_core::controller::{
     stability, Checkpoint, Controller, ControllerConfig, ControllerError, Gains, Limits,
     ReferenceSource, Sample, StepStatus,
@@ -56,6 +57,22 @@ pub fn model_description_xml(cfg: &ControllerConfig) -> String {
     write_model_description(&d.model.info, &d.model.table, &d.guid)
 }
 
+/// `x` rounded to `digits` significant digits, printed without trailing zeros (0.045, 24.4949,
+/// 1543, 0): reports show what is meaningful, not a fixed number of decimals.
+fn sig(x: f64, digits: usize) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let rounded: f64 = format!("{:.*e}", digits.saturating_sub(1), x)
+        .parse()
+        .unwrap_or(x);
+    if (1e-4..1e7).contains(&rounded.abs()) {
+        format!("{rounded}")
+    } else {
+        format!("{rounded:e}")
+    }
+}
+
 /// The settings report shared by `modelfree check` and documentation/index.html.
 pub fn settings_report(cfg: &ControllerConfig) -> String {
     use std::fmt::Write;
@@ -69,11 +86,13 @@ pub fn settings_report(cfg: &ControllerConfig) -> String {
             modelfree_core::estimator::Estimator::new(&spec, ts).expect("validated configuration");
         let taps = est.taps(c.order);
         let mg = &margins[j];
+        let theta = modelfree_core::estimator::Kernel::new(spec.kernel, spec.max_order, ts)
+            .map(|k| k.theta())
+            .unwrap_or(f64::NAN);
         let _ = writeln!(
             o,
-            "channel {} {:?}: n = {}, Kp = {}, Ki = {}, Kd = {}; estimator kappa = {}, mu = {}, N = {}, theta = {:.6}, window = {} s ({} taps, {:?}, {:?}{}): delay {:.6} s, cutoff {:.4} rad/s, noise gain {:.4e}, exact to degree {}",
-            j + 1,
-            c.name,
+            "{}: n = {}, Kp = {}, Ki = {}, Kd = {}; estimator kappa = {}, mu = {}, N = {}, theta = {}, window = {} s ({} taps, {:?}, {:?}{}): delay {} s, cutoff {} rad/s, noise gain {}, exact to degree {}",
+            channel_label(cfg, j),
             c.order,
             c.kp,
             c.ki,
@@ -81,24 +100,25 @@ pub fn settings_report(cfg: &ControllerConfig) -> String {
             spec.kernel.kappa,
             spec.kernel.mu,
             spec.kernel.n_trunc,
-            modelfree_core::estimator::Kernel::new(spec.kernel, spec.max_order, ts).map(|k| k.theta()).unwrap_or(f64::NAN),
+            sig(theta, 6),
             c.estimator.window,
             est.len(),
             spec.rule,
             spec.correction,
             if est.uses_sliding_moments() { ", sliding moments" } else { "" },
-            taps.delay(),
-            taps.cutoff(),
-            taps.noise_gain(),
+            sig(taps.delay(), 6),
+            sig(taps.cutoff(), 6),
+            sig(taps.noise_gain(), 5),
             taps.degree_of_exactness()
         );
         let _ = writeln!(
             o,
-            "  stability: F loop stable for alpha_true/alpha < r_max = {:.4} (true gain below {:.4}){}",
-            mg.r_max,
-            mg.max_plant_gain,
+            "  stability: F loop stable for alpha_true/alpha < r_max = {} (true gain below {}){}",
+            sig(mg.r_max, 4),
+            sig(mg.max_plant_gain, 4),
             match (mg.expected_ratio, mg.margin) {
-                (Some(r), Some(m)) => format!("; expected ratio {r:.4}, margin x{m:.2}"),
+                (Some(r), Some(m)) =>
+                    format!("; expected ratio {}, margin x{}", sig(r, 4), sig(m, 3)),
                 _ => String::new(),
             }
         );
