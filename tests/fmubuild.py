@@ -83,3 +83,51 @@ def build_fmu(
     if res.returncode != 0 or not out.is_file():
         raise RuntimeError(f"packaging {fmu_name} failed:\n{res.stdout}\n{res.stderr}")
     return out
+
+
+def values_differing_from_declared_starts(fmu: Path) -> list[str]:
+    """Instantiate ``fmu`` with fmpy and enter initialization mode (the first state in which
+    FMI 2.0 allows a get; nothing is set), then read back every variable that declares a start
+    value (parameters, inputs); returns one line per value that differs from its start in
+    modelDescription.xml or is not finite (empty when all agree)."""
+    import math
+    import shutil
+    import tempfile
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    unzipped = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix="starts_"))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="starts")
+    problems = []
+    try:
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        declared = [v for v in md.modelVariables if v.start is not None]
+        assert declared, f"{fmu.name} declares no start value"
+        for v in declared:
+            if v.type == "Real":
+                (got,) = slave.getReal([v.valueReference])
+                want = float(v.start)
+                ok = math.isfinite(got) and got == want
+            elif v.type in ("Integer", "Enumeration"):
+                (got,) = slave.getInteger([v.valueReference])
+                want = int(v.start)
+                ok = got == want
+            elif v.type == "Boolean":
+                (got,) = slave.getBoolean([v.valueReference])
+                want = v.start in ("true", "1", True)
+                ok = bool(got) == want
+            else:
+                (got,) = slave.getString([v.valueReference])
+                got = got.decode() if isinstance(got, bytes) else got
+                want = v.start
+                ok = got == want
+            if not ok:
+                problems.append(f"{v.name} ({v.causality}): declared start {v.start!r}, read {got!r}")
+        slave.freeInstance()
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+    return problems

@@ -104,6 +104,23 @@ pub fn mode_from_code(c: i32) -> Option<Mode> {
     }
 }
 
+/// A limit (`u_min`, `u_max`, `rate_max`) as FMI sees it: "no limit", ±inf in the
+/// configuration and the controller, is ±f64::MAX, the finite value a host reads and the start
+/// modelDescription.xml declares (a host must never read ±inf).
+pub fn limit_to_fmi(v: f64) -> f64 {
+    v.clamp(-f64::MAX, f64::MAX)
+}
+
+/// A limit set by a host, as the controller holds it: ±f64::MAX (what the host read for "no
+/// limit") and ±inf both mean no limit.
+pub fn limit_from_fmi(v: f64) -> f64 {
+    if v.abs() == f64::MAX {
+        v * f64::INFINITY
+    } else {
+        v
+    }
+}
+
 struct Builder {
     table: VariableTable,
     bindings: Vec<Binding>,
@@ -413,35 +430,27 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     }
     for i in 0..m {
         let u = &cfg.input[i];
-        let mut umin = real(
+        let umin = real(
             format!("u_min[{}]", i + 1),
             par,
             tun,
-            Some(u.u_min),
+            Some(limit_to_fmi(u.u_min)),
             format!("Lower limit of {}", ip(i)),
         );
-        let mut umax = real(
+        let umax = real(
             format!("u_max[{}]", i + 1),
             par,
             tun,
-            Some(u.u_max),
+            Some(limit_to_fmi(u.u_max)),
             format!("Upper limit of {}", ip(i)),
         );
-        let mut rate = real(
+        let rate = real(
             format!("rate_max[{}]", i + 1),
             par,
             tun,
-            Some(u.rate_max),
+            Some(limit_to_fmi(u.rate_max)),
             format!("Largest |du/dt| of {} (units/s; inf = none)", ip(i)),
         );
-        // Infinite starts are written as +-1.7976931348623157e308 by nobody: keep them finite in XML.
-        for v in [&mut umin, &mut umax, &mut rate] {
-            if let Some(Start::Real(s)) = v.start {
-                if !s.is_finite() {
-                    v.start = Some(Start::Real(if s > 0.0 { f64::MAX } else { -f64::MAX }));
-                }
-            }
-        }
         b.add(Binding::UMin(i), umin);
         b.add(Binding::UMax(i), umax);
         b.add(Binding::RateMax(i), rate);

@@ -20,7 +20,7 @@ from fmi2_ctypes import DISCARD, ERROR, OK, WARNING, Host, model_description, va
 from modelfree_build import EXAMPLES, FMU_DIR, controller_fmu, package
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fmubuild import FMI2_CS_FUNCTIONS  # noqa: E402
+from fmubuild import FMI2_CS_FUNCTIONS, values_differing_from_declared_starts  # noqa: E402
 
 
 # ---------------------------------------------------------------- static checks
@@ -85,6 +85,40 @@ def test_simulate_fmu_runs_each_shipped_fmu_with_inputs_and_start_values(shipped
     assert len(res) > 10
     assert np.all(np.isfinite(res["u[1]"]))
     assert res["y_ref_used[1]"][-1] > res["y_ref_used[1]"][0]
+
+
+def test_every_start_value_reads_back_right_after_instantiation(shipped_fmu):
+    assert values_differing_from_declared_starts(shipped_fmu) == []
+
+
+def test_start_values_of_finite_and_unlimited_limits_read_back(tmp_path):
+    text = (EXAMPLES / "linear2x2.toml").read_text().replace('name = "u1"', 'name = "u1"\nu_min = -2.5\nu_max = 4.0\nrate_max = 30.0')
+    cfg = tmp_path / "limits.toml"
+    cfg.write_text(text)
+    out = tmp_path / "limits.fmu"
+    res = package(cfg, out)
+    assert res.returncode == 0, res.stderr
+    starts = {v.name: v.start for v in read_model_description(str(out)).modelVariables}
+    assert (starts["u_min[1]"], starts["u_max[1]"], starts["rate_max[1]"]) == ("-2.5", "4.0", "30.0")
+    assert float(starts["u_min[2]"]) == -1.7976931348623157e308 and float(starts["rate_max[2]"]) == 1.7976931348623157e308
+    assert values_differing_from_declared_starts(out) == []
+
+
+def test_infinite_limits_are_accepted_and_read_back_as_the_largest_double(linear_fmu):
+    s, vr = open_slave(linear_fmu, "inf-limits")
+    names = ["u_min[1]", "u_max[1]", "rate_max[1]"]
+    s.setReal([vr[n] for n in names], [-5.0, 5.0, 10.0])
+    assert s.getReal([vr[n] for n in names]) == [-5.0, 5.0, 10.0]
+    s.setReal([vr[n] for n in names], [-np.inf, np.inf, np.inf])
+    big = np.finfo(float).max
+    assert s.getReal([vr[n] for n in names]) == [-big, big, big]
+    # What was read back is accepted again and still means "no limit".
+    s.setReal([vr[n] for n in names], [-big, big, big])
+    # A measurement 1e6 below the reference: u[1] = Kp e / alpha = 2e5, far past any limit.
+    s.setReal([vr["y[1]"]], [-1e6])
+    assert s.getReal([vr["u[1]"]])[0] > 1e5
+    s.terminate()
+    s.freeInstance()
 
 
 _EXTRACTED: dict[Path, Path] = {}

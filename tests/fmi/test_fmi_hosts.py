@@ -13,6 +13,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from fmi2_ctypes import value_references
+from fmubuild import values_differing_from_declared_starts
+
+
+def test_every_start_value_reads_back_right_after_instantiation(passthrough_fmu):
+    assert values_differing_from_declared_starts(passthrough_fmu) == []
 
 
 def test_simulate_fmu_with_start_values(passthrough_fmu):

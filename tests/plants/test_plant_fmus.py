@@ -10,6 +10,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from fmubuild import values_differing_from_declared_starts
 from modelfree_py import plants as P
 
 
@@ -60,6 +61,11 @@ class Fmu:
 @pytest.mark.parametrize("name", ["linear2x2", "three_tanks"])
 def test_validate_fmu_reports_nothing(plant_fmus, name):
     assert validate_fmu(str(plant_fmus[name])) == []
+
+
+@pytest.mark.parametrize("name", ["linear2x2", "three_tanks"])
+def test_every_start_value_reads_back_right_after_instantiation(plant_fmus, name):
+    assert values_differing_from_declared_starts(plant_fmus[name]) == []
 
 
 @pytest.mark.parametrize("name", ["linear2x2", "three_tanks"])

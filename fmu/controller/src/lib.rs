@@ -16,7 +16,8 @@
 use std::sync::Arc;
 
 use fmi2_slave::model_description::controller::{
-    controller_model, mode_code, mode_from_code, Binding, ControllerModel, LOG_CATEGORIES,
+    controller_model, limit_from_fmi, limit_to_fmi, mode_code, mode_from_code, Binding,
+    ControllerModel, LOG_CATEGORIES,
 };
 use fmi2_slave::model_description::{
     guid_for, write_documentation_html, write_model_description, DocSection, VariableTable,
@@ -631,7 +632,8 @@ impl Model for ControllerFmu {
 
     fn accepts_non_finite(&self, vr: u32) -> bool {
         // Sensor faults are the controller's business (held, counted, reported).
-        // ±inf is how an input without limits reads back; the controller refuses NaN limits.
+        // ±inf still means "no limit" when set (it reads back as ±f64::MAX); the controller
+        // refuses NaN limits.
         matches!(
             self.binding(vr),
             Binding::Y(_) | Binding::UMin(_) | Binding::UMax(_) | Binding::RateMax(_)
@@ -710,9 +712,9 @@ impl Model for ControllerFmu {
             Binding::Kd(j) => c.gains(j).kd,
             Binding::TransitionTime(j) => c.transition_time(j),
             Binding::Window(j) => self.cfg.channel[j].estimator.window,
-            Binding::UMin(i) => c.limits(i).u_min,
-            Binding::UMax(i) => c.limits(i).u_max,
-            Binding::RateMax(i) => c.limits(i).rate_max,
+            Binding::UMin(i) => limit_to_fmi(c.limits(i).u_min),
+            Binding::UMax(i) => limit_to_fmi(c.limits(i).u_max),
+            Binding::RateMax(i) => limit_to_fmi(c.limits(i).rate_max),
             Binding::SamplePeriod => self.cfg.sample_period,
             Binding::RMax(j) => self.r_max[j],
             Binding::BadSamples | Binding::Mode => f64::NAN, // Integer variables: the layer never asks
@@ -738,9 +740,9 @@ impl Model for ControllerFmu {
             Binding::Ki(j) => self.tune_gains(j, |g| g.ki = v),
             Binding::Kd(j) => self.tune_gains(j, |g| g.kd = v),
             Binding::TransitionTime(j) => self.tune(|c| c.set_transition_time(j, v)),
-            Binding::UMin(i) => self.tune_limits(i, |l| l.u_min = v),
-            Binding::UMax(i) => self.tune_limits(i, |l| l.u_max = v),
-            Binding::RateMax(i) => self.tune_limits(i, |l| l.rate_max = v),
+            Binding::UMin(i) => self.tune_limits(i, |l| l.u_min = limit_from_fmi(v)),
+            Binding::UMax(i) => self.tune_limits(i, |l| l.u_max = limit_from_fmi(v)),
+            Binding::RateMax(i) => self.tune_limits(i, |l| l.rate_max = limit_from_fmi(v)),
             Binding::Window(j) => {
                 let mut cfg = self.cfg.clone();
                 cfg.channel[j].estimator.window = v;
