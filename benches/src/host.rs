@@ -162,7 +162,7 @@ impl Fmu {
         let dir =
             std::env::temp_dir().join(format!("modelfree-bench-{}-{n}-{stem}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        crate::fmuzip::extract(fmu, &dir).map_err(|e| format!("{}: {e}", fmu.display()))?;
+        fmi_host::archive::extract(fmu, &dir).map_err(|e| format!("{}: {e}", fmu.display()))?;
         let mut f = Fmu::load_dir(&dir)?;
         f.remove_dir = true;
         Ok(f)

@@ -6,7 +6,6 @@
 //! * [`host`]: a minimal FMI 2.0 co-simulation host on `libloading` (extract, load, instantiate,
 //!   set/step/get) used by the C-API and closed-loop benchmarks;
 //! * [`cfmu`]: the pass-through FMU written in C (the FMI floor of a C implementation);
-//! * [`fmuzip`]: the few lines of ZIP reading that extracting an FMU needs;
 //! * [`counting`]: a counting global allocator (allocation test, instance memory);
 //! * [`inproc`]: the controller FMU linked as an rlib, its `fmi2*` functions called in-process;
 //! * [`flops`]: the floating-point work a control cycle needs (the lower bound);
@@ -16,7 +15,6 @@
 pub mod cfmu;
 pub mod counting;
 pub mod flops;
-pub mod fmuzip;
 pub mod host;
 pub mod inproc;
 pub mod proto;

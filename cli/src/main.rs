@@ -11,11 +11,8 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use model_description::package_fmu;
 use modelfree_core::controller::ControllerConfig;
-use modelfree_fmu::{
-    describe, documentation_html, model_description_xml, settings_report, CONFIG_FILE,
-};
+use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
 const USAGE: &str = "usage:\n  modelfree check CONFIG.toml\n  modelfree package CONFIG.toml -o OUT.fmu [--binary LIBMODELFREE_FMU.so]\n  modelfree model-description CONFIG.toml";
 
@@ -42,17 +39,13 @@ fn package(path: &Path, out: &Path, binary: Option<PathBuf>) -> Result<(), Strin
             )
         })?,
     };
-    let xml = model_description_xml(&cfg);
-    let doc = documentation_html(&cfg, &text);
-    package_fmu(
-        out,
-        &cfg.name,
-        &xml,
-        &so,
-        &[(CONFIG_FILE, text.as_bytes())],
-        &doc,
-    )
-    .map_err(|e| format!("{}: {e}", out.display()))?;
+    let bytes = model_description::read_binary(&so).map_err(|e| e.to_string())?;
+    let binaries = [model_description::Binary {
+        platform: "linux64",
+        bytes: &bytes,
+    }];
+    package_controller(out, &cfg, &text, &binaries)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
     for r in modelfree_core::controller::stability::report(&cfg) {
         if let Some(w) = r.warning {
             eprintln!("warning: {w}");

@@ -15,7 +15,10 @@ mod xml;
 pub use doc::{write_documentation_html, DocSection};
 pub use guid::guid_from;
 pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};
-pub use package::{cdylib_beside_current_exe, fmu_bytes, package_fmu, FmuContents};
+pub use package::{
+    cdylib_beside_current_exe, fmu_bytes, library_extension, package_fmu, read_binary,
+    write_atomically, Binary, FmuContents,
+};
 pub use variable::{
     default_initial, Causality, Initial, ModelStructure, ScalarType, Start, TableError, Unknown,
     Variability, Variable, VariableTable,

@@ -304,7 +304,7 @@ impl Fixture {
     /// The shared library and resources of a packaged `.fmu`, extracted to a scratch dir.
     pub fn from_fmu(fmu: &Path) -> Result<Fixture, String> {
         let dir = crate::scratch_dir("fmu");
-        crate::fmuzip::extract(fmu, &dir)?;
+        fmi_host::archive::extract(fmu, &dir).map_err(|e| e.to_string())?;
         let xml =
             std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| e.to_string())?;
         let attr = |name: &str| -> Option<String> {
@@ -443,15 +443,10 @@ pub fn package_example(name: &str, out: &Path) -> Result<(), String> {
     let text = std::fs::read_to_string(crate::example(name)).map_err(|e| e.to_string())?;
     let cfg = ControllerConfig::from_toml(&text).map_err(|e| e.to_string())?;
     let so = md::cdylib_beside_current_exe("modelfree_fmu").map_err(|e| e.to_string())?;
-    let xml = modelfree_fmu::model_description_xml(&cfg);
-    let doc = modelfree_fmu::documentation_html(&cfg, &text);
-    md::package_fmu(
-        out,
-        &cfg.name,
-        &xml,
-        &so,
-        &[(modelfree_fmu::CONFIG_FILE, text.as_bytes())],
-        &doc,
-    )
-    .map_err(|e| e.to_string())
+    let bytes = md::read_binary(&so).map_err(|e| e.to_string())?;
+    let binaries = [md::Binary {
+        platform: "linux64",
+        bytes: &bytes,
+    }];
+    modelfree_fmu::package_controller(out, &cfg, &text, &binaries).map_err(|e| e.to_string())
 }

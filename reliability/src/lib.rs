@@ -5,11 +5,10 @@
 //!   `modelfree_fmu` rlib) or loaded with `libloading` from the shared library inside a packaged
 //!   `.fmu`, plus a recording logger (a small C function, since the FMI logger is variadic).
 //! * [`fuzz`]: the property-based fuzzer over the C API (seeded, reproducible).
-//! * [`rng`], [`fmuzip`], [`mem`]: a seeded PRNG, a minimal `.fmu` reader, memory figures.
+//! * [`rng`], [`mem`]: a seeded PRNG, memory figures (FMUs are extracted by `fmi_host`).
 //!
 //! Everything here is test code: nothing ships.
 
-pub mod fmuzip;
 pub mod fuzz;
 pub mod host;
 pub mod mem;

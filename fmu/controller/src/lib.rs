@@ -29,6 +29,9 @@ use modelfree_core::controller::{
     ReferenceSource, Sample, StepStatus,
 };
 
+mod package;
+pub use package::{controller_fmu_bytes, package_controller};
+
 /// Name of the configuration file in the FMU's resources/.
 pub const CONFIG_FILE: &str = "config.toml";
 const STATE_VERSION: f64 = 1.0;

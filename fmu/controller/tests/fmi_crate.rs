@@ -6,7 +6,7 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::traits::FmiStatus;
 use modelfree_core::controller::ControllerConfig;
-use modelfree_fmu::{describe, documentation_html, model_description_xml, CONFIG_FILE};
+use modelfree_fmu::describe;
 
 fn packaged(dir: &std::path::Path) -> (std::path::PathBuf, ControllerConfig) {
     let text = std::fs::read_to_string(concat!(
@@ -18,15 +18,12 @@ fn packaged(dir: &std::path::Path) -> (std::path::PathBuf, ControllerConfig) {
     let so = model_description::cdylib_beside_current_exe("modelfree_fmu")
         .expect("the cdylib is built beside the test");
     let out = dir.join("linear.fmu");
-    model_description::package_fmu(
-        &out,
-        &cfg.name,
-        &model_description_xml(&cfg),
-        &so,
-        &[(CONFIG_FILE, text.as_bytes())],
-        &documentation_html(&cfg, &text),
-    )
-    .unwrap();
+    let bytes = model_description::read_binary(&so).unwrap();
+    let binaries = [model_description::Binary {
+        platform: "linux64",
+        bytes: &bytes,
+    }];
+    modelfree_fmu::package_controller(&out, &cfg, &text, &binaries).unwrap();
     (out, cfg)
 }
 

@@ -7,7 +7,9 @@
 
 use std::path::PathBuf;
 
-use fmi2_slave::model_description::{cdylib_beside_current_exe, package_fmu};
+use fmi2_slave::model_description::{
+    cdylib_beside_current_exe, package_fmu, read_binary, Binary, FmuContents,
+};
 
 fn main() -> std::process::ExitCode {
     let out = std::env::args_os()
@@ -17,13 +19,19 @@ fn main() -> std::process::ExitCode {
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/fmus/passthrough.fmu")
         });
     let result = cdylib_beside_current_exe("passthrough").and_then(|so| {
+        let bytes = read_binary(&so)?;
         package_fmu(
             &out,
-            passthrough::MODEL_IDENTIFIER,
-            &passthrough::model_description_xml(),
-            &so,
-            &[],
-            &passthrough::documentation_html(),
+            &FmuContents {
+                model_identifier: passthrough::MODEL_IDENTIFIER,
+                model_description_xml: &passthrough::model_description_xml(),
+                binaries: &[Binary {
+                    platform: "linux64",
+                    bytes: &bytes,
+                }],
+                resources: &[],
+                documentation_html: Some(&passthrough::documentation_html()),
+            },
         )
     });
     match result {

@@ -20,13 +20,19 @@ pub fn package(config: &PlantConfig, so_path: &Path, out: &Path) -> io::Result<(
     let (xml, _guid) = model_description::write_model_description_with_guid(&info, &table);
     let html = documentation(config).map_err(err)?;
     let toml = config.to_toml_string();
+    let bytes = model_description::read_binary(so_path)?;
     model_description::package_fmu(
         out,
-        model_identifier(config.plant),
-        &xml,
-        so_path,
-        &[(CONFIG_FILE, toml.as_bytes())],
-        &html,
+        &model_description::FmuContents {
+            model_identifier: model_identifier(config.plant),
+            model_description_xml: &xml,
+            binaries: &[model_description::Binary {
+                platform: "linux64",
+                bytes: &bytes,
+            }],
+            resources: &[(CONFIG_FILE, toml.as_bytes())],
+            documentation_html: Some(&html),
+        },
     )
 }
 
