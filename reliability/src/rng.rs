@@ -1,46 +1,22 @@
-//! A small seeded PRNG (xoshiro256** seeded through SplitMix64): reproducible sequences from
-//! one u64, no dependency.
+//! The harness's seeded generator: rand_xoshiro's xoshiro256** (seeded through SplitMix64 by
+//! `seed_from_u64`), with the few draws the fuzzer and the soak runs need.
 
-/// xoshiro256** (Blackman & Vigna).
+use rand_xoshiro::rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256StarStar;
+
+/// A reproducible generator: the same seed gives the same sequence.
 #[derive(Clone, Debug)]
-pub struct Rng {
-    s: [u64; 4],
-}
-
-fn splitmix(x: &mut u64) -> u64 {
-    *x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *x;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+pub struct Rng(Xoshiro256StarStar);
 
 impl Rng {
     /// A generator from a seed (any value, 0 included).
     pub fn new(seed: u64) -> Rng {
-        let mut x = seed;
-        Rng {
-            s: [
-                splitmix(&mut x),
-                splitmix(&mut x),
-                splitmix(&mut x),
-                splitmix(&mut x),
-            ],
-        }
+        Rng(Xoshiro256StarStar::seed_from_u64(seed))
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
+        self.0.next_u64()
     }
 
     /// Uniform in [0, n) (n > 0).
