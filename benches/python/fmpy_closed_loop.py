@@ -28,8 +28,7 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "python"))
-from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run  # noqa: E402
+from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
 
 H = 0.01
 STEPS = 2000

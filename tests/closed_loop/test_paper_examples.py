@@ -4,18 +4,16 @@ the claims the project stands on."""
 from __future__ import annotations
 
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "python"))
 
-from modelfree_py.closed_loop import ControllerFmu, PlantFmu, PythonPlant, run  # noqa: E402
-from modelfree_py.demo import LINEAR, TANKS, NOISE_STD  # noqa: E402
-from modelfree_py import plants  # noqa: E402
+from modelfree_py.closed_loop import ControllerFmu, PlantFmu, PythonPlant, run
+from modelfree_py.demo import LINEAR, TANKS, NOISE_STD
+from modelfree_py import plants
 
 
 @pytest.fixture(scope="session")

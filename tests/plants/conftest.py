@@ -1,17 +1,14 @@
-"""Fixtures for the plant tests: the Python models on sys.path and the Rust plants through the
-`simulate` example of the `modelfree-plants` crate."""
+"""Fixtures for the plant tests: the Rust plants through the `simulate` example of the
+`modelfree-plants` crate, and the plant FMUs."""
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "python"))
 
 
 def cargo_build_executable(args: list[str], name: str) -> Path:

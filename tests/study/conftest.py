@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "python"))
 
 NEEDED = ["controller_linear2x2.fmu", "controller_three_tanks.fmu", "linear2x2.fmu", "three_tanks.fmu"]
 
