@@ -1,5 +1,5 @@
 //! Criterion benchmarks of one control cycle (run by scripts/bench-performance, which writes
-//! reports/performance/README.md from the results):
+//! the tables of reports/performance/ from the results):
 //!
 //! * `core_step/{steady,moving}/{10,100,1000}`: `Controller::step` of the paper's 2x2
 //!   controller, both windows at 10/100/1000 taps;

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .study import study_meta
+from .table import study_meta
 
 
 def _plt():

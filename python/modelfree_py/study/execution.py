@@ -1,0 +1,227 @@
+"""Executing a study's runs: a *master* simulates runs (each run spec to a result row, see
+``table.ROW_COLUMNS``) and a *dispatcher* hands the runs to it, in this process one after the
+other or as tasks on a Dask cluster. The masters:
+
+* ``FMPY`` (``FmpyMaster``): the fmpy master loop of ``closed_loop.run``, one run per task.
+
+Another master (e.g. one that hands a batch of runs to a compiled simulator) implements
+``Master``: a picklable object with ``batch`` (the runs per task) and ``run(specs, controller,
+plant, example, t_end, h)`` returning one row per spec, in order, never raising for a failed run
+(a failed run is a row with ``status = error``). ``run_study(..., master=...)`` then uses it on
+either dispatcher; the table does not depend on the master's batch size or on where it ran."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Protocol, Sequence
+
+from ..closed_loop import ControllerFmu, PlantFmu, run
+from .fmus import FmuBlob, StudyFmus, local_fmu, scratch
+from .language import EXAMPLES, Study
+from .table import METRICS, failed_row, make_table
+
+
+class Master(Protocol):
+    """What simulates the runs of a study (see the module doc)."""
+
+    #: runs handed to one ``run`` call (one Dask task)
+    batch: int
+
+    def run(self, specs: Sequence[dict], controller: FmuBlob, plant: FmuBlob, example: str, t_end: float,
+            h: float) -> list[dict]:
+        """One result row per spec, in order; a failed run is a row, not an exception."""
+        ...
+
+
+# --------------------------------------------------------------------------------------------
+# The fmpy master: one run (on a worker or in-process)
+
+
+def _fmu_messages(text: str) -> tuple[list[str], list[str]]:
+    errors, other = [], []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        (errors if line.startswith(("[ERROR]", "[FATAL]")) else other).append(line)
+    return errors, other
+
+
+def _unique(lines: Iterable[str]) -> list[str]:
+    return list(dict.fromkeys(lines))
+
+
+def execute(spec: dict, controller: FmuBlob, plant: FmuBlob, example: str, t_end: float, h: float) -> dict:
+    """Run one closed loop; never raises: a failure is returned as ``status = error``."""
+    row: dict[str, Any] = {"run_id": spec["run_id"]}
+    res, error = None, ""
+    log = io.StringIO()
+    try:
+        ex = EXAMPLES[example]
+        ctrl_path, plant_path = local_fmu(controller), local_fmu(plant)
+        with scratch(), contextlib.redirect_stdout(log):
+            c = ControllerFmu(ctrl_path, spec["controller"])
+            try:
+                p = PlantFmu(plant_path, spec["plant"])
+            except BaseException:
+                c.close()
+                raise
+            res = run(f"run {spec['run_id']}", c, p, t_end, h, ex.setpoints)
+        error = res.error
+    except Exception as exc:
+        error = f"{type(exc).__name__}: {exc}"
+    errors, other = _fmu_messages(log.getvalue())
+    if error and errors:
+        error = error + " | " + " | ".join(_unique(errors))
+    row["error"] = error
+    row["fmu_log"] = " | ".join(_unique(other))[:4000]
+    if res is None or error:
+        row.update({m: math.nan for m in METRICS})
+        row.update(status="error", diverged=False, t_stop=float(len(res.t)) * h if res is not None else 0.0)
+        return row
+    m = res.metrics
+    row.update({k: float(m[k]) for k in METRICS if k in m})
+    row["rms_e"] = float(math.sqrt((m["rms_e1"] ** 2 + m["rms_e2"] ** 2) / 2))
+    row.update(status="diverged" if res.diverged else "ok", diverged=bool(res.diverged), t_stop=float(len(res.t)) * h)
+    return row
+
+
+
+@dataclass(frozen=True)
+class FmpyMaster:
+    """The closed loop of ``closed_loop.run`` (fmpy), one run per task."""
+
+    batch: int = 1
+
+    def run(self, specs: Sequence[dict], controller: FmuBlob, plant: FmuBlob, example: str, t_end: float,
+            h: float) -> list[dict]:
+        return [execute(spec, controller, plant, example, t_end, h) for spec in specs]
+
+
+FMPY = FmpyMaster()
+
+
+# --------------------------------------------------------------------------------------------
+# Dispatching the runs to a master
+
+
+def default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        return os.cpu_count() or 1
+
+
+def _progress(total: int, enabled: bool, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled, desc=desc, unit="run", file=sys.stderr, dynamic_ncols=True)
+
+
+
+def _ensure_code(client) -> None:
+    """Upload modelfree_py (zipped) to workers that cannot import it (a remote cluster)."""
+
+    def has_module() -> bool:
+        try:
+            import modelfree_py.study  # noqa: F401
+        except ImportError:
+            return False
+        return True
+
+    if all(client.run(has_module).values()):
+        return
+    pkg = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as d:
+        archive = Path(d) / "modelfree_py.zip"
+        import zipfile
+
+        with zipfile.ZipFile(archive, "w") as z:
+            for f in sorted(pkg.rglob("*.py")):
+                z.write(f, f"modelfree_py/{f.relative_to(pkg).as_posix()}")
+        client.upload_file(str(archive))
+
+
+def _batches(runs: list[dict], size: int) -> list[list[dict]]:
+    if size < 1:
+        raise ValueError(f"a master's batch must be at least 1 run, not {size}")
+    return [runs[i:i + size] for i in range(0, len(runs), size)]
+
+
+def run_serial(master: Master, runs: list[dict], job: tuple, progress: bool) -> dict[int, dict]:
+    """Every run in this process, one batch after the other."""
+    rows: dict[int, dict] = {}
+    with _progress(len(runs), progress, "study (serial)") as bar:
+        for batch in _batches(runs, master.batch):
+            for spec, row in zip(batch, master.run(batch, *job)):
+                rows[spec["run_id"]] = row
+            bar.update(len(batch))
+    return rows
+
+
+def run_dask(master: Master, runs: list[dict], job: tuple, client, token: str, progress: bool) -> dict[int, dict]:
+    """Every run as tasks of ``client``'s cluster (one task per batch), the FMUs scattered once to
+    every worker; a task that fails (e.g. its worker died) gives its runs failed rows."""
+    from dask.distributed import as_completed
+
+    _ensure_code(client)
+    ctrl_blob, plant_blob, *rest = job
+    ctrl_f, plant_f = client.scatter([ctrl_blob, plant_blob], broadcast=True, hash=True)
+    futures = {}
+    for batch in _batches(runs, master.batch):
+        f = client.submit(master.run, batch, ctrl_f, plant_f, *rest, pure=False,
+                          key=f"modelfree-run-{batch[0]['run_id']}-{token}")
+        futures[f] = batch
+    rows: dict[int, dict] = {}
+    with _progress(len(runs), progress, "study") as bar:
+        for f in as_completed(list(futures)):
+            batch = futures.pop(f)
+            try:
+                for spec, row in zip(batch, f.result(), strict=True):
+                    rows[spec["run_id"]] = row
+            except Exception as exc:  # the task itself failed: recorded, the study goes on
+                for spec in batch:
+                    rows[spec["run_id"]] = failed_row(spec["run_id"], exc)
+            f.release()
+            bar.update(len(batch))
+    return rows
+
+
+def run_study(study: Study, fmus_dir: Path | str = "target/fmus", *, serial: bool = False, scheduler: str | None = None,
+              workers: int | None = None, progress: bool = True, client=None, master: Master = FMPY):
+    """Run every run of the study with ``master``; returns the results as a pyarrow Table sorted
+    by run id.
+
+    ``serial``: in this process, one run after the other. Otherwise on a Dask cluster: the given
+    ``client``, the scheduler at ``scheduler``, or a LocalCluster started here with ``workers``
+    worker processes (default: one per core) of one thread each, closed at the end."""
+    fmus = StudyFmus(study.ex, fmus_dir)
+    runs = study.runs(fmus)
+    t_end, h = study.horizon
+    job = (fmus.blobs["controller"], fmus.blobs["plant"], study.example, t_end, h)
+    if serial:
+        rows = run_serial(master, runs, job, progress)
+    else:
+        with contextlib.ExitStack() as stack:
+            if client is None:
+                from dask.distributed import Client, LocalCluster
+
+                if scheduler:
+                    client = stack.enter_context(Client(scheduler))
+                else:
+                    cluster = stack.enter_context(LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                                                               processes=True, dashboard_address=None))
+                    client = stack.enter_context(Client(cluster))
+            token = hashlib.sha256(json.dumps([study.to_mapping(), time.time_ns()]).encode()).hexdigest()[:10]
+            rows = run_dask(master, runs, job, client, token, progress)
+    return make_table(study, fmus, runs, rows)
