@@ -1,0 +1,80 @@
+"""The execution module takes another master beside the fmpy one (``study.Master``): a master
+that simulates several runs per call gives the same table as the fmpy master, serially and on
+Dask, whatever its batch size; a task of a master that fails gives its runs failed rows."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import cloudpickle
+import pytest
+
+from modelfree_py import study as S
+
+from test_study import rows_equal
+
+# the masters below are defined here: Dask's workers get them by value
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+SMALL = {"example": "linear", "t_end": 1.0, "seeds": 2, "grid": {"alpha[1,1]": [5, 10], "window[1]": [0.1, 0.2]}}
+
+
+@dataclass(frozen=True)
+class Batched:
+    """A second master: hands ``batch`` runs at a time to the fmpy loop."""
+
+    batch: int = 3
+
+    def run(self, specs, controller, plant, example, t_end, h):
+        rows = S.FMPY.run(specs, controller, plant, example, t_end, h)
+        assert len(specs) <= self.batch
+        return rows
+
+
+@dataclass(frozen=True)
+class FailsOn:
+    """A master whose task fails for the batch holding ``run_id``."""
+
+    run_id: int
+    batch: int = 2
+
+    def run(self, specs, controller, plant, example, t_end, h):
+        if any(s["run_id"] == self.run_id for s in specs):
+            raise RuntimeError("simulator crashed")
+        return S.FMPY.run(specs, controller, plant, example, t_end, h)
+
+
+@pytest.fixture(scope="module")
+def fmpy_table(study_fmus):
+    return S.run_study(S.Study.from_mapping(SMALL), study_fmus, serial=True, progress=False)
+
+
+@pytest.mark.parametrize("batch", [1, 3, 8])
+def test_a_batched_master_gives_the_fmpy_table_serially(study_fmus, fmpy_table, batch):
+    table = S.run_study(S.Study.from_mapping(SMALL), study_fmus, serial=True, progress=False, master=Batched(batch))
+    assert table.num_rows == 8 and set(table.column("status").to_pylist()) == {"ok"}
+    assert rows_equal(table, fmpy_table)
+
+
+def test_a_batched_master_on_dask_and_a_failing_task(study_fmus, fmpy_table):
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        table = S.run_study(S.Study.from_mapping(SMALL), study_fmus, client=client, progress=False, master=Batched(3))
+        failing = S.run_study(S.Study.from_mapping(SMALL), study_fmus, client=client, progress=False,
+                              master=FailsOn(run_id=5))
+    assert rows_equal(table, fmpy_table)
+    rows = failing.to_pylist()
+    # batches of 2: runs 4 and 5 fail together, the others are the fmpy master's rows
+    assert [r["status"] for r in rows] == ["ok"] * 4 + ["error"] * 2 + ["ok"] * 2
+    for r in rows[4:6]:
+        assert r["error"] == "task failed: RuntimeError: simulator crashed"
+    assert [r["rms_e1"] for r in rows[:4] + rows[6:]] == fmpy_table.column("rms_e1").to_pylist()[:4] + \
+        fmpy_table.column("rms_e1").to_pylist()[6:]
+
+
+def test_a_batch_of_no_runs_is_refused(study_fmus):
+    with pytest.raises(ValueError, match="batch"):
+        S.run_study(S.Study.from_mapping(SMALL), study_fmus, serial=True, progress=False, master=Batched(0))
