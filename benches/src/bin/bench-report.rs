@@ -65,6 +65,15 @@ impl Table {
         }
     }
 
+    /// A two-column table of named values.
+    fn pairs(head: &str, rows: impl IntoIterator<Item = (&'static str, String)>) -> Self {
+        let mut t = Table::new(head);
+        for (name, value) in rows {
+            t.row([name.to_string(), value]);
+        }
+        t
+    }
+
     fn row<S: Into<String>>(&mut self, cells: impl IntoIterator<Item = S>) {
         let row: Vec<String> = cells.into_iter().map(Into::into).collect();
         assert_eq!(
@@ -230,7 +239,6 @@ fn machine(d: &Data) -> Option<Table> {
         .into_iter()
         .filter(|f| has(f))
         .collect();
-    let mut t = Table::new("item | value");
     let cpu = format!(
         "{model} ({mhz} MHz reported{})",
         if has("hypervisor") {
@@ -239,23 +247,27 @@ fn machine(d: &Data) -> Option<Table> {
             ""
         }
     );
-    t.row(["CPU".into(), cpu]);
-    t.row(["nproc".into(), nproc.to_string()]);
-    t.row(["vector ISA of the CPU".into(), isa.join(", ")]);
-    t.row(["kernel".into(), kernel.trim().to_string()]);
-    t.row(["compiler".into(), rustc]);
     let mut code = format!("commit `{}`", head.chars().take(100).collect::<String>());
     if !dirty.is_empty() {
         code += &format!(", with uncommitted changes in {}", dirty.join(", "));
     }
-    t.row(["code measured".into(), code]);
     let loads = format!(
         "{} / {}",
         load("loadavg_start.txt"),
         load("loadavg_end.txt")
     );
-    t.row(["load average (1, 5, 15 min) at start / end".into(), loads]);
-    Some(t)
+    Some(Table::pairs(
+        "item | value",
+        [
+            ("CPU", cpu),
+            ("nproc", nproc.to_string()),
+            ("vector ISA of the CPU", isa.join(", ")),
+            ("kernel", kernel.trim().to_string()),
+            ("compiler", rustc),
+            ("code measured", code),
+            ("load average (1, 5, 15 min) at start / end", loads),
+        ],
+    ))
 }
 
 fn targets(d: &Data) -> Option<Table> {
@@ -507,42 +519,23 @@ fn closed_loop_details(d: &Data) -> Option<Table> {
             .map(|(k, _)| f(&p[*k][field]))
             .fold(f64::NAN, f64::max)
     };
-    let mut t = Table::new("quantity | value");
-    t.row([
-        "Rust master: runs × scenarios per run".into(),
-        format!("{} × {}", r["runs"], r["scenarios_per_run"]),
-    ]);
-    t.row([
-        "fmpy masters: scenarios each".into(),
-        p["scenarios"].to_string(),
-    ]);
-    t.row([
-        "plant FMU alone (set u, doStep, get y), Rust master, best".into(),
-        format!("{:.2} M steps/s ({})", pa / 1e6, ns(1e9 / pa)),
-    ]);
-    t.row([
-        "controller FMU alone (set, get, doStep on the recorded closed-loop inputs), Rust master, best".into(),
-        format!("{:.2} M steps/s ({})", ca / 1e6, ns(1e9 / ca)),
-    ]);
-    t.row([
-        "plant alone + controller alone, per step".into(),
-        ns(1e9 / pa + 1e9 / ca),
-    ]);
-    t.row(["closed loop, per step (best)".into(), ns(1e9 / sps)]);
-    t.row([
-        "fmpy masters vs Rust master: largest |Δy| over the 20 s".into(),
-        format!("{:.1e}", worst("max_abs_dy_vs_rust")),
-    ]);
-    t.row([
-        "fmpy masters vs Rust master: largest |Δu| over the 20 s".into(),
-        format!("{:.1e}", worst("max_abs_du_vs_rust")),
-    ]);
-    t.row(["fmpy".into(), p["fmpy"].as_str().unwrap_or("?").to_string()]);
-    t.row([
-        "Python".into(),
-        p["python"].as_str().unwrap_or("?").to_string(),
-    ]);
-    Some(t)
+    let version = |k: &str| p[k].as_str().unwrap_or("?").to_string();
+    let rate = |x: f64| format!("{:.2} M steps/s ({})", x / 1e6, ns(1e9 / x));
+    Some(Table::pairs(
+        "quantity | value",
+        [
+            ("Rust master: runs × scenarios per run", format!("{} × {}", r["runs"], r["scenarios_per_run"])),
+            ("fmpy masters: scenarios each", p["scenarios"].to_string()),
+            ("plant FMU alone (set u, doStep, get y), Rust master, best", rate(pa)),
+            ("controller FMU alone (set, get, doStep on the recorded closed-loop inputs), Rust master, best", rate(ca)),
+            ("plant alone + controller alone, per step", ns(1e9 / pa + 1e9 / ca)),
+            ("closed loop, per step (best)", ns(1e9 / sps)),
+            ("fmpy masters vs Rust master: largest |Δy| over the 20 s", format!("{:.1e}", worst("max_abs_dy_vs_rust"))),
+            ("fmpy masters vs Rust master: largest |Δu| over the 20 s", format!("{:.1e}", worst("max_abs_du_vs_rust"))),
+            ("fmpy", version("fmpy")),
+            ("Python", version("python")),
+        ],
+    ))
 }
 
 fn numpy(d: &Data) -> Option<Table> {
@@ -579,26 +572,24 @@ fn numpy(d: &Data) -> Option<Table> {
 
 fn numpy_details(d: &Data) -> Option<Table> {
     let p = d.json("python.json")?;
-    let mut t = Table::new("quantity | value");
-    t.row([
-        "cycles of the moving regime checked against the Rust controller's u".into(),
-        p["rows"][0]["check_cycles"].to_string(),
-    ]);
-    t.row([
-        "tolerance on |Δu|/max(1, |u|)".into(),
-        format!("{:.0e}", f(&p["tolerance"])),
-    ]);
-    t.row(["cycles timed per regime".into(), p["cycles"].to_string()]);
-    t.row(["runs (the best is kept)".into(), p["repeats"].to_string()]);
-    t.row([
-        "numpy".into(),
-        p["numpy"].as_str().unwrap_or("?").to_string(),
-    ]);
-    t.row([
-        "Python".into(),
-        p["python"].as_str().unwrap_or("?").to_string(),
-    ]);
-    Some(t)
+    let version = |k: &str| p[k].as_str().unwrap_or("?").to_string();
+    Some(Table::pairs(
+        "quantity | value",
+        [
+            (
+                "cycles of the moving regime checked against the Rust controller's u",
+                p["rows"][0]["check_cycles"].to_string(),
+            ),
+            (
+                "tolerance on |Δu|/max(1, |u|)",
+                format!("{:.0e}", f(&p["tolerance"])),
+            ),
+            ("cycles timed per regime", p["cycles"].to_string()),
+            ("runs (the best is kept)", p["repeats"].to_string()),
+            ("numpy", version("numpy")),
+            ("Python", version("python")),
+        ],
+    ))
 }
 
 fn fma_rate(d: &Data) -> Option<Table> {
