@@ -24,7 +24,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use modelfree_bench::host::{Fmu, Instance};
+use fmi_host::{Fmu, Instance};
 use modelfree_bench::setup::{config_with_taps, Inputs, Regime, TAPS};
 use modelfree_core::controller::{Controller, Reference, Sample};
 

@@ -1,5 +1,5 @@
 //! The pass-through FMU written in C (benches/c/passthrough.c), built into an unpacked FMU
-//! directory that [`crate::host::Fmu::load_dir`] loads: the FMI floor of a C implementation,
+//! directory that [`fmi_host::Fmu::load_dir`] loads: the FMI floor of a C implementation,
 //! measured beside the Rust pass-through and the controller.
 
 use std::path::{Path, PathBuf};

@@ -40,7 +40,7 @@ impl Resources {
         .expect("write config.toml");
         let guid = modelfree_fmu::describe(cfg).guid;
         Resources {
-            uri: CString::new(crate::host::file_uri(&res)).expect("no NUL"),
+            uri: CString::new(fmi_host::file_uri(&res)).expect("no NUL"),
             guid: CString::new(guid).expect("no NUL"),
             dir,
         }
@@ -53,16 +53,9 @@ impl Drop for Resources {
     }
 }
 
-/// The host's callbacks: the variadic C logger of fmi-sys (messages go to the `log` crate,
-/// which has no logger installed here: they are dropped after formatting).
+/// The host's callbacks: the host's C logger with no sink (messages are dropped unformatted).
 pub fn callbacks() -> sys::fmi2CallbackFunctions {
-    sys::fmi2CallbackFunctions {
-        logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    }
+    fmi_host::logger::silent_callbacks()
 }
 
 /// One in-process controller instance (freed on drop).

@@ -3,8 +3,7 @@
 //!
 //! * [`setup`]: the paper's 2x2 configuration at 10/100/1000 taps and the deterministic input
 //!   sequence every benchmark feeds (the same in Rust, through the C API and in numpy);
-//! * [`host`]: a minimal FMI 2.0 co-simulation host on `libloading` (extract, load, instantiate,
-//!   set/step/get) used by the C-API and closed-loop benchmarks;
+//! * the FMUs themselves are loaded by the project's one host, `fmi_host`;
 //! * [`cfmu`]: the pass-through FMU written in C (the FMI floor of a C implementation);
 //! * [`counting`]: a counting global allocator (allocation test, instance memory);
 //! * [`inproc`]: the controller FMU linked as an rlib, its `fmi2*` functions called in-process;
@@ -15,7 +14,6 @@
 pub mod cfmu;
 pub mod counting;
 pub mod flops;
-pub mod host;
 pub mod inproc;
 pub mod proto;
 pub mod results;

@@ -1,8 +1,8 @@
 //! The C pass-through FMU the benchmark uses as the floor of a C implementation does what it
 //! says (u = gain * y) and refuses what a careful FMU refuses, through the same host.
 
+use fmi_host::Fmu;
 use modelfree_bench::cfmu::build_c_passthrough;
-use modelfree_bench::host::Fmu;
 
 #[test]
 fn c_passthrough_passes_through_and_refuses() {

@@ -33,9 +33,9 @@ use fmi2_slave::fmustate::{checksum, HEADER_LEN, TRAILER_LEN};
 use fmi2_slave::model_description::{Causality, ScalarType, Variability};
 use fmi2_slave::sys;
 
-use crate::call;
 use crate::host::{Fixture, Recorder, DISCARD, ERROR, FATAL, OK, WARNING};
 use crate::rng::Rng;
+use fmi_host::call;
 
 /// Run settings.
 #[derive(Clone, Debug)]

@@ -20,7 +20,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use modelfree_bench::host::Fmu;
+use fmi_host::Fmu;
 use serde_json::json;
 
 const H: f64 = 0.01;

@@ -11,7 +11,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use modelfree_bench::host::{Fmu, Instance};
+use fmi_host::{Fmu, Instance};
 use modelfree_bench::setup::{config_with_taps, Inputs, Regime};
 use modelfree_core::controller::{Controller, Reference, Sample};
 

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use fmi2_slave::fmustate::fnv1a64;
-use reliability::call;
+use fmi_host::call;
 use reliability::host::{Fixture, Inst, Recorder, OK};
 use reliability::rng::Rng;
 

@@ -1,7 +1,7 @@
 //! `reliability costs`: cost of the expensive FMI calls of the controller FMU (instantiate, SetFMUstate, reset).
 use std::time::Instant;
 
-use reliability::call;
+use fmi_host::call;
 use reliability::host::{Fixture, Inst, Recorder};
 
 pub fn main(_args: Vec<String>) {

@@ -6,7 +6,7 @@
 //! checksum recomputed, then fmi2SetFMUstate and fmi2DoStep.
 //! Prints `status <call> <n>` lines and the log; exit 0 when every call returned.
 
-use reliability::call;
+use fmi_host::call;
 use reliability::host::{Fixture, Inst, Recorder};
 
 pub fn main(args: Vec<String>) {

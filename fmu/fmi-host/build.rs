@@ -1,9 +1,9 @@
-//! Compiles the variadic C logger the harness hands to fmi2Instantiate (c/logger.c).
+//! Compiles the variadic C logger the host hands to fmi2Instantiate (c/logger.c).
 fn main() {
     println!("cargo:rerun-if-changed=c/logger.c");
     cc::Build::new()
         .file("c/logger.c")
         .warnings(true)
         .extra_warnings(true)
-        .compile("reliability_logger");
+        .compile("fmi_host_logger");
 }

@@ -1,9 +1,9 @@
-/* The fmi2CallbackLogger of the reliability harness.
+/* The fmi2CallbackLogger of the project's FMI host (fmi-host).
  *
  * fmi2CallbackLogger is variadic (printf-like), which stable Rust cannot define, so the
  * callback is this C function: it formats the message with vsnprintf and hands the result to
- * the Rust recorder through the sink that the harness passes as componentEnvironment.
- * It records the format string too, so that the harness can check the FMU never uses a
+ * the Rust recorder through the sink that the host passes as componentEnvironment.
+ * It records the format string too, so that a test can check the FMU never uses a
  * message as a format. */
 #include <stdarg.h>
 #include <stdio.h>
@@ -19,7 +19,7 @@ typedef struct {
     rel_record_fn record;
 } rel_sink;
 
-void reliability_logger(void *env, const char *instance, int status,
+void fmi_host_logger(void *env, const char *instance, int status,
                         const char *category, const char *format, ...) {
     rel_sink *sink = (rel_sink *)env;
     char small[512];

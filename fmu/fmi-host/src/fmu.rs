@@ -1,0 +1,378 @@
+//! A co-simulation master's view of one FMU: extracted, described, its library loaded and its
+//! functions resolved once; instances that free themselves.
+
+use std::ffi::CString;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use fmi2_slave::sys;
+use libloading::Library;
+
+use crate::description::{ModelDescription, VariableKind};
+use crate::fns::Fns;
+use crate::logger::Recorder;
+use crate::{call, OK};
+
+/// The `binaries/` folder of the platform this host runs on (FMI 2.0's names; ARM64 Linux has
+/// none in FMI 2.0 and takes FMI 3.0's `aarch64-linux`).
+pub fn platform_folder() -> &'static str {
+    match (std::env::consts::OS, std::env::consts::ARCH) {
+        ("windows", "x86_64") => "win64",
+        ("windows", _) => "win32",
+        ("linux", "aarch64") => "aarch64-linux",
+        ("linux", "x86") => "linux32",
+        ("macos", _) => "darwin64",
+        _ => "linux64",
+    }
+}
+
+/// `file:///...` URI of an absolute directory (percent-encoded by the url crate).
+pub fn file_uri(dir: &Path) -> String {
+    let abs = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+    url::Url::from_directory_path(&abs)
+        .map(|u| u.as_str().trim_end_matches('/').to_string())
+        .unwrap_or_else(|()| format!("file://{}", abs.display()))
+}
+
+/// An extracted and loaded FMU.
+pub struct Fmu {
+    /// Where it was extracted.
+    pub dir: PathBuf,
+    /// `modelIdentifier` of the co-simulation interface.
+    pub model_identifier: String,
+    /// `guid` of modelDescription.xml.
+    pub guid: String,
+    /// Its model description.
+    pub description: ModelDescription,
+    /// Its functions, resolved once (valid while `self` lives).
+    pub fns: Fns,
+    /// The loaded library (kept alive with the table).
+    _lib: Library,
+    remove_dir: bool,
+}
+
+static EXTRACTED: AtomicUsize = AtomicUsize::new(0);
+
+impl Fmu {
+    /// Extract `fmu` into a fresh temporary directory (removed on drop) and load it.
+    pub fn load(fmu: &Path) -> Result<Fmu, String> {
+        let n = EXTRACTED.fetch_add(1, Ordering::Relaxed);
+        let stem = fmu
+            .file_stem()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default();
+        let dir = std::env::temp_dir().join(format!("fmi-host-{}-{n}-{stem}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        crate::archive::extract(fmu, &dir).map_err(|e| e.to_string())?;
+        match Fmu::load_dir(&dir) {
+            Ok(mut f) => {
+                f.remove_dir = true;
+                Ok(f)
+            }
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&dir);
+                Err(format!("{}: {e}", fmu.display()))
+            }
+        }
+    }
+
+    /// Load an already extracted FMU (the directory is left in place).
+    pub fn load_dir(dir: &Path) -> Result<Fmu, String> {
+        let description = ModelDescription::read(dir)?;
+        let id = description.co_simulation_id()?.to_string();
+        let platform = platform_folder();
+        let file = format!(
+            "{id}{}",
+            if platform.starts_with("win") {
+                ".dll"
+            } else {
+                std::env::consts::DLL_SUFFIX
+            }
+        );
+        let so = dir.join("binaries").join(platform).join(file);
+        if !so.is_file() {
+            let present: Vec<String> = std::fs::read_dir(dir.join("binaries"))
+                .map(|d| {
+                    d.filter_map(|e| e.ok())
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default();
+            return Err(format!(
+                "no binary for this platform: binaries/{platform}/ has no {id} library (the FMU carries: {})",
+                if present.is_empty() { "none".to_string() } else { present.join(", ") }
+            ));
+        }
+        // SAFETY: loading a library runs its initialisers; an FMU's binary is code the user
+        // chose to run, and FMI forbids initialisers with side effects on the host.
+        let lib = unsafe { Library::new(&so) }.map_err(|e| format!("{}: {e}", so.display()))?;
+        // SAFETY: an FMI 2.0 co-simulation library exports the standard's signatures; the table
+        // lives in `Fmu` beside the library.
+        let fns = unsafe { Fns::from_library_lenient(&lib) };
+        let required = [
+            ("fmi2Instantiate", fns.instantiate.is_some()),
+            ("fmi2FreeInstance", fns.free_instance.is_some()),
+            ("fmi2SetupExperiment", fns.setup_experiment.is_some()),
+            (
+                "fmi2EnterInitializationMode",
+                fns.enter_initialization_mode.is_some(),
+            ),
+            (
+                "fmi2ExitInitializationMode",
+                fns.exit_initialization_mode.is_some(),
+            ),
+            ("fmi2Terminate", fns.terminate.is_some()),
+            ("fmi2SetReal", fns.set_real.is_some()),
+            ("fmi2GetReal", fns.get_real.is_some()),
+            ("fmi2DoStep", fns.do_step.is_some()),
+        ];
+        if let Some((name, _)) = required.iter().find(|(_, present)| !present) {
+            return Err(format!("{}: does not export {name}", so.display()));
+        }
+        Ok(Fmu {
+            dir: dir.to_path_buf(),
+            model_identifier: id,
+            guid: description.guid.clone(),
+            description,
+            fns,
+            _lib: lib,
+            remove_dir: false,
+        })
+    }
+
+    /// Value reference of a variable, or an error naming it.
+    pub fn try_vr(&self, name: &str) -> Result<u32, String> {
+        self.description
+            .variable(name)
+            .map(|v| v.vr)
+            .ok_or_else(|| format!("{}: no variable {name}", self.model_identifier))
+    }
+
+    /// Value reference of a variable (panics if there is none: for benchmarks and tests).
+    pub fn vr(&self, name: &str) -> u32 {
+        self.try_vr(name).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Value references of several variables.
+    pub fn vrs(&self, names: &[&str]) -> Vec<u32> {
+        names.iter().map(|n| self.vr(n)).collect()
+    }
+
+    /// Instantiate (co-simulation, logging off), set up at t = 0 (no stop time), set `start`
+    /// values (Real, or Integer when the variable is one) in initialization mode, and exit it.
+    pub fn instance(&self, name: &str, start: &[(&str, f64)]) -> Result<Instance<'_>, String> {
+        let inst = Instance::instantiate(self, name)?;
+        let f = &self.fns;
+        // SAFETY (this block's calls): a live instance of this library.
+        inst.check("fmi2SetupExperiment", unsafe {
+            call!(f.setup_experiment)(inst.c, 0, 0.0, 0.0, 0, 0.0)
+        })?;
+        inst.check("fmi2EnterInitializationMode", unsafe {
+            call!(f.enter_initialization_mode)(inst.c)
+        })?;
+        for (n, v) in start {
+            let var = self
+                .description
+                .variable(n)
+                .ok_or_else(|| format!("{}: no variable {n}", self.model_identifier))?;
+            let st = if var.kind == VariableKind::Integer {
+                let x = *v as i32;
+                // SAFETY: one value reference, one value.
+                unsafe { call!(f.set_integer)(inst.c, &var.vr, 1, &x) }
+            } else {
+                // SAFETY: one value reference, one value.
+                unsafe { call!(f.set_real)(inst.c, &var.vr, 1, v) }
+            };
+            inst.check(n, st)?;
+        }
+        inst.check("fmi2ExitInitializationMode", unsafe {
+            call!(f.exit_initialization_mode)(inst.c)
+        })?;
+        Ok(inst)
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        if self.remove_dir {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// One instance of an [`Fmu`], terminated and freed on drop.
+pub struct Instance<'a> {
+    fmu: &'a Fmu,
+    /// The component (valid until drop).
+    pub c: sys::fmi2Component,
+    /// The messages the instance logged.
+    pub log: Box<Recorder>,
+    _name: CString,
+    _guid: CString,
+    _uri: CString,
+    _callbacks: Box<sys::fmi2CallbackFunctions>,
+    /// The state of [`Instance::save_state`] (null until then).
+    saved: sys::fmi2FMUstate,
+}
+
+impl<'a> Instance<'a> {
+    fn instantiate(fmu: &'a Fmu, name: &str) -> Result<Instance<'a>, String> {
+        let name = CString::new(name).map_err(|e| e.to_string())?;
+        let guid = CString::new(fmu.guid.as_str()).map_err(|e| e.to_string())?;
+        let uri = CString::new(file_uri(&fmu.dir.join("resources"))).map_err(|e| e.to_string())?;
+        let log = Box::new(Recorder::new());
+        let callbacks = Box::new(log.callbacks());
+        // SAFETY: NUL-terminated strings and a callback struct (and the recorder it points to)
+        // that outlive the instance.
+        let c = unsafe {
+            call!(fmu.fns.instantiate)(
+                name.as_ptr(),
+                sys::fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                uri.as_ptr(),
+                &*callbacks,
+                0,
+                0,
+            )
+        };
+        if c.is_null() {
+            let why: Vec<String> = log.all().into_iter().map(|r| r.message).collect();
+            return Err(format!(
+                "{}: fmi2Instantiate returned NULL{}",
+                fmu.model_identifier,
+                if why.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {}", why.join("; "))
+                }
+            ));
+        }
+        Ok(Instance {
+            fmu,
+            c,
+            log,
+            _name: name,
+            _guid: guid,
+            _uri: uri,
+            _callbacks: callbacks,
+            saved: std::ptr::null_mut(),
+        })
+    }
+
+    fn check(&self, what: &str, status: sys::fmi2Status) -> Result<(), String> {
+        if status == OK {
+            Ok(())
+        } else {
+            Err(format!(
+                "{}: {what} returned status {status}",
+                self.fmu.model_identifier
+            ))
+        }
+    }
+
+    /// fmi2SetReal.
+    #[inline]
+    pub fn set_real(&mut self, vr: &[u32], v: &[f64]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), v.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.set_real)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    /// fmi2GetReal.
+    #[inline]
+    pub fn get_real(&mut self, vr: &[u32], out: &mut [f64]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), out.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.get_real)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
+    }
+
+    /// fmi2DoStep (noSetFMUStatePriorToCurrentPoint = true).
+    #[inline]
+    pub fn do_step(&mut self, t: f64, h: f64) -> sys::fmi2Status {
+        // SAFETY: live instance.
+        unsafe { call!(self.fmu.fns.do_step)(self.c, t, h, 1) }
+    }
+
+    /// fmi2GetFMUstate into the instance's one saved state (allocated by the first call,
+    /// overwritten by the next ones, freed with the instance), panicking unless fmi2OK.
+    pub fn save_state(&mut self) {
+        // SAFETY: live instance; `saved` is null or a state this instance returned.
+        let s = unsafe { call!(self.fmu.fns.get_fmu_state)(self.c, &mut self.saved) };
+        assert_eq!(s, OK, "fmi2GetFMUstate returned {s}");
+    }
+
+    /// fmi2SetFMUstate of the state saved by [`Instance::save_state`], panicking unless fmi2OK.
+    pub fn restore_state(&mut self) {
+        assert!(!self.saved.is_null(), "no state saved");
+        // SAFETY: live instance and a state it returned, not yet freed.
+        let s = unsafe { call!(self.fmu.fns.set_fmu_state)(self.c, self.saved) };
+        assert_eq!(s, OK, "fmi2SetFMUstate returned {s}");
+    }
+
+    /// fmi2SetReal that panics unless it returns fmi2OK.
+    #[inline]
+    pub fn set(&mut self, vr: &[u32], v: &[f64]) {
+        let s = self.set_real(vr, v);
+        assert_eq!(s, OK, "fmi2SetReal returned {s}");
+    }
+
+    /// fmi2GetReal that panics unless it returns fmi2OK.
+    #[inline]
+    pub fn get(&mut self, vr: &[u32], out: &mut [f64]) {
+        let s = self.get_real(vr, out);
+        assert_eq!(s, OK, "fmi2GetReal returned {s}");
+    }
+
+    /// fmi2DoStep that panics unless it returns fmi2OK.
+    #[inline]
+    pub fn step(&mut self, t: f64, h: f64) {
+        let s = self.do_step(t, h);
+        assert_eq!(s, OK, "fmi2DoStep({t}, {h}) returned {s}");
+    }
+}
+
+impl Drop for Instance<'_> {
+    fn drop(&mut self) {
+        let f = &self.fmu.fns;
+        if !self.saved.is_null() {
+            // SAFETY: live instance and the state it returned, freed once, before the instance.
+            unsafe { call!(f.free_fmu_state)(self.c, &mut self.saved) };
+        }
+        // SAFETY: live instance, freed exactly once.
+        unsafe {
+            call!(f.terminate)(self.c);
+            call!(f.free_instance)(self.c);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_uris_are_percent_encoded() {
+        assert_eq!(file_uri(Path::new("/tmp/a b/r")), "file:///tmp/a%20b/r");
+        assert_eq!(file_uri(Path::new("/tmp/x%y")), "file:///tmp/x%25y");
+    }
+
+    #[test]
+    fn a_missing_platform_binary_is_named() {
+        let d = std::env::temp_dir().join(format!("fmi-host-noplat-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("binaries/win64")).unwrap();
+        std::fs::write(
+            d.join("modelDescription.xml"),
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}"><CoSimulation modelIdentifier="m"/><ModelVariables/><ModelStructure/></fmiModelDescription>"#,
+        )
+        .unwrap();
+        let e = Fmu::load_dir(&d)
+            .err()
+            .expect("no binary for this platform");
+        assert!(
+            e.contains(&format!("binaries/{}/", platform_folder())),
+            "{e}"
+        );
+        assert!(e.contains("carries: win64"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
