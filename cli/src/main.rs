@@ -1,20 +1,93 @@
-//! `modelfree`: the command line of the project.
+//! `modelfree`: check a controller configuration, package it as an FMI 2.0
+//! co-simulation FMU. `modelfree help <command>` documents each command.
 //!
-//! ```text
-//! modelfree check CONFIG.toml                       validate; print estimator delays and stability margins
-//! modelfree package CONFIG.toml -o OUT.fmu [--binary LIB.so]
-//!                                                   write the controller FMU
-//! modelfree model-description CONFIG.toml           print modelDescription.xml
-//! ```
+//! The FMU binaries are embedded in this executable (see build.rs), so an
+//! installed `modelfree` packages on its own.
 //! Exit status: 0 success, 1 invalid configuration or I/O error, 2 usage error.
 
+use std::borrow::Cow;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use clap::{Parser, Subcommand};
+use model_description::{Binary, Platform};
 use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
-const USAGE: &str = "usage:\n  modelfree check CONFIG.toml\n  modelfree package CONFIG.toml -o OUT.fmu [--binary LIBMODELFREE_FMU.so]\n  modelfree model-description CONFIG.toml";
+mod embedded {
+    include!(concat!(env!("OUT_DIR"), "/embedded.rs"));
+}
+
+/// The FMU binaries this executable carries, by platform.
+fn embedded_binaries() -> BTreeMap<Platform, Cow<'static, [u8]>> {
+    embedded::EMBEDDED
+        .iter()
+        .map(|(folder, bytes)| {
+            let p = folder
+                .parse()
+                .unwrap_or_else(|e| panic!("build.rs embedded an unknown platform: {e}"));
+            (p, Cow::Borrowed(*bytes))
+        })
+        .collect()
+}
+
+#[derive(Parser)]
+#[command(
+    name = "modelfree",
+    version,
+    long_version = env!("MODELFREE_LONG_VERSION"),
+    about = "Model-free control (intelligent PID on an ultra-local model) as an FMI 2.0 co-simulation FMU",
+    after_help = "A configuration is a TOML file; its schema is modelfree_core::controller::ControllerConfig \
+                  (README, \"Building an FMU for your own plant\")."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a configuration; print each channel's estimator (taps, delay,
+    /// cutoff, noise gain) and F-loop stability margin, and the FMU's GUID.
+    Check {
+        /// The controller configuration (TOML).
+        config: PathBuf,
+    },
+    /// Write the controller FMU: modelDescription.xml, one binary per platform,
+    /// resources/config.toml and documentation/index.html.
+    Package {
+        /// The controller configuration (TOML).
+        config: PathBuf,
+        /// Where to write the FMU [default: <name>.fmu in the current folder,
+        /// <name> being the configuration's `name`].
+        #[arg(short, long, value_name = "OUT.fmu")]
+        output: Option<PathBuf>,
+        /// The platforms whose binaries the FMU carries, comma-separated, from
+        /// linux64, win64, aarch64-linux [default: every platform embedded in
+        /// this executable, see `modelfree platforms`].
+        #[arg(long, value_delimiter = ',', value_name = "PLATFORM,...")]
+        platforms: Option<Vec<Platform>>,
+        /// Use this shared library for a platform instead of the embedded one
+        /// (repeatable), e.g. `--binary linux64=target/release/libmodelfree_fmu.so`.
+        #[arg(long, value_name = "PLATFORM=FILE", value_parser = parse_binary)]
+        binary: Vec<(Platform, PathBuf)>,
+    },
+    /// Print the FMU's modelDescription.xml.
+    ModelDescription {
+        /// The controller configuration (TOML).
+        config: PathBuf,
+    },
+    /// List the platforms whose FMU binaries this executable embeds.
+    Platforms,
+}
+
+fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
+    let (p, file) = s
+        .split_once('=')
+        .ok_or_else(|| format!("'{s}' is not PLATFORM=FILE"))?;
+    Ok((p.parse()?, PathBuf::from(file)))
+}
 
 fn load(path: &Path) -> Result<(ControllerConfig, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -24,75 +97,117 @@ fn load(path: &Path) -> Result<(ControllerConfig, String), String> {
 
 fn check(path: &Path) -> Result<(), String> {
     let (cfg, _) = load(path)?;
-    print!("{}", settings_report(&cfg));
+    let report = settings_report(&cfg);
+    print!("{report}");
+    if !report.is_empty() && !report.ends_with('\n') {
+        println!();
+    }
     println!("GUID {}", describe(&cfg).guid);
     Ok(())
 }
 
-fn package(path: &Path, out: &Path, binary: Option<PathBuf>) -> Result<(), String> {
+fn package(
+    path: &Path,
+    out: Option<PathBuf>,
+    platforms: Option<Vec<Platform>>,
+    overrides: Vec<(Platform, PathBuf)>,
+) -> Result<(), String> {
     let (cfg, text) = load(path)?;
-    let so = match binary {
-        Some(p) => p,
-        None => model_description::cdylib_beside_current_exe("modelfree_fmu").map_err(|e| {
+    let mut available = embedded_binaries();
+    for (p, file) in overrides {
+        let bytes = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+        available.insert(p, Cow::Owned(bytes));
+    }
+    let wanted: Vec<Platform> = platforms.unwrap_or_else(|| available.keys().copied().collect());
+    let mut binaries: Vec<Binary<'_>> = Vec::new();
+    for p in wanted {
+        let bytes = available.get(&p).ok_or_else(|| {
+            let have: Vec<&str> = available.keys().map(|p| p.folder()).collect();
             format!(
-                "{e} (build it with `cargo build --release -p modelfree-fmu`, or pass --binary)"
+                "no {p} binary: this modelfree embeds {} (build it with scripts/build-fmus on a machine \
+                 with the cross toolchains, or pass --binary {p}=FILE)",
+                have.join(", ")
             )
-        })?,
-    };
-    let bytes = model_description::read_binary(&so).map_err(|e| e.to_string())?;
-    let binaries = [model_description::Binary {
-        platform: "linux64",
-        bytes: &bytes,
-    }];
-    package_controller(out, &cfg, &text, &binaries)
+        })?;
+        if !binaries.iter().any(|b| b.platform == p.folder()) {
+            binaries.push(Binary {
+                platform: p.folder(),
+                bytes,
+            });
+        }
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.fmu", cfg.name)));
+    package_controller(&out, &cfg, &text, &binaries)
         .map_err(|e| format!("{}: {e}", out.display()))?;
     for r in modelfree_core::controller::stability::report(&cfg) {
         if let Some(w) = r.warning {
             eprintln!("warning: {w}");
         }
     }
+    let names: Vec<&str> = binaries.iter().map(|b| b.platform).collect();
     println!(
-        "wrote {} (modelIdentifier {}, GUID {})",
+        "wrote {} (modelIdentifier {}, GUID {}, binaries {})",
         out.display(),
         cfg.name,
-        describe(&cfg).guid
+        describe(&cfg).guid,
+        names.join(", ")
     );
     Ok(())
 }
 
-fn run(args: &[String]) -> Result<Result<(), String>, ()> {
-    match args {
-        [cmd, cfg] if cmd == "check" => Ok(check(Path::new(cfg))),
-        [cmd, cfg] if cmd == "model-description" => {
-            Ok(load(Path::new(cfg)).map(|(c, _)| print!("{}", model_description_xml(&c))))
-        }
-        [cmd, cfg, rest @ ..] if cmd == "package" => {
-            let (mut out, mut binary) = (None, None);
-            let mut it = rest.iter();
-            while let Some(a) = it.next() {
-                match a.as_str() {
-                    "-o" | "--output" => out = Some(PathBuf::from(it.next().ok_or(())?)),
-                    "--binary" => binary = Some(PathBuf::from(it.next().ok_or(())?)),
-                    _ => return Err(()),
-                }
-            }
-            Ok(package(Path::new(cfg), &out.ok_or(())?, binary))
-        }
-        _ => Err(()),
-    }
-}
-
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match run(&args) {
-        Ok(Ok(())) => ExitCode::SUCCESS,
-        Ok(Err(msg)) => {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check { config } => check(&config),
+        Command::Package {
+            config,
+            output,
+            platforms,
+            binary,
+        } => package(&config, output, platforms, binary),
+        Command::ModelDescription { config } => {
+            load(&config).map(|(c, _)| print!("{}", model_description_xml(&c)))
+        }
+        Command::Platforms => {
+            for (p, bytes) in embedded_binaries() {
+                println!("{p}\t{} bytes", bytes.len());
+            }
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
             eprintln!("error: {msg}");
             ExitCode::from(1)
         }
-        Err(()) => {
-            eprintln!("{USAGE}");
-            ExitCode::from(2)
-        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_embedded_folder_is_a_platform_and_linux64_is_there() {
+        let b = embedded_binaries();
+        assert!(b.contains_key(&Platform::Linux64));
+        assert_eq!(b.len(), embedded::EMBEDDED.len());
+    }
+
+    #[test]
+    fn binary_overrides_parse() {
+        let (p, f) = parse_binary("win64=C:/x.dll").unwrap();
+        assert_eq!((p, f), (Platform::Win64, PathBuf::from("C:/x.dll")));
+        assert!(parse_binary("x.so").unwrap_err().contains("PLATFORM=FILE"));
+        assert!(parse_binary("arm=x.so")
+            .unwrap_err()
+            .contains("unknown platform"));
+    }
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
     }
 }

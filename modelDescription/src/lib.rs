@@ -9,6 +9,7 @@ mod doc;
 mod guid;
 mod info;
 pub mod package;
+mod platform;
 mod variable;
 mod xml;
 
@@ -19,6 +20,7 @@ pub use package::{
     cdylib_beside_current_exe, fmu_bytes, library_extension, package_fmu, read_binary,
     write_atomically, Binary, FmuContents,
 };
+pub use platform::Platform;
 pub use variable::{
     default_initial, Causality, Initial, ModelStructure, ScalarType, Start, TableError, Unknown,
     Variability, Variable, VariableTable,

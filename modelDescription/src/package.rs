@@ -169,7 +169,9 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
         return Err(invalid("an FMU needs at least one binary"));
     }
     for (p, _) in &platforms {
-        if p.is_empty() || !p.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_') {
+        // FMI 3.0 platform tuples, used by FMI 2.0.4 for other platforms, have a '-'.
+        let ok = |ch: char| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-';
+        if p.is_empty() || !p.chars().all(ok) {
             return Err(invalid(format!("invalid platform folder '{p}'")));
         }
     }

@@ -16,6 +16,7 @@ use crate::fmustate::{self, LayerState};
 use crate::logger::{LogStatus, Logger};
 use crate::model::{InstantiateContext, Model, ModelError};
 use crate::state::{may_set, settable_mask, Call, State};
+use crate::uri::resource_uri_to_path;
 
 /// Best-effort marker to detect a foreign or freed `fmi2Component`.
 pub(crate) const INSTANCE_MAGIC: u64 = 0x4d46_5246_4d55_3249;
@@ -46,63 +47,6 @@ pub const TIME_TOL: f64 = 1e-9;
 
 fn time_tol(t: f64) -> f64 {
     TIME_TOL * t.abs().max(1.0)
-}
-
-/// Turns `fmuResourceLocation` into a directory path. Accepts
-/// `file:///abs/path`, `file://localhost/abs/path` and `file:/abs/path`,
-/// percent-decoded. Anything else is an error message.
-pub fn resource_uri_to_path(uri: &str) -> Result<PathBuf, String> {
-    let rest = if let Some(r) = uri.strip_prefix("file://") {
-        if let Some(r) = r.strip_prefix("localhost/") {
-            format!("/{r}")
-        } else if r.starts_with('/') {
-            r.to_string()
-        } else {
-            return Err(format!("'{uri}' names a remote host"));
-        }
-    } else if let Some(r) = uri.strip_prefix("file:") {
-        if !r.starts_with('/') {
-            return Err(format!("'{uri}' is not an absolute file URI"));
-        }
-        r.to_string()
-    } else {
-        return Err(format!("'{uri}' is not a file: URI"));
-    };
-    let bytes = rest.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        if bytes[i] == b'%' {
-            let hex = bytes
-                .get(i + 1..i + 3)
-                .and_then(|h| std::str::from_utf8(h).ok())
-                .and_then(|h| u8::from_str_radix(h, 16).ok());
-            match hex {
-                Some(b) => {
-                    out.push(b);
-                    i += 3;
-                }
-                None => return Err(format!("'{uri}' has a bad percent escape")),
-            }
-        } else {
-            out.push(bytes[i]);
-            i += 1;
-        }
-    }
-    if out.contains(&0) {
-        return Err(format!("'{uri}' decodes to a path with NUL"));
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::ffi::OsStrExt;
-        Ok(PathBuf::from(std::ffi::OsStr::from_bytes(&out)))
-    }
-    #[cfg(not(unix))]
-    {
-        String::from_utf8(out)
-            .map(PathBuf::from)
-            .map_err(|_| format!("'{uri}' is not UTF-8"))
-    }
 }
 
 /// Displays the allowed states of a call, for log messages.
@@ -978,29 +922,5 @@ impl<M: Model> Instance<M> {
     /// Start value of a variable, for models that want the table's value.
     pub fn start_value(&self, t: ScalarType, vr: u32) -> Option<&Start> {
         self.variable(t, vr).and_then(|v| v.start.as_ref())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn resource_uris() {
-        let p = |s| resource_uri_to_path(s).map(|p| p.to_string_lossy().into_owned());
-        assert_eq!(
-            p("file:///tmp/a%20b/resources").unwrap(),
-            "/tmp/a b/resources"
-        );
-        assert_eq!(p("file:/tmp/x/").unwrap(), "/tmp/x/");
-        assert_eq!(p("file://localhost/tmp/x").unwrap(), "/tmp/x");
-        assert_eq!(p("file:///t%C3%A9st").unwrap(), "/tést");
-        assert!(p("http://example.org/x").is_err());
-        assert!(p("file://server/share").is_err());
-        assert!(p("file:relative").is_err());
-        assert!(p("file:///bad%zz").is_err());
-        assert!(p("file:///trunc%2").is_err());
-        assert!(p("file:///nul%00").is_err());
-        assert!(p("/plain/path").is_err());
     }
 }

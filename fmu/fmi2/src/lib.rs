@@ -71,12 +71,14 @@ pub mod state;
 pub mod sys;
 #[cfg(test)]
 mod tests;
+pub mod uri;
 
-pub use instance::{resource_uri_to_path, Instance, Status};
+pub use instance::{Instance, Status};
 pub use logger::{LogStatus, Logger, LAYER_LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, ModelError, ModelResult};
 pub use model_description;
 pub use state::{Call, State, STATE_TABLE};
+pub use uri::resource_uri_to_path;
 
 /// The complete log-category list of a model: the layer's categories
 /// followed by [`Model::log_categories`]. Put this into

@@ -1,0 +1,382 @@
+//! The controller FMU on every platform it carries: the linear example's
+//! closed loop through a small C host (tests/host/closed_loop.c) built for
+//! each platform and run natively (linux64), under wine (win64) and under
+//! qemu-aarch64 (aarch64-linux); the control signals must equal the native
+//! run's bit for bit. And each binary exports exactly the FMI 2.0 functions.
+//!
+//! A platform is tested when the packaged FMU carries it and its compiler and
+//! runner are installed; set `MODELFREE_REQUIRE_PLATFORMS=all` (scripts/test
+//! does when the cross toolchains are there) to make a missing one a failure.
+//! The symbol test also keeps the README's minimum glibc true.
+
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use model_description::Platform;
+use modelfree_plants::linear::{continuous_realisation, zoh};
+
+const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
+const HOST: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/host");
+const ID: &str = "linear2x2_ipid";
+/// Closed-loop steps (6 s at the example's 10 ms sample period).
+const STEPS: usize = 600;
+
+/// The FMI 2.0 common and co-simulation functions (FMI 2.0.4 §2.1.2, §4.2).
+const FMI2_CS_FUNCTIONS: [&str; 34] = [
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
+
+/// How to build and run a host program for one platform.
+struct Toolchain {
+    cc: &'static str,
+    /// The command that runs a program of that platform here.
+    runner: &'static [&'static str],
+    /// Lists the exported symbols of a library (the output is parsed per platform).
+    symbols: &'static [&'static str],
+}
+
+fn toolchain(p: Platform) -> Toolchain {
+    match p {
+        Platform::Linux64 => Toolchain {
+            cc: "cc",
+            runner: &[],
+            symbols: &["nm", "-D", "--defined-only"],
+        },
+        Platform::Win64 => Toolchain {
+            cc: "x86_64-w64-mingw32-gcc",
+            runner: &["wine"],
+            symbols: &["x86_64-w64-mingw32-objdump", "-p"],
+        },
+        Platform::Aarch64Linux => Toolchain {
+            cc: "aarch64-linux-gnu-gcc",
+            runner: &["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu"],
+            symbols: &["aarch64-linux-gnu-nm", "-D", "--defined-only"],
+        },
+    }
+}
+
+fn installed(cmd: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {cmd}")])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+fn required() -> BTreeSet<Platform> {
+    match std::env::var("MODELFREE_REQUIRE_PLATFORMS").as_deref() {
+        Ok("all") => Platform::ALL.into_iter().collect(),
+        Ok(list) if !list.is_empty() => list.split(',').map(|p| p.parse().unwrap()).collect(),
+        _ => BTreeSet::from([Platform::Linux64]),
+    }
+}
+
+/// The FMU packaged with every embedded platform, extracted into a fresh
+/// directory; returns (directory, platforms it carries).
+fn packaged(tag: &str) -> (PathBuf, Vec<Platform>) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("platforms-{tag}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let fmu = dir.join(format!("{ID}.fmu"));
+    let cfg = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/linear2x2.toml");
+    let o = Command::new(MODELFREE)
+        .arg("package")
+        .arg(&cfg)
+        .arg("-o")
+        .arg(&fmu)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let unzipped = dir.join("fmu");
+    zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap())
+        .unwrap()
+        .extract(&unzipped)
+        .unwrap();
+    let carried = Platform::ALL
+        .into_iter()
+        .filter(|p| unzipped.join(p.library_path(ID)).is_file())
+        .collect();
+    (unzipped, carried)
+}
+
+/// The platforms to test: carried and runnable here. Fails when a required
+/// one is not; prints the ones skipped.
+fn testable(carried: &[Platform], what: &str) -> Vec<Platform> {
+    let need = required();
+    let mut out = Vec::new();
+    for p in Platform::ALL {
+        let t = toolchain(p);
+        let mut missing: Vec<&str> = Vec::new();
+        if !carried.contains(&p) {
+            missing.push("its binary in the FMU (scripts/build-cross)");
+        }
+        for cmd in [t.cc, t.symbols[0]]
+            .into_iter()
+            .chain(t.runner.first().copied())
+        {
+            if !installed(cmd) {
+                missing.push(cmd);
+            }
+        }
+        if missing.is_empty() {
+            out.push(p);
+        } else {
+            assert!(
+                !need.contains(&p),
+                "{what} on {p} is required but needs {missing:?}"
+            );
+            eprintln!("{what}: {p} skipped (needs {missing:?})");
+        }
+    }
+    out
+}
+
+fn bits(x: f64) -> String {
+    format!("{:016x}", x.to_bits())
+}
+
+/// (name -> valueReference) of the Real variables in modelDescription.xml.
+fn value_reference(xml: &str, name: &str) -> u32 {
+    let at = xml
+        .find(&format!("name=\"{name}\""))
+        .unwrap_or_else(|| panic!("{name} not in modelDescription.xml"));
+    let start = xml[..at].rfind("<ScalarVariable").unwrap();
+    let element = &xml[start..start + xml[start..].find('>').unwrap()];
+    let v = element.split("valueReference=\"").nth(1).unwrap();
+    v[..v.find('"').unwrap()].parse().unwrap()
+}
+
+/// The host's input: GUID, resource URI, steps, value references, h and the
+/// plant's exact discretisation (bit patterns).
+fn spec(fmu: &Path, resource_uri: &str) -> String {
+    let xml = std::fs::read_to_string(fmu.join("modelDescription.xml")).unwrap();
+    let guid = xml
+        .split("guid=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap();
+    let (a, b, c) = continuous_realisation();
+    let h = 0.01;
+    let (ad, bd) = zoh(&a, &b, h);
+    let n = a.nrows();
+    let mut s = format!("{guid} {resource_uri} {STEPS} {n}\n");
+    for name in ["y[1]", "y[2]", "setpoint[1]", "setpoint[2]", "u[1]", "u[2]"] {
+        write!(s, "{} ", value_reference(&xml, name)).unwrap();
+    }
+    writeln!(s, "\n{}", bits(h)).unwrap();
+    for i in 0..n {
+        let row: Vec<String> = (0..n).map(|j| bits(ad[(i, j)])).collect();
+        writeln!(s, "{}", row.join(" ")).unwrap();
+    }
+    for i in 0..n {
+        writeln!(s, "{} {}", bits(bd[(i, 0)]), bits(bd[(i, 1)])).unwrap();
+    }
+    for j in 0..2 {
+        let row: Vec<String> = (0..n).map(|i| bits(c[(j, i)])).collect();
+        writeln!(s, "{}", row.join(" ")).unwrap();
+    }
+    s
+}
+
+/// A path as the platform's program sees it: wine maps `/` to drive Z:.
+fn native_path(p: Platform, path: &Path) -> String {
+    match p {
+        Platform::Win64 => format!("Z:{}", path.display()).replace('/', "\\"),
+        _ => path.display().to_string(),
+    }
+}
+
+fn resource_uri(p: Platform, fmu: &Path) -> String {
+    let dir = fmu.join("resources");
+    match p {
+        Platform::Win64 => format!("file:///Z:{}", dir.display()),
+        _ => format!("file://{}", dir.display()),
+    }
+}
+
+fn run(cmd: &mut Command) -> String {
+    let o = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+    assert!(
+        o.status.success(),
+        "{cmd:?} failed ({}):\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).replace("\r\n", "\n")
+}
+
+/// Builds the host for `p`, runs the closed loop, returns its output lines.
+fn closed_loop(p: Platform, fmu: &Path, work: &Path) -> Vec<String> {
+    let t = toolchain(p);
+    let dir = work.join(p.folder());
+    std::fs::create_dir_all(&dir).unwrap();
+    let exe = dir.join(if p == Platform::Win64 {
+        "closed_loop.exe"
+    } else {
+        "closed_loop"
+    });
+    let mut cc = Command::new(t.cc);
+    cc.args([
+        "-std=c99",
+        "-O2",
+        "-ffp-contract=off",
+        "-Wall",
+        "-Werror",
+        "-o",
+    ])
+    .arg(&exe)
+    .arg(Path::new(HOST).join("closed_loop.c"));
+    if p != Platform::Win64 {
+        cc.arg("-ldl");
+    }
+    run(&mut cc);
+    let spec_file = dir.join("spec.txt");
+    std::fs::write(&spec_file, spec(fmu, &resource_uri(p, fmu))).unwrap();
+    let lib = fmu.join(p.library_path(ID));
+    let mut cmd = match t.runner {
+        [] => Command::new(&exe),
+        [runner, args @ ..] => {
+            let mut c = Command::new(runner);
+            c.args(args).arg(native_path(p, &exe));
+            c
+        }
+    };
+    if p == Platform::Win64 {
+        // Wine 8 has no bcryptprimitives.dll; the stand-in goes beside the host.
+        run(Command::new(t.cc)
+            .args(["-O2", "-shared", "-o"])
+            .arg(dir.join("bcryptprimitives.dll"))
+            .arg(Path::new(HOST).join("bcryptprimitives.c"))
+            .arg("-ladvapi32"));
+        cmd.env(
+            "WINEPREFIX",
+            Path::new(env!("CARGO_TARGET_TMPDIR")).join("wineprefix"),
+        )
+        .env("WINEDEBUG", "-all");
+    }
+    cmd.arg(native_path(p, &lib))
+        .arg(native_path(p, &spec_file));
+    run(&mut cmd).lines().map(str::to_owned).collect()
+}
+
+fn value(hex: &str) -> f64 {
+    f64::from_bits(u64::from_str_radix(hex, 16).unwrap())
+}
+
+#[test]
+fn the_closed_loop_is_bit_identical_on_every_platform() {
+    let (fmu, carried) = packaged("loop");
+    let platforms = testable(&carried, "closed loop");
+    let work = fmu.parent().unwrap().join("hosts");
+    let native = closed_loop(Platform::Linux64, &fmu, &work);
+    assert_eq!(native.len(), STEPS);
+    // a real closed loop: both outputs reach their setpoints (1 and 0.5)
+    let last: Vec<f64> = native[STEPS - 1].split(' ').map(value).collect();
+    assert!(
+        (last[2] - 1.0).abs() < 0.05 && (last[3] - 0.5).abs() < 0.05,
+        "{last:?}"
+    );
+    assert!(native
+        .iter()
+        .all(|l| l.split(' ').map(value).all(f64::is_finite)));
+    for p in platforms.into_iter().filter(|&p| p != Platform::Linux64) {
+        let out = closed_loop(p, &fmu, &work);
+        assert_eq!(out.len(), STEPS, "{p}");
+        if let Some(k) = (0..STEPS).find(|&k| out[k] != native[k]) {
+            panic!(
+                "{p} differs from linux64 first at step {k}: {} vs {}",
+                out[k], native[k]
+            );
+        }
+        eprintln!("closed loop: {p} equals linux64 bit for bit over {STEPS} steps");
+    }
+}
+
+/// The names a library exports, from `nm -D` (ELF) or `objdump -p` (PE).
+fn exported(p: Platform, lib: &Path) -> BTreeSet<String> {
+    let t = toolchain(p);
+    let out = run(Command::new(t.symbols[0]).args(&t.symbols[1..]).arg(lib));
+    if p == Platform::Win64 {
+        let table = out
+            .split("[Ordinal/Name Pointer] Table")
+            .nth(1)
+            .expect("objdump printed no export table");
+        table
+            .lines()
+            .skip(1)
+            .take_while(|l| l.trim_start().starts_with('['))
+            .map(|l| l.split(']').nth(1).unwrap().trim().to_string())
+            .collect()
+    } else {
+        out.lines()
+            .filter_map(|l| l.split_whitespace().last().map(str::to_owned))
+            .collect()
+    }
+}
+
+/// The newest glibc symbol version a Linux library needs (strong references
+/// only: a weak one is looked up at run time and may be absent).
+fn glibc_needed(p: Platform, lib: &Path) -> (u32, u32) {
+    let nm = toolchain(p).symbols[0];
+    let out = run(Command::new(nm).args(["-D", "--undefined-only"]).arg(lib));
+    out.lines()
+        .filter(|l| l.split_whitespace().next() == Some("U"))
+        .filter_map(|l| l.split("@GLIBC_").nth(1))
+        .map(|v| {
+            let mut it = v.split('.').map(|n| n.parse::<u32>().unwrap());
+            (it.next().unwrap(), it.next().unwrap_or(0))
+        })
+        .max()
+        .expect("a Linux library that needs no glibc symbol?")
+}
+
+#[test]
+fn every_binary_exports_exactly_the_fmi2_functions() {
+    let (fmu, carried) = packaged("symbols");
+    let want: BTreeSet<String> = FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect();
+    for p in testable(&carried, "symbol check") {
+        let got = exported(p, &fmu.join(p.library_path(ID)));
+        assert_eq!(got, want, "{p}: exported symbols");
+        if p != Platform::Win64 {
+            // README, "Platforms": both Linux binaries need glibc 2.34 or later.
+            let lib = fmu.join(p.library_path(ID));
+            assert_eq!(glibc_needed(p, &lib), (2, 34), "{p}: update the README");
+        }
+    }
+}
