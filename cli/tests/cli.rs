@@ -2,7 +2,6 @@
 //! platform selection, and packaging from a copy outside the source tree.
 
 use std::collections::BTreeSet;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -32,17 +31,35 @@ fn temp_dir(tag: &str) -> PathBuf {
     d
 }
 
-/// The archive's file names and the bytes of one entry.
+/// The FMU extracted beside it (`<fmu>.d/`).
+fn extracted(fmu: &Path) -> PathBuf {
+    let dir = fmu.with_extension("d");
+    let _ = std::fs::remove_dir_all(&dir);
+    fmi_host::archive::extract(fmu, &dir).unwrap();
+    dir
+}
+
+/// The archive's file names (directories end with '/' in a zip; here only files).
 fn entries(fmu: &Path) -> BTreeSet<String> {
-    let z = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();
-    z.file_names().map(str::to_owned).collect()
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeSet<String>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.insert(rel);
+            }
+        }
+    }
+    let root = extracted(fmu);
+    let mut out = BTreeSet::new();
+    walk(&root, &root, &mut out);
+    out
 }
 
 fn entry(fmu: &Path, name: &str) -> Vec<u8> {
-    let mut z = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();
-    let mut out = Vec::new();
-    z.by_name(name).unwrap().read_to_end(&mut out).unwrap();
-    out
+    std::fs::read(extracted(fmu).join(name)).unwrap()
 }
 
 /// The platforms this build of modelfree embeds (`modelfree platforms`).
@@ -192,7 +209,7 @@ fn the_platform_set_changes_only_the_binaries() {
         assert!(o.status.success(), "{}", text(&o.stderr));
         let binaries: BTreeSet<String> = entries(&out)
             .into_iter()
-            .filter(|n| n.starts_with("binaries/") && !n.ends_with('/'))
+            .filter(|n| n.starts_with("binaries/"))
             .map(|n| n.split('/').nth(1).unwrap().to_string())
             .collect();
         assert_eq!(binaries, set.split(',').map(str::to_owned).collect());

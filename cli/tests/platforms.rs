@@ -122,10 +122,7 @@ fn packaged(tag: &str) -> (PathBuf, Vec<Platform>) {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let unzipped = dir.join("fmu");
-    zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap())
-        .unwrap()
-        .extract(&unzipped)
-        .unwrap();
+    fmi_host::archive::extract(&fmu, &unzipped).unwrap();
     let carried = Platform::ALL
         .into_iter()
         .filter(|p| unzipped.join(p.library_path(ID)).is_file())
