@@ -381,26 +381,23 @@ fn fma(c: &mut Criterion) {
 }
 
 /// Parts of the cycle, and prototypes of the recommended changes beside them
-/// (benches/src/proto.rs): the FMU's state backup (`Controller::copy_state_from`), one
+/// (benches/src/proto.rs): the copy of the controller's state the FMU keeps to redo a sample
+/// (`State::clone_from`), one
 /// `Estimator::push` with sliding moments against the same update on fixed arrays, and the
 /// reference generator's evaluation against one with its constants cached.
 fn parts(c: &mut Criterion) {
     use modelfree_bench::proto::{CachedGenerator, FixedMoments};
-    use modelfree_core::controller::reference::Generator;
+    use modelfree_core::controller::reference::Transition;
     use modelfree_core::estimator::Estimator;
     let inputs = Inputs::new();
     let mut g = c.benchmark_group("parts");
     for taps in TAPS {
         let cfg = config_with_taps(taps);
-        let mut a = Controller::new(&cfg).expect("valid configuration");
-        let b = a.clone();
-        g.bench_function(BenchmarkId::new("copy_state_from", taps), |bn| {
-            bn.iter(|| a.copy_state_from(black_box(&b)))
-        });
-        // What the FMU records before each sample instead (O(m·k)).
-        let mut cp = a.new_checkpoint();
-        g.bench_function(BenchmarkId::new("save_checkpoint", taps), |bn| {
-            bn.iter(|| a.save_checkpoint(black_box(&mut cp)))
+        let a = Controller::new(&cfg).expect("valid configuration");
+        // What the FMU copies before each sample, to redo it.
+        let mut saved = a.state().clone();
+        g.bench_function(BenchmarkId::new("state_clone_from", taps), |bn| {
+            bn.iter(|| saved.clone_from(black_box(a.state())))
         });
     }
     // Channel 2 at 100 taps: order 2, three orders from one window, k = 5 moments.
@@ -457,17 +454,14 @@ fn parts(c: &mut Criterion) {
         })
     });
     // The reference generator mid-transition.
-    let mut gen = Generator::new(0.0, 2.0);
-    gen.set_setpoint(1.0, 0.0);
-    let mut words = Vec::new();
-    gen.save(&mut words);
-    let coef: [f64; 8] = words[..8].try_into().expect("8 coefficients");
-    let cached = CachedGenerator::new(coef, words[8], words[9], words[10]);
+    let mut gen = Transition::at_rest(0.0);
+    gen.set_setpoint(1.0, 0.0, 2.0);
+    let cached = CachedGenerator::of(&gen, 2.0);
     let mut i: u64 = 0;
     g.bench_function("generator_eval_core", |bn| {
         bn.iter(|| {
             i += 1;
-            black_box(gen.eval(black_box((i % 190) as f64 * 0.01)))
+            black_box(gen.eval(black_box((i % 190) as f64 * 0.01), 2.0))
         })
     });
     g.bench_function("generator_eval_cached", |bn| {

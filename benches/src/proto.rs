@@ -136,6 +136,18 @@ const FALLING: [[f64; 8]; 4] = [
 ];
 
 impl CachedGenerator {
+    /// The generator of core's transition `t` taking `duration` seconds (its fields read
+    /// through its serde form).
+    pub fn of(t: &modelfree_core::controller::reference::Transition, duration: f64) -> Self {
+        let v = serde_json::to_value(t).expect("plain data");
+        let f = |k: &str| v[k].as_f64().expect("a number");
+        let coef: Vec<f64> = (v["coef"].as_array().expect("coefficients").iter())
+            .map(|c| c.as_f64().expect("a number"))
+            .collect();
+        let coef: [f64; 8] = coef.try_into().expect("8 coefficients");
+        CachedGenerator::new(coef, f("t0"), duration, f("target"))
+    }
+
     /// A transition given by its coefficients, start time, duration and target.
     pub fn new(coef: [f64; 8], t0: f64, d: f64, target: f64) -> Self {
         let inv_d = 1.0 / d;
@@ -203,15 +215,12 @@ mod tests {
 
     #[test]
     fn cached_generator_matches_core() {
-        use modelfree_core::controller::reference::Generator;
-        let mut g = Generator::new(0.0, 2.0);
-        g.set_setpoint(1.0, 1.0);
-        let mut words = Vec::new();
-        g.save(&mut words);
-        let coef: [f64; 8] = words[..8].try_into().unwrap();
-        let c = CachedGenerator::new(coef, words[8], words[9], words[10]);
+        use modelfree_core::controller::reference::Transition;
+        let mut g = Transition::at_rest(0.0);
+        g.set_setpoint(1.0, 1.0, 2.0);
+        let c = CachedGenerator::of(&g, 2.0);
         for t in [0.5, 1.0, 1.3, 2.0, 2.9, 3.5] {
-            let (a, b) = (g.eval(t), c.eval(t));
+            let (a, b) = (g.eval(t, 2.0), c.eval(t));
             for k in 0..4 {
                 assert!(
                     (a[k] - b[k]).abs() <= 1e-12 * a[k].abs().max(1.0),

@@ -11,26 +11,26 @@ extern crate alloc;
 pub mod controller;
 pub mod estimator;
 
-/// `dst.copy_from_slice(src)` for the short per-channel vectors of the hot path: lengths up to
-/// 4 are copied inline (a library `memcpy` call costs more than the copy itself at m = 2).
-#[inline(always)]
-pub(crate) fn copy_words<T: Copy>(dst: &mut [T], src: &[T]) {
-    match (dst.len(), src.len()) {
-        (1, 1) => dst[0] = src[0],
-        (2, 2) => dst[..2].copy_from_slice(&src[..2]),
-        (3, 3) => dst[..3].copy_from_slice(&src[..3]),
-        (4, 4) => dst[..4].copy_from_slice(&src[..4]),
-        _ => dst.copy_from_slice(src),
-    }
-}
+/// A struct of plain data: `Debug`, `Default`, `PartialEq` and serde derived, and a `Clone` whose
+/// `clone_from` goes field by field. (The derived `clone_from` clones whole, which allocates;
+/// copying a state into one of the same shape, as undoing a sample does, must not.) The
+/// crate using it needs `serde` (with `derive`) among its dependencies.
+#[macro_export]
+macro_rules! plain_data {
+    ($(#[$meta:meta])* $vis:vis struct $name:ident {
+        $($(#[$fmeta:meta])* $fvis:vis $field:ident : $ty:ty),* $(,)?
+    }) => {
+        $(#[$meta])*
+        #[derive(Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+        $vis struct $name { $($(#[$fmeta])* $fvis $field: $ty),* }
 
-/// `dst[..m].copy_from_slice(&src[..m])`, with m = M known at compile time when M > 0 (then
-/// copied inline), or m given at run time when M = 0.
-#[inline(always)]
-pub(crate) fn copy_m<T: Copy, const M: usize>(dst: &mut [T], src: &[T], m: usize) {
-    if M > 0 {
-        dst[..M].copy_from_slice(&src[..M]);
-    } else {
-        dst[..m].copy_from_slice(&src[..m]);
-    }
+        impl Clone for $name {
+            fn clone(&self) -> Self {
+                $name { $($field: self.$field.clone()),* }
+            }
+            fn clone_from(&mut self, other: &Self) {
+                $(self.$field.clone_from(&other.$field);)*
+            }
+        }
+    };
 }

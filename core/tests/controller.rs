@@ -3,7 +3,8 @@
 
 use modelfree_core::controller::stability::{max_gain_ratio, pulse_response, report};
 use modelfree_core::controller::{
-    Controller, ControllerConfig, ControllerError, FForm, Mode, Reference, Sample, StepStatus,
+    Controller, ControllerConfig, ControllerError, FForm, Mode, Reference, Sample, State,
+    StepStatus, Tunables,
 };
 use modelfree_core::estimator::{Estimator, EstimatorSpec, Rule};
 
@@ -303,12 +304,12 @@ fn bad_samples_are_held_flagged_never_output_nan_and_end_in_an_error() {
         s(k as f64 * 0.01, 0.1 * k as f64 * 0.01)(&mut c).unwrap();
     }
     let u = c.u()[0];
-    let window_before = c.estimator(0).window().to_vec();
+    let window_before = c.window(0).to_vec();
     assert_eq!(s(0.2, f64::NAN)(&mut c).unwrap(), StepStatus::BadSampleHeld);
     assert_eq!(c.u()[0], u);
-    assert!(c.estimator(0).window().iter().all(|v| v.is_finite()));
+    assert!(c.window(0).iter().all(|v| v.is_finite()));
     assert_eq!(
-        c.estimator(0).window()[0],
+        c.window(0)[0],
         window_before[0],
         "the last good sample stands in for the bad one"
     );
@@ -537,16 +538,16 @@ fn reset_and_state_round_trip_are_exact() {
             out
         };
         let first = drive(&mut a, 0, 500);
-        let mut words = Vec::new();
-        a.save_state(&mut words);
+        let bytes = postcard::to_allocvec(&(a.tunables(), a.state())).unwrap();
         let mut b = Controller::new(&cfg).unwrap();
-        b.restore_state(&words).unwrap();
+        let (mut t, mut s): (Tunables, State) = postcard::from_bytes(&bytes).unwrap();
+        b.swap_parts(&mut t, &mut s).unwrap();
         assert_eq!(
             drive(&mut a, 500, 900),
             drive(&mut b, 500, 900),
             "{form:?}: continuation must be bit-identical"
         );
-        assert!(b.restore_state(&words[..words.len() - 1]).is_err());
+        assert!(postcard::from_bytes::<(Tunables, State)>(&bytes[..bytes.len() - 1]).is_err());
         a.reset();
         assert_eq!(
             drive(&mut a, 0, 500),
@@ -565,8 +566,6 @@ fn a_refused_state_changes_nothing_and_a_crafted_one_is_refused() {
         reference: Reference::Setpoint(&[1.0, 0.5]),
         u_applied: None,
     };
-    // The donor: distinctive tunables, so that their words can be found without knowing the
-    // layout.
     let mut a = Controller::new(&cfg).unwrap();
     for k in 0..50 {
         a.step(&sample(k as f64 * 0.01)).unwrap();
@@ -578,70 +577,93 @@ fn a_refused_state_changes_nothing_and_a_crafted_one_is_refused() {
     let mut l = a.limits(1);
     (l.u_min, l.u_max) = (-123.25, 456.75);
     a.set_limits(1, l).unwrap();
-    let mut words = Vec::new();
-    a.save_state(&mut words);
-    let at = |v: f64| {
-        let hits: Vec<usize> = (0..words.len()).filter(|&i| words[i] == v).collect();
-        assert_eq!(hits.len(), 1, "{v} must occur once in the state");
-        hits[0]
-    };
-    let (duration, kd, u_min, u_max) = (at(7.25), at(3.125), at(-123.25), at(456.75));
-    // The mode word: the one word that switching a fresh controller to manual sets to 1.
-    let fresh_words = |mode: Mode| {
-        let mut c = Controller::new(&cfg).unwrap();
-        c.set_mode(mode);
-        let mut w = Vec::new();
-        c.save_state(&mut w);
-        w
-    };
-    let (auto, manual) = (fresh_words(Mode::Automatic), fresh_words(Mode::Manual));
-    let mode = (0..words.len())
-        .find(|&i| manual[i] == 1.0 && auto[i] == 0.0)
-        .expect("the mode word");
+    let (tunables, state) = (a.tunables().clone(), a.state().clone());
 
-    let edit = |i: usize, v: f64| {
-        let mut w = words.clone();
-        w[i] = v;
-        w
+    // A mode that does not exist does not even decode.
+    let code = |mode: Mode| {
+        let mut t = tunables.clone();
+        t.mode = mode;
+        postcard::to_allocvec(&t).unwrap()
     };
-    let mut crafted = vec![
-        ("mode 3", edit(mode, 3.0)),
-        ("mode 0.5", edit(mode, 0.5)),
-        ("K_D NaN", edit(kd, f64::NAN)),
-        ("transition time 0", edit(duration, 0.0)),
-        ("transition time -1", edit(duration, -1.0)),
-        ("transition time NaN", edit(duration, f64::NAN)),
-        ("transition time inf", edit(duration, f64::INFINITY)),
-        ("u_max below u_min", edit(u_max, -200.0)),
-        ("u_min NaN", edit(u_min, f64::NAN)),
-        ("one word short", words[..words.len() - 1].to_vec()),
+    let (auto, manual) = (code(Mode::Automatic), code(Mode::Manual));
+    let at = (0..auto.len()).find(|&i| auto[i] != manual[i]).unwrap();
+    let mut bad_mode = manual.clone();
+    bad_mode[at] = 3;
+    assert!(postcard::from_bytes::<Tunables>(&bad_mode).is_err());
+
+    let edit = |f: &dyn Fn(&mut Tunables)| {
+        let mut t = tunables.clone();
+        f(&mut t);
+        t
+    };
+    let crafted_tunables = [
+        ("K_D NaN", edit(&|t| t.gains[0].kd = f64::NAN)),
+        ("transition time 0", edit(&|t| t.transition_time[1] = 0.0)),
+        ("transition time -1", edit(&|t| t.transition_time[1] = -1.0)),
+        (
+            "transition time NaN",
+            edit(&|t| t.transition_time[1] = f64::NAN),
+        ),
+        (
+            "transition time inf",
+            edit(&|t| t.transition_time[1] = f64::INFINITY),
+        ),
+        ("u_max below u_min", edit(&|t| t.limits[1].u_max = -200.0)),
+        ("u_min NaN", edit(&|t| t.limits[1].u_min = f64::NAN)),
+        ("alpha inf", edit(&|t| t.alpha[3] = f64::INFINITY)),
+        ("one gain short", edit(&|t| _ = t.gains.pop())),
     ];
-    let mut long = words.clone();
-    long.push(0.0);
-    crafted.push(("one word too many", long));
+    // States of other designs: a longer window, the integral form (u smoothers), one channel.
+    let other = |text: &str| {
+        let c = Controller::new(&ControllerConfig::from_toml(text).unwrap()).unwrap();
+        c.state().clone()
+    };
+    let linear = example_text("linear2x2");
+    let crafted_states = [
+        (
+            "another window",
+            other(&linear.replace("window = 0.1", "window = 0.2")),
+        ),
+        (
+            "integral form",
+            other(&linear.replace("f_form = \"derivative\"", "f_form = \"integral\"")),
+        ),
+        ("another number of channels", other(&example_text_siso())),
+    ];
 
     // The target has a history of its own; every refusal must leave it exactly as it was.
     let mut b = Controller::new(&cfg).unwrap();
     for k in 0..20 {
         b.step(&sample(k as f64 * 0.02)).unwrap();
     }
-    let mut before = Vec::new();
-    b.save_state(&mut before);
-    for (what, w) in &crafted {
-        assert!(b.restore_state(w).is_err(), "{what}: must be refused");
-        let mut after = Vec::new();
-        b.save_state(&mut after);
+    let bytes = |c: &Controller| postcard::to_allocvec(&(c.tunables(), c.state())).unwrap();
+    let before = bytes(&b);
+    for (what, t) in &crafted_tunables {
+        let (mut t, mut s) = (t.clone(), state.clone());
         assert!(
-            before
-                .iter()
-                .zip(&after)
-                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            b.swap_parts(&mut t, &mut s).is_err(),
+            "{what}: must be refused"
+        );
+        assert!(
+            bytes(&b) == before,
             "{what}: a refused state changed the controller"
         );
-        assert_eq!(b.transition_time(1), cfg.channel[1].transition_time);
     }
-    // The genuine words are taken, tunables included, and the runs continue identically.
-    b.restore_state(&words).unwrap();
+    for (what, s) in &crafted_states {
+        let (mut t, mut s) = (tunables.clone(), s.clone());
+        assert!(
+            b.swap_parts(&mut t, &mut s).is_err(),
+            "{what}: must be refused"
+        );
+        assert!(b.set_state(&s).is_err(), "{what}: must be refused");
+        assert!(
+            bytes(&b) == before,
+            "{what}: a refused state changed the controller"
+        );
+    }
+    // The genuine parts are taken, tunables included, and the runs continue identically.
+    let (mut t, mut s) = (tunables.clone(), state.clone());
+    b.swap_parts(&mut t, &mut s).unwrap();
     assert_eq!(b.transition_time(1), 7.25);
     assert_eq!(b.gains(0).kd, 3.125);
     assert_eq!(b.limits(1).u_max, 456.75);
@@ -652,8 +674,13 @@ fn a_refused_state_changes_nothing_and_a_crafted_one_is_refused() {
     }
 }
 
+/// A one-channel configuration.
+fn example_text_siso() -> String {
+    "name = \"siso\"\nsample_period = 0.01\nalpha = [[2.0]]\n[[channel]]\norder = 1\nKp = 1.0\n[channel.estimator]\nwindow = 0.1\n[[input]]\n".to_string()
+}
+
 #[test]
-fn rollback_undoes_exactly_one_step() {
+fn restoring_the_state_undoes_exactly_one_step() {
     let base = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
     for (form, window) in [
         (FForm::Derivative, 0.1),
@@ -666,7 +693,7 @@ fn rollback_undoes_exactly_one_step() {
             .iter_mut()
             .for_each(|c| c.estimator.window = window);
         let mut c = Controller::new(&cfg).unwrap();
-        let mut cp = c.new_checkpoint();
+        let mut saved = c.state().clone();
         let step = |c: &mut Controller, k: usize, y: [f64; 2]| {
             c.step(&Sample {
                 t: k as f64 * 0.01,
@@ -675,23 +702,20 @@ fn rollback_undoes_exactly_one_step() {
                 u_applied: None,
             })
             .unwrap();
-            let mut w = Vec::new();
-            c.save_state(&mut w);
-            w
+            postcard::to_allocvec(c.state()).unwrap()
         };
-        // Rolling back the very first step (the pre-filled window) works too.
-        c.save_checkpoint(&mut cp);
+        // Undoing the very first step (the pre-filled window) works too.
         step(&mut c, 0, [9.0, 9.0]);
-        c.rollback(&cp);
+        c.set_state(&saved).unwrap();
         let mut twin = Controller::new(&cfg).unwrap();
         for k in 0..300 {
             let y = [
                 0.01 * (k as f64 * 0.1).sin(),
                 0.02 * (k as f64 * 0.07).cos(),
             ];
-            c.save_checkpoint(&mut cp);
+            saved.clone_from(c.state());
             step(&mut c, k, [y[0] + 1.0, y[1] - 1.0]); // a provisional sample with wrong inputs
-            c.rollback(&cp);
+            c.set_state(&saved).unwrap();
             assert_eq!(
                 step(&mut c, k, y),
                 step(&mut twin, k, y),
@@ -702,12 +726,11 @@ fn rollback_undoes_exactly_one_step() {
 }
 
 #[test]
-fn rollback_keeps_tunables_set_since() {
-    // A redone sample uses the tunables set since the checkpoint: rolling back must not undo a
-    // transition time (or gains) changed between the provisional sample and the redo.
+fn restoring_the_state_keeps_tunables_set_since() {
+    // A redone sample uses the tunables set since the state was saved: restoring it must not
+    // undo a transition time (or gains) changed between the provisional sample and the redo.
     let cfg = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
     let mut c = Controller::new(&cfg).unwrap();
-    let mut cp = c.new_checkpoint();
     let sample = |t: f64| Sample {
         t,
         y: &[0.1, -0.2],
@@ -715,13 +738,13 @@ fn rollback_keeps_tunables_set_since() {
         u_applied: None,
     };
     c.step(&sample(0.0)).unwrap();
-    c.save_checkpoint(&mut cp);
+    let saved = c.state().clone();
     c.step(&sample(0.01)).unwrap();
     c.set_transition_time(0, 7.5).unwrap();
     let mut g = c.gains(1);
     g.kp = 3.25;
     c.set_gains(1, g).unwrap();
-    c.rollback(&cp);
+    c.set_state(&saved).unwrap();
     assert_eq!(c.transition_time(0), 7.5);
     assert_eq!(c.gains(1).kp, 3.25);
     // The generator's transition itself (set by the sample's setpoint) is undone.

@@ -476,13 +476,16 @@ fn start_up_behaves_as_a_constant_past_and_bad_samples_change_nothing() {
     assert_eq!(e.estimates(), &before[..]);
     // After a full window of a ramp the slope is exact.
     assert!((e.estimates()[1] - 0.5).abs() < 1e-9, "{:?}", e.estimates());
-    let mut words = Vec::new();
-    e.save_state(&mut words);
-    assert_eq!(words.len(), e.state_len());
+    let saved = e.state().clone();
     let mut f = e.clone();
     f.reset();
     assert!(!f.is_warm());
-    assert_eq!(f.restore_state(&words), Some(words.len()));
+    f.set_state(&saved).unwrap();
     assert_eq!(f.push(7.0).unwrap(), e.push(7.0).unwrap());
-    assert!(f.restore_state(&words[..3]).is_none());
+    // A state of another window length is refused and changes nothing.
+    let other = Estimator::new(&EstimatorSpec::paper(2, 0.1), 0.001).unwrap();
+    assert_ne!(other.len(), f.len());
+    let kept = f.state().clone();
+    assert!(f.set_state(other.state()).is_err());
+    assert_eq!(f.state(), &kept);
 }

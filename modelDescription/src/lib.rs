@@ -4,7 +4,6 @@
 //!
 //! This crate knows the FMI variable table and XML and nothing of control.
 
-pub mod controller;
 mod doc;
 mod guid;
 mod info;

@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use fmi2_slave::fmustate::{checksum, HEADER_LEN, TRAILER_LEN};
+use fmi2_slave::fmustate::{self, checksum, HEADER_LEN, TRAILER_LEN};
 use fmi2_slave::model_description::{Causality, ScalarType, Variability};
 use fmi2_slave::sys;
 
@@ -337,25 +337,24 @@ impl Shadow {
         }
     }
 
-    fn from_blob(b: &[u8]) -> Option<Shadow> {
-        if b.len() < HEADER_LEN + TRAILER_LEN {
-            return None;
-        }
-        let f = |at: usize| f64::from_le_bytes(b[at..at + 8].try_into().expect("8"));
-        let st = match b[20] {
-            0 => St::Instantiated,
-            1 => St::Init,
-            2 => St::StepComplete,
-            4 => St::StepFailed,
-            6 => St::Terminated,
-            7 => St::Error,
+    /// The shadow of a state blob of the fixture's FMU, read through the layer's decoder.
+    fn from_blob(b: &[u8], fx: &Fixture) -> Option<Shadow> {
+        use fmi2_slave::state::State as L;
+        let (l, _) = fmustate::decode(b, fmustate::fnv1a64(fx.guid.as_bytes())).ok()?;
+        let st = match l.state {
+            L::Instantiated => St::Instantiated,
+            L::InitializationMode => St::Init,
+            L::StepComplete => St::StepComplete,
+            L::StepFailed => St::StepFailed,
+            L::Terminated => St::Terminated,
+            L::Error => St::Error,
             _ => return None,
         };
         Some(Shadow {
             st,
-            time: f(24),
-            stop: (b[21] & 2 != 0).then(|| f(40)),
-            set_up: b[21] & 4 != 0,
+            time: l.time,
+            stop: l.stop_time,
+            set_up: l.experiment_set_up,
             risky: true,
         })
     }
@@ -689,7 +688,7 @@ impl<'a> Env<'a> {
                             values.push(s2 as u64);
                         }
                         self.slots[*slot] = fresh;
-                        self.slot_shadow[*slot] = Shadow::from_blob(bytes);
+                        self.slot_shadow[*slot] = Shadow::from_blob(bytes, self.fx);
                     }
                     s
                 }
@@ -1003,7 +1002,8 @@ struct Gen {
     y: Vec<f64>,
     /// Blobs serialized so far (for deserialisation and corruption).
     blobs: Vec<Vec<u8>>,
-    m: usize,
+    /// The GUID hash the layer puts in the fixture's blobs.
+    guid_hash: u64,
 }
 
 impl Gen {
@@ -1353,15 +1353,11 @@ impl Gen {
                 }
                 3 => b.clear(),
                 4 => {
-                    // Model payload word replaced, checksum recomputed: a hostile host that
-                    // knows the format.
+                    // Model payload edited through the FMU's own decoder and encoder, checksum
+                    // recomputed: a hostile host that knows the format.
                     crafted = true;
-                    let words = (len - HEADER_LEN - TRAILER_LEN) / 8;
-                    if words > 0 {
-                        let w = self.rng.below(words);
-                        let x = self.crafted_word(w);
-                        let at = HEADER_LEN + 8 * w;
-                        b[at..at + 8].copy_from_slice(&x.to_le_bytes());
+                    if let Some(edited) = self.crafted_payload(&b) {
+                        b = edited;
                     }
                 }
                 5 => {
@@ -1399,22 +1395,44 @@ impl Gen {
         }
     }
 
-    /// A replacement for payload word `w` of a controller state. The structural words (the
-    /// sample period, word 5, and the windows, words 6 + 6m .. 6 + 7m) get affordable values
-    /// unless `expensive`.
-    fn crafted_word(&mut self, w: usize) -> f64 {
-        let m = self.m;
-        if w == 5 {
-            return self.structural(false);
+    /// Blob `b` with one field of its controller payload replaced (decoded and encoded again by
+    /// the FMU's own `fmu_state`). The structural fields (the sample period and the windows)
+    /// get affordable values unless `expensive`; anything else, 8 bytes at any offset of the
+    /// payload (a field, or the middle of two).
+    fn crafted_payload(&mut self, b: &[u8]) -> Option<Vec<u8>> {
+        use modelfree_fmu::fmu_state;
+        let (layer, payload) = fmustate::decode(b, self.guid_hash).ok()?;
+        let mut d = fmu_state::Decoded::default();
+        fmu_state::decode(payload, &mut d).ok()?;
+        let mut payload = match self.rng.below(4) {
+            0 => {
+                d.1.structure.sample_period = self.structural(false);
+                fmu_state::encode(&d)
+            }
+            1 => {
+                let j = self.rng.below(d.1.structure.windows.len().max(1));
+                let x = self.structural(true);
+                if let Some(w) = d.1.structure.windows.get_mut(j) {
+                    *w = x;
+                }
+                fmu_state::encode(&d)
+            }
+            _ => payload.to_vec(),
+        };
+        if payload.len() >= 8 && self.rng.chance(0.6) {
+            let at = self.rng.below(payload.len() - 7);
+            let x = match self.rng.below(3) {
+                0 => *self.rng.pick(&SPECIAL),
+                1 => self.rng.below(40) as f64 - 5.0,
+                _ => self.any_f64(),
+            };
+            payload[at..at + 8].copy_from_slice(&x.to_le_bytes());
         }
-        if (6 + 6 * m..6 + 7 * m).contains(&w) {
-            return self.structural(true);
-        }
-        match self.rng.below(3) {
-            0 => *self.rng.pick(&SPECIAL),
-            1 => self.rng.below(40) as f64 - 5.0,
-            _ => self.any_f64(),
-        }
+        let mut out = Vec::new();
+        fmustate::encode(&mut out, self.guid_hash, &layer, |o| {
+            o.extend_from_slice(&payload)
+        });
+        Some(out)
     }
 
     fn legal(&mut self, v: &Vars, sh: &Shadow, occ: [bool; SLOTS]) -> Option<Op> {
@@ -1716,7 +1734,7 @@ fn sequence(fx: &Fixture, opts: &Options, vars: &Vars, k: u64, wd: &Watchdog) ->
         opts: opts.clone(),
         y: vec![0.0; vars.m],
         blobs: Vec::new(),
-        m: vars.m,
+        guid_hash: fmustate::fnv1a64(fx.guid.as_bytes()),
     };
     let mut env = Env::new(fx, &name, logging_on, junk);
     stats.calls += 1;

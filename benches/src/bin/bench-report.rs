@@ -712,15 +712,8 @@ fn parts(d: &Data) -> Option<Table> {
     let mut t = Table::new("piece | now | prototype");
     for taps in TAPS {
         t.row([
-            format!("`Controller::copy_state_from` (full copy of the dynamic state), {taps} taps"),
-            d.both(&format!("parts/copy_state_from/{taps}")),
-            String::new(),
-        ]);
-    }
-    for taps in TAPS {
-        t.row([
-            format!("`Controller::save_checkpoint` (what the FMU records before each sample), {taps} taps"),
-            d.both(&format!("parts/save_checkpoint/{taps}")),
+            format!("`State::clone_from` (full copy of the dynamic state: what the FMU keeps before each sample, and copies back to redo one), {taps} taps"),
+            d.both(&format!("parts/state_clone_from/{taps}")),
             String::new(),
         ]);
     }
@@ -730,7 +723,7 @@ fn parts(d: &Data) -> Option<Table> {
         d.both("parts/estimator_push_fixed_arrays/100"),
     ]);
     t.row([
-        "`Generator::eval` mid-transition".into(),
+        "`Transition::eval` mid-transition".into(),
         d.both("parts/generator_eval_core"),
         d.both("parts/generator_eval_cached"),
     ]);
@@ -780,15 +773,17 @@ fn callgrind(d: &Data) -> Vec<Profile> {
             "ensure_sample (undo record + sample)",
         ),
         (
-            "Controller::copy_state_from",
-            "Controller::copy_state_from (backup)",
+            "State::clone_from",
+            "State::clone_from (state before the sample)",
         ),
-        ("Controller::save_checkpoint", "Controller::save_checkpoint"),
-        ("Controller::rollback", "Controller::rollback"),
+        (
+            "Controller::set_state",
+            "Controller::set_state (undo for a redo)",
+        ),
         ("Controller::step", "Controller::step"),
         ("Estimator::push", "Estimator::push"),
         ("Controller::compute_u", "compute_u (v, LU solve, clamps)"),
-        ("Generator::eval", "Generator::eval"),
+        ("Transition::eval", "Transition::eval"),
         ("pow::pow", "libm pow"),
     ];
     let mut out = Vec::new();

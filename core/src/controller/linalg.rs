@@ -33,16 +33,6 @@ impl Factored {
         Ok(f)
     }
 
-    /// Placeholder with no storage (used while swapping factorisations).
-    pub fn empty() -> Self {
-        Factored {
-            m: 0,
-            lu: Vec::new(),
-            perm: Vec::new(),
-            condition: 0.0,
-        }
-    }
-
     /// Re-factorise in place from a row-major m×m matrix, without allocating.
     pub fn refactor(&mut self, a: &[f64]) -> Result<(), String> {
         let m = self.m;
@@ -86,14 +76,9 @@ impl Factored {
         self.lu = lu;
         // ‖α⁻¹‖₁ from the columns of the inverse, solved one by one (m is small).
         let mut norm_inv = 0.0f64;
-        let mut col = [0.0; 16];
         let mut out = [0.0; 16];
         for j in 0..m {
-            col[..m]
-                .iter_mut()
-                .enumerate()
-                .for_each(|(i, v)| *v = if i == j { 1.0 } else { 0.0 });
-            self.solve(&col[..m], &mut out[..m]);
+            self.inverse_column(j, &mut out[..m]);
             norm_inv = norm_inv.max(out[..m].iter().map(|v| v.abs()).sum());
         }
         self.condition = norm_a * norm_inv;
@@ -106,22 +91,16 @@ impl Factored {
         Ok(())
     }
 
-    /// Copy the factors of another factorisation of the same size, without allocating.
-    pub fn copy_from(&mut self, other: &Factored) {
-        self.lu.copy_from_slice(&other.lu);
-        self.perm.copy_from_slice(&other.perm);
-        self.condition = other.condition;
+    /// Column j of α⁻¹ into `out` (length m; no allocation).
+    pub fn inverse_column(&self, j: usize, out: &mut [f64]) {
+        let mut col = [0.0; 16];
+        col[j] = 1.0;
+        self.solve(&col[..self.m], out);
     }
 
     /// Solve α x = b into `x` (no allocation).
     pub fn solve(&self, b: &[f64], x: &mut [f64]) {
-        self.solve_m::<0>(b, x)
-    }
-
-    /// [`Factored::solve`] for m = M known at compile time (M > 0: the loops unroll, same
-    /// operations in the same order), or m = self.m (M = 0).
-    pub(crate) fn solve_m<const M: usize>(&self, b: &[f64], x: &mut [f64]) {
-        let m = if M == 0 { self.m } else { M };
+        let m = self.m;
         for i in 0..m {
             let mut s = b[self.perm[i]];
             for k in 0..i {
@@ -160,21 +139,6 @@ mod tests {
         let mut x = [0.0; 2];
         f.solve(&[4.0, 5.0], &mut x);
         assert!((x[0] - 1.0).abs() < 1e-15 && (x[1] - 2.0).abs() < 1e-15);
-        // The loops compiled for m = 2 give, to the bit, what the general ones give.
-        let g = Factored::new(&[
-            vec![0.3, -1.7, 0.0],
-            vec![2.9, 0.4, 0.0],
-            vec![0.0, 0.0, 1.0],
-        ])
-        .unwrap();
-        let f2 = Factored::new(&[vec![0.3, -1.7], vec![2.9, 0.4]]).unwrap();
-        let (mut x3, mut x2) = ([0.0; 3], [0.0; 2]);
-        g.solve(&[0.7, -0.11, 0.0], &mut x3);
-        f2.solve_m::<2>(&[0.7, -0.11], &mut x2);
-        assert_eq!(
-            [x3[0].to_bits(), x3[1].to_bits()],
-            [x2[0].to_bits(), x2[1].to_bits()]
-        );
         assert!(Factored::new(&[vec![1.0, 2.0], vec![2.0, 4.0]])
             .unwrap_err()
             .contains("singular"));

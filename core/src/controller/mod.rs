@@ -6,6 +6,12 @@
 //! solved for u with α factorised once. Actuator limits with anti-windup, an optional applied
 //! input, manual mode with bumpless transfer, a classical-PID mode for comparisons, and guards
 //! against bad samples. No allocation per sample.
+//!
+//! A [`Controller`] is made of three parts, each defined once: its design (fixed by the
+//! configuration: dimensions, estimator taps), its [`Tunables`] (what a host may change
+//! between samples) and its [`State`] (what a sample changes). Both of the latter are plain
+//! data: undoing a sample is copying a [`State`] back, and saving a controller is serialising
+//! the two with serde.
 
 pub mod config;
 pub mod linalg;
@@ -14,27 +20,13 @@ pub mod stability;
 
 pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
 
-use crate::estimator::{Estimator, EstimatorSpec, Rule};
+use crate::estimator::{self, EstimatorSpec, Rule};
 use alloc::string::String;
 use alloc::vec;
 use alloc::vec::Vec;
 use core::fmt;
 use linalg::Factored;
-use reference::{Generator, Transition};
-
-/// `self.f::<M>(args)` with M = m for m ≤ 4 (bodies with constant trip counts), else with
-/// M = 0 (the body for any m).
-macro_rules! by_m {
-    ($self:ident . $f:ident ($($a:expr),*)) => {
-        match $self.m {
-            1 => $self.$f::<1>($($a),*),
-            2 => $self.$f::<2>($($a),*),
-            3 => $self.$f::<3>($($a),*),
-            4 => $self.$f::<4>($($a),*),
-            _ => $self.$f::<0>($($a),*),
-        }
-    };
-}
+use reference::Transition;
 
 /// The reference for one sample.
 #[derive(Clone, Copy, Debug)]
@@ -120,80 +112,8 @@ impl fmt::Display for ControllerError {
 #[cfg(feature = "std")]
 impl std::error::Error for ControllerError {}
 
-/// What one [`Controller::step`] changes (see [`Controller::save_checkpoint`]).
-#[derive(Clone, Debug)]
-pub struct Checkpoint {
-    /// integ, u, u_last, f, last_good_y, e (m words each).
-    words: Vec<f64>,
-    est: Vec<[f64; 3]>,
-    refs: Vec<[f64; 3]>,
-    /// The generators' transitions (not their transition times: tunables).
-    gen: Vec<Transition>,
-    /// (bad_count, samples, last_t).
-    counters: (u32, u64, f64),
-    y_est: Vec<crate::estimator::Checkpoint>,
-    u_est: Vec<crate::estimator::Checkpoint>,
-}
-
-impl Checkpoint {
-    /// Append the checkpoint as f64 words.
-    pub fn save(&self, w: &mut Vec<f64>) {
-        w.extend_from_slice(&self.words);
-        for (e, r) in self.est.iter().zip(&self.refs) {
-            w.extend_from_slice(e);
-            w.extend_from_slice(r);
-        }
-        for g in &self.gen {
-            g.save(w);
-        }
-        w.extend_from_slice(&[
-            self.counters.0 as f64,
-            self.counters.1 as f64,
-            self.counters.2,
-        ]);
-        for c in self.y_est.iter().chain(&self.u_est) {
-            c.save(w);
-        }
-    }
-
-    /// Whether `w` starts with words [`Checkpoint::restore`] would take; the number of them.
-    pub fn check(&self, w: &[f64]) -> Option<usize> {
-        let mut i = self.words.len() + 6 * self.est.len() + Transition::WORDS * self.gen.len() + 3;
-        w.get(..i)?;
-        for cp in self.y_est.iter().chain(&self.u_est) {
-            i += cp.check(w.get(i..)?)?;
-        }
-        Some(i)
-    }
-
-    /// Read words written by [`Checkpoint::save`] of a checkpoint of an identically configured
-    /// controller; returns the number of words read, None if they do not fit (and then
-    /// nothing changes).
-    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
-        self.check(w)?;
-        let mut i = self.words.len();
-        self.words.copy_from_slice(w.get(..i)?);
-        for (e, r) in self.est.iter_mut().zip(self.refs.iter_mut()) {
-            e.copy_from_slice(w.get(i..i + 3)?);
-            r.copy_from_slice(w.get(i + 3..i + 6)?);
-            i += 6;
-        }
-        for g in self.gen.iter_mut() {
-            g.restore(w.get(i..i + Transition::WORDS)?);
-            i += Transition::WORDS;
-        }
-        let c = w.get(i..i + 3)?;
-        self.counters = (c[0] as u32, c[1] as u64, c[2]);
-        i += 3;
-        for cp in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {
-            i += cp.restore(w.get(i..)?)?;
-        }
-        Some(i)
-    }
-}
-
-/// Per-channel tunables.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Per-channel gains (tunable).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gains {
     /// K_P (1/s^n).
     pub kp: f64,
@@ -205,8 +125,24 @@ pub struct Gains {
     pub beta: f64,
 }
 
-/// Per-input limits.
-#[derive(Clone, Copy, Debug, PartialEq)]
+impl Gains {
+    /// The rule of [`Controller::set_gains`]: every gain finite.
+    fn check(&self, j: usize) -> Result<(), ControllerError> {
+        if [self.kp, self.ki, self.kd, self.beta]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Ok(());
+        }
+        Err(ControllerError::Parameter(alloc::format!(
+            "gains of channel {} must be finite",
+            j + 1
+        )))
+    }
+}
+
+/// Per-input limits (tunable); ±inf means no limit.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Limits {
     /// u_min.
     pub u_min: f64,
@@ -216,48 +152,131 @@ pub struct Limits {
     pub rate_max: f64,
 }
 
-/// The controller.
+impl Limits {
+    /// The rule of [`Controller::set_limits`]: u_min < u_max, rate_max > 0, none NaN.
+    fn check(&self, i: usize) -> Result<(), ControllerError> {
+        let nan = self.u_min.is_nan() || self.u_max.is_nan() || self.rate_max.is_nan();
+        if !nan && self.u_min < self.u_max && self.rate_max > 0.0 {
+            return Ok(());
+        }
+        Err(ControllerError::Parameter(alloc::format!(
+            "limits of input {}: need u_min < u_max and rate_max > 0, got [{}, {}] rate {}",
+            i + 1,
+            self.u_min,
+            self.u_max,
+            self.rate_max
+        )))
+    }
+}
+
+/// A time constant (s) of channel j: finite and > 0.
+fn check_time(what: &str, j: usize, t: f64) -> Result<(), ControllerError> {
+    if t.is_finite() && t > 0.0 {
+        return Ok(());
+    }
+    Err(ControllerError::Parameter(alloc::format!(
+        "{what} of channel {} must be > 0 s",
+        j + 1
+    )))
+}
+
+crate::plain_data! {
+    /// What a host may change between samples. A redone sample uses the values set since.
+    pub struct Tunables {
+        /// α (row-major m×m) as set; applied, and checked, at the next sample.
+        pub alpha: Vec<f64>,
+        /// Gains of each channel.
+        pub gains: Vec<Gains>,
+        /// Limits of each input.
+        pub limits: Vec<Limits>,
+        /// Transition time (s) of each channel's reference generator.
+        pub transition_time: Vec<f64>,
+        /// Back-calculation tracking time (s) of each channel.
+        pub tracking_time: Vec<f64>,
+        /// Operating mode.
+        pub mode: Mode,
+        /// Manual value of each input (used in manual mode; limits and rate still apply).
+        pub manual: Vec<f64>,
+    }
+}
+
+crate::plain_data! {
+    /// The dynamic state: what a sample changes.
+    pub struct State {
+        /// The integral terms K_I ∫e_j.
+        integ: Vec<f64>,
+        /// The latest control u_i.
+        u: Vec<f64>,
+        /// What the plant received over the last interval.
+        u_last: Vec<f64>,
+        /// The latest estimates F_j.
+        f: Vec<f64>,
+        /// The last finite measurement of each channel.
+        last_good_y: Vec<f64>,
+        /// (y_f, dy, ddy) of each channel.
+        est: Vec<[f64; 3]>,
+        /// (y*, y*', y*'') of each channel used at the latest sample.
+        refs: Vec<[f64; 3]>,
+        /// The reference generators' transitions.
+        transitions: Vec<Transition>,
+        /// Consecutive bad samples.
+        bad_count: u32,
+        /// Samples since reset.
+        samples: u64,
+        /// Time of the latest sample (NaN before the first).
+        last_t: f64,
+        /// The estimators of the outputs.
+        y_est: Vec<estimator::State>,
+        /// u_est[j*m + i]: u_i smoothed by channel j's kernel (integral form only).
+        u_est: Vec<estimator::State>,
+    }
+}
+
+/// What the configuration fixes when the controller is built.
 #[derive(Clone, Debug)]
-pub struct Controller {
+struct Design {
     cfg: ControllerConfig,
     m: usize,
     ts: f64,
     order: Vec<usize>,
-    y_est: Vec<Estimator>,
-    /// u_est[j*m + i]: u_i smoothed by channel j's kernel (integral form only).
-    u_est: Vec<Estimator>,
+    y_est: Vec<estimator::Design>,
+    /// The smoothers of u (integral form only), as in [`State::u_est`].
+    u_est: Vec<estimator::Design>,
+}
+
+/// α as applied, derived from [`Tunables::alpha`] when that changes: its factorisation and
+/// inverse.
+#[derive(Clone, Debug)]
+struct AppliedAlpha {
     alpha: Vec<f64>,
-    alpha_pending: Vec<f64>,
-    alpha_dirty: bool,
     factored: Factored,
     /// Spare factorisation storage, so that trying a new α allocates nothing.
-    factored_scratch: Factored,
-    /// inv_cols[i*m + j] = (α⁻¹)_{i,j}.
-    alpha_inv: Vec<f64>,
-    gains: Vec<Gains>,
-    limits: Vec<Limits>,
-    tracking: Vec<f64>,
-    mode: Mode,
-    // dynamic state
-    integ: Vec<f64>,
-    /// Scratch: the integrators before this sample's update (after the swap in `step`).
+    spare: Factored,
+    /// inv[i*m + j] = (α⁻¹)_{i,j}.
+    inv: Vec<f64>,
+    /// [`Tunables::alpha`] differs from `alpha`.
+    pending: bool,
+}
+
+/// Working storage of one sample (no meaning between samples).
+#[derive(Clone, Debug)]
+struct Scratch {
+    /// The integrators before this sample's update (after the swap in `step`).
     integ_try: Vec<f64>,
-    u: Vec<f64>,
-    u_last: Vec<f64>,
-    manual: Vec<f64>,
-    f: Vec<f64>,
-    est: Vec<[f64; 3]>,
-    refs: Vec<[f64; 3]>,
-    last_good_y: Vec<f64>,
-    gen: Vec<Generator>,
-    bad_count: u32,
-    samples: u64,
-    last_t: f64,
-    // scratch
     v: Vec<f64>,
     u_unc: Vec<f64>,
     e: Vec<f64>,
     de: Vec<f64>,
+}
+
+/// The controller.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    design: Design,
+    tunables: Tunables,
+    applied: AppliedAlpha,
+    state: State,
+    scratch: Scratch,
 }
 
 impl Controller {
@@ -272,12 +291,12 @@ impl Controller {
             .map(|c| c.estimator.spec(c.order))
             .collect::<Result<_, _>>()?;
         let mk = |s: &EstimatorSpec| {
-            Estimator::new(s, ts)
+            estimator::Design::new(s, ts)
                 .map_err(|e| config::ConfigError::new(e.setting, e.value, e.allowed))
         };
         let y_est = specs.iter().map(mk).collect::<Result<Vec<_>, _>>()?;
-        let u_est = if cfg.f_form == FForm::Integral {
-            let mut v = Vec::with_capacity(m * m);
+        let mut u_est = Vec::new();
+        if cfg.f_form == FForm::Integral {
             for s in &specs {
                 let smoother = EstimatorSpec {
                     max_order: 0,
@@ -285,28 +304,30 @@ impl Controller {
                     ..*s
                 };
                 for _ in 0..m {
-                    v.push(mk(&smoother)?);
+                    u_est.push(mk(&smoother)?);
                 }
             }
-            v
-        } else {
-            Vec::new()
-        };
+        }
         let factored =
             Factored::new(&cfg.alpha).map_err(|why| config::ConfigError::new("alpha", "", why))?;
         let alpha: Vec<f64> = cfg.alpha.iter().flat_map(|r| r.iter().copied()).collect();
-        let mut c = Controller {
-            m,
-            ts,
-            order: cfg.channel.iter().map(|c| c.order).collect(),
-            y_est,
-            u_est,
-            alpha_pending: alpha.clone(),
-            alpha,
-            alpha_dirty: false,
-            factored_scratch: factored.clone(),
-            factored,
-            alpha_inv: vec![0.0; m * m],
+        let state = State {
+            integ: vec![0.0; m],
+            u: vec![0.0; m],
+            u_last: vec![0.0; m],
+            f: vec![0.0; m],
+            last_good_y: vec![0.0; m],
+            est: vec![[0.0; 3]; m],
+            refs: vec![[0.0; 3]; m],
+            transitions: vec![Transition::at_rest(0.0); m],
+            bad_count: 0,
+            samples: 0,
+            last_t: f64::NAN,
+            y_est: y_est.iter().map(estimator::Design::initial_state).collect(),
+            u_est: u_est.iter().map(estimator::Design::initial_state).collect(),
+        };
+        let tunables = Tunables {
+            alpha: alpha.clone(),
             gains: cfg
                 .channel
                 .iter()
@@ -326,34 +347,40 @@ impl Controller {
                     rate_max: u.rate_max,
                 })
                 .collect(),
-            tracking: cfg
+            transition_time: cfg.channel.iter().map(|c| c.transition_time).collect(),
+            tracking_time: cfg
                 .channel
                 .iter()
                 .map(|c| c.tracking_time.unwrap_or(c.estimator.window))
                 .collect(),
             mode: cfg.mode,
-            integ: vec![0.0; m],
-            integ_try: vec![0.0; m],
-            u: vec![0.0; m],
-            u_last: vec![0.0; m],
             manual: vec![0.0; m],
-            f: vec![0.0; m],
-            est: vec![[0.0; 3]; m],
-            refs: vec![[0.0; 3]; m],
-            last_good_y: vec![0.0; m],
-            gen: cfg
-                .channel
-                .iter()
-                .map(|c| Generator::new(c.initial_reference, c.transition_time))
-                .collect(),
-            bad_count: 0,
-            samples: 0,
-            last_t: f64::NAN,
-            v: vec![0.0; m],
-            u_unc: vec![0.0; m],
-            e: vec![0.0; m],
-            de: vec![0.0; m],
-            cfg: cfg.clone(),
+        };
+        let mut c = Controller {
+            design: Design {
+                cfg: cfg.clone(),
+                m,
+                ts,
+                order: cfg.channel.iter().map(|c| c.order).collect(),
+                y_est,
+                u_est,
+            },
+            tunables,
+            applied: AppliedAlpha {
+                alpha,
+                spare: factored.clone(),
+                factored,
+                inv: vec![0.0; m * m],
+                pending: false,
+            },
+            state,
+            scratch: Scratch {
+                integ_try: vec![0.0; m],
+                v: vec![0.0; m],
+                u_unc: vec![0.0; m],
+                e: vec![0.0; m],
+                de: vec![0.0; m],
+            },
         };
         c.update_inverse();
         c.reset();
@@ -361,167 +388,148 @@ impl Controller {
     }
 
     fn update_inverse(&mut self) {
-        let m = self.m;
-        let mut col = [0.0; 16];
+        let m = self.design.m;
         let mut out = [0.0; 16];
         for j in 0..m {
-            col[..m]
-                .iter_mut()
-                .enumerate()
-                .for_each(|(i, v)| *v = if i == j { 1.0 } else { 0.0 });
-            self.factored.solve(&col[..m], &mut out[..m]);
+            self.applied.factored.inverse_column(j, &mut out[..m]);
             for i in 0..m {
-                self.alpha_inv[i * m + j] = out[i];
+                self.applied.inv[i * m + j] = out[i];
             }
         }
     }
 
-    /// Back to the initial state (estimators empty, u = u0, integrators zero, initial mode).
+    /// Back to the initial state (estimators empty, u = u0, integrators zero); the mode, the
+    /// manual values and the transition times go back to the configuration's.
     pub fn reset(&mut self) {
-        self.y_est.iter_mut().for_each(Estimator::reset);
-        self.u_est.iter_mut().for_each(Estimator::reset);
-        for (i, inp) in self.cfg.input.iter().enumerate() {
-            self.u[i] = inp.u0;
-            self.u_last[i] = inp.u0;
-            self.manual[i] = inp.u0;
+        let (cfg, s, t) = (&self.design.cfg, &mut self.state, &mut self.tunables);
+        s.y_est.iter_mut().for_each(estimator::State::reset);
+        s.u_est.iter_mut().for_each(estimator::State::reset);
+        for (i, inp) in cfg.input.iter().enumerate() {
+            s.u[i] = inp.u0;
+            s.u_last[i] = inp.u0;
+            t.manual[i] = inp.u0;
         }
-        self.integ.iter_mut().for_each(|v| *v = 0.0);
-        self.f.iter_mut().for_each(|v| *v = 0.0);
-        self.est.iter_mut().for_each(|v| *v = [0.0; 3]);
-        for (j, c) in self.cfg.channel.iter().enumerate() {
-            self.gen[j] = Generator::new(c.initial_reference, c.transition_time);
-            self.refs[j] = [c.initial_reference, 0.0, 0.0];
+        s.integ.iter_mut().for_each(|v| *v = 0.0);
+        s.f.iter_mut().for_each(|v| *v = 0.0);
+        s.est.iter_mut().for_each(|v| *v = [0.0; 3]);
+        for (j, c) in cfg.channel.iter().enumerate() {
+            s.transitions[j] = Transition::at_rest(c.initial_reference);
+            s.refs[j] = [c.initial_reference, 0.0, 0.0];
+            t.transition_time[j] = c.transition_time;
         }
-        self.mode = self.cfg.mode;
-        self.bad_count = 0;
-        self.samples = 0;
-        self.last_t = f64::NAN;
+        t.mode = cfg.mode;
+        s.bad_count = 0;
+        s.samples = 0;
+        s.last_t = f64::NAN;
     }
 
     /// The configuration this controller was built from.
     pub fn config(&self) -> &ControllerConfig {
-        &self.cfg
+        &self.design.cfg
     }
     /// Number of channels m.
     pub fn m(&self) -> usize {
-        self.m
+        self.design.m
     }
     /// Ts (s) the estimators are designed for.
     pub fn design_period(&self) -> f64 {
-        self.ts
+        self.design.ts
     }
     /// u_i: the latest control (what the plant should receive now).
     pub fn u(&self) -> &[f64] {
-        &self.u
+        &self.state.u
     }
     /// F_j: the latest estimate of the unknown term.
     pub fn f(&self) -> &[f64] {
-        &self.f
+        &self.state.f
     }
     /// (y_f, dy, ddy) of channel j: denoised output and estimated derivatives (ddy = 0 if n_j = 1).
     pub fn estimates(&self, j: usize) -> [f64; 3] {
-        self.est[j]
+        self.state.est[j]
     }
     /// (y*, y*', y*'') of channel j used at the latest sample.
     pub fn reference(&self, j: usize) -> [f64; 3] {
-        self.refs[j]
+        self.state.refs[j]
     }
     /// ∫ terms K_I ∫e_j.
     pub fn integrators(&self) -> &[f64] {
-        &self.integ
+        &self.state.integ
     }
     /// Consecutive bad samples so far.
     pub fn bad_samples(&self) -> u32 {
-        self.bad_count
+        self.state.bad_count
     }
     /// Samples processed since reset.
     pub fn samples(&self) -> u64 {
-        self.samples
+        self.state.samples
     }
     /// Current mode.
     pub fn mode(&self) -> Mode {
-        self.mode
+        self.tunables.mode
     }
-    /// The estimator of channel j.
-    pub fn estimator(&self, j: usize) -> &Estimator {
-        &self.y_est[j]
+    /// The design (taps and engine) of channel j's estimator.
+    pub fn estimator(&self, j: usize) -> &estimator::Design {
+        &self.design.y_est[j]
+    }
+    /// The window of channel j's estimator, newest sample first.
+    pub fn window(&self, j: usize) -> &[f64] {
+        self.state.y_est[j].window()
     }
     /// Current α (row-major m×m, including a pending change not yet applied).
     pub fn alpha_requested(&self) -> &[f64] {
-        &self.alpha_pending
+        &self.tunables.alpha
     }
     /// Gains of channel j.
     pub fn gains(&self, j: usize) -> Gains {
-        self.gains[j]
+        self.tunables.gains[j]
     }
     /// Limits of input i.
     pub fn limits(&self, i: usize) -> Limits {
-        self.limits[i]
+        self.tunables.limits[i]
     }
     /// Manual value of input i.
     pub fn manual(&self, i: usize) -> f64 {
-        self.manual[i]
+        self.tunables.manual[i]
+    }
+    /// Transition time (s) of channel j's reference generator.
+    pub fn transition_time(&self, j: usize) -> f64 {
+        self.tunables.transition_time[j]
+    }
+    /// Every tunable.
+    pub fn tunables(&self) -> &Tunables {
+        &self.tunables
+    }
+    /// The dynamic state.
+    pub fn state(&self) -> &State {
+        &self.state
     }
 
     /// Set the gains of channel j (tunable between samples).
     pub fn set_gains(&mut self, j: usize, g: Gains) -> Result<(), ControllerError> {
-        if [g.kp, g.ki, g.kd, g.beta].iter().any(|v| !v.is_finite()) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "gains of channel {} must be finite",
-                j + 1
-            )));
-        }
-        self.gains[j] = g;
+        g.check(j)?;
+        self.tunables.gains[j] = g;
         Ok(())
     }
 
     /// Set the limits of input i (tunable); u_min < u_max, rate_max > 0.
     pub fn set_limits(&mut self, i: usize, l: Limits) -> Result<(), ControllerError> {
-        if l.u_min.is_nan()
-            || l.u_max.is_nan()
-            || l.rate_max.is_nan()
-            || l.u_min >= l.u_max
-            || l.rate_max <= 0.0
-        {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "limits of input {}: need u_min < u_max and rate_max > 0, got [{}, {}] rate {}",
-                i + 1,
-                l.u_min,
-                l.u_max,
-                l.rate_max
-            )));
-        }
-        self.limits[i] = l;
+        l.check(i)?;
+        self.tunables.limits[i] = l;
         Ok(())
     }
 
     /// Set the back-calculation tracking time of channel j (s, > 0).
     pub fn set_tracking_time(&mut self, j: usize, t: f64) -> Result<(), ControllerError> {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "tracking time of channel {} must be > 0 s",
-                j + 1
-            )));
-        }
-        self.tracking[j] = t;
+        check_time("tracking time", j, t)?;
+        self.tunables.tracking_time[j] = t;
         Ok(())
     }
 
     /// Set the transition time (s, > 0) of channel j's reference generator.
     pub fn set_transition_time(&mut self, j: usize, t: f64) -> Result<(), ControllerError> {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "transition time of channel {} must be > 0 s",
-                j + 1
-            )));
-        }
-        self.gen[j].set_duration(t);
+        check_time("transition time", j, t)?;
+        self.tunables.transition_time[j] = t;
         Ok(())
-    }
-
-    /// Transition time (s) of channel j's reference generator.
-    pub fn transition_time(&self, j: usize) -> f64 {
-        self.gen[j].duration()
     }
 
     /// Set α_{j,i}; applied (and checked) at the next sample, so that a whole matrix can be
@@ -534,55 +542,48 @@ impl Controller {
                 i + 1
             )));
         }
-        self.alpha_pending[j * self.m + i] = v;
-        self.alpha_dirty = self.alpha_pending != self.alpha;
+        self.tunables.alpha[j * self.design.m + i] = v;
+        self.applied.pending = self.tunables.alpha != self.applied.alpha;
         Ok(())
     }
 
     /// Apply a pending α change now (it is otherwise applied at the next sample); refused, and the
     /// previous α kept, if the new one is singular or ill-conditioned. No allocation.
     pub fn apply_alpha(&mut self) -> Result<(), ControllerError> {
-        if !self.alpha_dirty {
+        let a = &mut self.applied;
+        if !a.pending {
             return Ok(());
         }
-        let mut scratch = core::mem::replace(&mut self.factored_scratch, Factored::empty());
-        let res = scratch.refactor(&self.alpha_pending);
-        if res.is_ok() {
-            core::mem::swap(&mut self.factored, &mut scratch);
-            self.alpha.copy_from_slice(&self.alpha_pending);
-            self.alpha_dirty = false;
-        }
-        self.factored_scratch = scratch;
-        match res {
-            Ok(()) => {
-                self.update_inverse();
-                Ok(())
-            }
-            Err(why) => Err(ControllerError::Alpha(why)),
-        }
+        a.spare
+            .refactor(&self.tunables.alpha)
+            .map_err(ControllerError::Alpha)?;
+        core::mem::swap(&mut a.factored, &mut a.spare);
+        a.alpha.copy_from_slice(&self.tunables.alpha);
+        a.pending = false;
+        self.update_inverse();
+        Ok(())
     }
 
     /// Change the estimator window of channel j (s). Allocates: call before running.
     pub fn set_window(&mut self, j: usize, window: f64) -> Result<(), config::ConfigError> {
-        let mut cfg = self.cfg.clone();
+        let m = self.design.m;
+        let mut cfg = self.design.cfg.clone();
         cfg.channel[j].estimator.window = window;
-        cfg.alpha = (0..self.m)
-            .map(|r| self.alpha_pending[r * self.m..(r + 1) * self.m].to_vec())
-            .collect();
+        cfg.alpha = self.tunables.alpha.chunks(m).map(<[f64]>::to_vec).collect();
         let mut fresh = Controller::new(&cfg)?;
-        fresh.gains.copy_from_slice(&self.gains);
-        fresh.limits.copy_from_slice(&self.limits);
-        fresh.mode = self.mode;
+        fresh.tunables.gains.clone_from(&self.tunables.gains);
+        fresh.tunables.limits.clone_from(&self.tunables.limits);
+        fresh.tunables.mode = self.tunables.mode;
         *self = fresh;
         Ok(())
     }
 
     /// Switch mode. Entering manual starts the manual values at the current u (bumpless).
     pub fn set_mode(&mut self, mode: Mode) {
-        if mode == Mode::Manual && self.mode != Mode::Manual {
-            self.manual.copy_from_slice(&self.u);
+        if mode == Mode::Manual && self.tunables.mode != Mode::Manual {
+            self.tunables.manual.copy_from_slice(&self.state.u);
         }
-        self.mode = mode;
+        self.tunables.mode = mode;
     }
 
     /// Set the manual value of input i (used in manual mode; limits and rate still apply).
@@ -590,18 +591,113 @@ impl Controller {
         if !v.is_finite() {
             return Err(ControllerError::NonFiniteInput("u_manual"));
         }
-        self.manual[i] = v;
+        self.tunables.manual[i] = v;
+        Ok(())
+    }
+
+    /// Whether `t` holds tunables this controller accepts: the shape of its own, and every
+    /// value one of its setters would take.
+    pub fn check_tunables(&self, t: &Tunables) -> Result<(), ControllerError> {
+        let m = self.design.m;
+        let shape = t.alpha.len() == m * m
+            && [
+                t.gains.len(),
+                t.limits.len(),
+                t.transition_time.len(),
+                t.tracking_time.len(),
+                t.manual.len(),
+            ]
+            .iter()
+            .all(|&n| n == m);
+        if !shape {
+            return Err(ControllerError::Parameter(String::from(
+                "tunables of a controller with another number of channels",
+            )));
+        }
+        if t.alpha.iter().chain(&t.manual).any(|v| !v.is_finite()) {
+            return Err(ControllerError::Parameter(String::from(
+                "alpha and the manual values must be finite",
+            )));
+        }
+        for j in 0..m {
+            t.gains[j].check(j)?;
+            t.limits[j].check(j)?;
+            check_time("transition time", j, t.transition_time[j])?;
+            check_time("tracking time", j, t.tracking_time[j])?;
+        }
+        Ok(())
+    }
+
+    /// Whether this controller can continue from state `s`: the shape of its own, and an
+    /// estimator state each of its estimators can continue from.
+    pub fn check_state(&self, s: &State) -> Result<(), ControllerError> {
+        let m = self.design.m;
+        let shape = [
+            s.integ.len(),
+            s.u.len(),
+            s.u_last.len(),
+            s.f.len(),
+            s.last_good_y.len(),
+            s.est.len(),
+            s.refs.len(),
+            s.transitions.len(),
+        ]
+        .iter()
+        .all(|&n| n == m);
+        let estimators = |designs: &[estimator::Design], states: &[estimator::State]| {
+            designs.len() == states.len() && designs.iter().zip(states).all(|(d, s)| d.is_valid(s))
+        };
+        if shape
+            && estimators(&self.design.y_est, &s.y_est)
+            && estimators(&self.design.u_est, &s.u_est)
+        {
+            Ok(())
+        } else {
+            Err(ControllerError::Parameter(String::from(
+                "state does not match this controller's configuration",
+            )))
+        }
+    }
+
+    /// Continue from state `s` (undo samples, or restore a saved controller); refused, and
+    /// nothing changed, if [`Controller::check_state`] refuses it. No allocation.
+    pub fn set_state(&mut self, s: &State) -> Result<(), ControllerError> {
+        self.check_state(s)?;
+        self.state.clone_from(s);
+        Ok(())
+    }
+
+    /// Take tunables `t` (checked first: on error nothing changes); α is applied at the next
+    /// sample.
+    pub fn set_tunables(&mut self, t: &Tunables) -> Result<(), ControllerError> {
+        self.check_tunables(t)?;
+        self.tunables.clone_from(t);
+        self.applied.pending = self.tunables.alpha != self.applied.alpha;
+        Ok(())
+    }
+
+    /// Exchange tunables and state with `t` and `s` (a saved controller, decoded into storage
+    /// that then receives this controller's; no allocation). Checked first: on error nothing
+    /// changes. α is factorised again; if it does not factorise it stays pending and the next
+    /// sample reports it.
+    pub fn swap_parts(&mut self, t: &mut Tunables, s: &mut State) -> Result<(), ControllerError> {
+        self.check_tunables(t)?;
+        self.check_state(s)?;
+        core::mem::swap(&mut self.tunables, t);
+        core::mem::swap(&mut self.state, s);
+        self.applied.pending = true;
+        let _ = self.apply_alpha();
         Ok(())
     }
 
     /// Largest α_true/α_jj each channel's F loop tolerates (NOTES §2), from the current windows.
     pub fn max_gain_ratios(&self) -> Vec<f64> {
-        self.cfg
-            .channel
+        let cfg = &self.design.cfg;
+        cfg.channel
             .iter()
             .map(|c| {
                 let spec = c.estimator.spec(c.order).expect("validated");
-                stability::channel_margin(self.cfg.f_form, &spec, self.ts).unwrap_or(f64::NAN)
+                stability::channel_margin(cfg.f_form, &spec, self.design.ts).unwrap_or(f64::NAN)
             })
             .collect()
     }
@@ -618,14 +714,10 @@ impl Controller {
         }
     }
 
-    /// Process one sample; returns whether it was normal or held. On error nothing changes.
-    pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
-        by_m!(self.step_m(s))
-    }
-
-    /// [`Controller::step`] for m = M (M > 0), or for m = self.m (M = 0).
-    fn step_m<const M: usize>(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
-        let m = if M == 0 { self.m } else { M };
+    /// Refuse a sample whose slices have the wrong length or whose reference, applied input or
+    /// time is not finite.
+    fn check_sample(&self, s: &Sample) -> Result<(), ControllerError> {
+        let m = self.design.m;
         Self::check_len("y", s.y, m)?;
         match s.reference {
             Reference::External { y, dy, ddy } => {
@@ -652,62 +744,69 @@ impl Controller {
         if !s.t.is_finite() {
             return Err(ControllerError::NonFiniteInput("time"));
         }
-        if self.alpha_dirty {
+        Ok(())
+    }
+
+    /// Process one sample; returns whether it was normal or held. On error nothing changes.
+    pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
+        self.check_sample(s)?;
+        if self.applied.pending {
             self.apply_alpha()?;
         }
+        let (d, t) = (&self.design, &self.tunables);
+        let m = d.m;
+        let st = &mut self.state;
         let bad = s.y.iter().any(|v| !v.is_finite());
         if bad {
-            if self.bad_count + 1 >= self.cfg.bad_sample_limit {
-                self.bad_count += 1;
+            if st.bad_count + 1 >= d.cfg.bad_sample_limit {
+                st.bad_count += 1;
                 return Err(ControllerError::TooManyBadSamples {
-                    count: self.bad_count,
+                    count: st.bad_count,
                 });
             }
-            self.bad_count += 1;
+            st.bad_count += 1;
         } else {
-            self.bad_count = 0;
-            crate::copy_m::<_, M>(&mut self.last_good_y, s.y, m);
+            st.bad_count = 0;
+            st.last_good_y.copy_from_slice(s.y);
         }
-        let dt = if self.last_t.is_finite() {
-            (s.t - self.last_t).max(0.0)
+        let dt = if st.last_t.is_finite() {
+            (s.t - st.last_t).max(0.0)
         } else {
-            self.ts
+            d.ts
         };
-        self.last_t = s.t;
+        st.last_t = s.t;
         // What the plant received over the last interval.
-        if let Some(ua) = s.u_applied {
-            crate::copy_m::<_, M>(&mut self.u_last, ua, m);
-        } else {
-            crate::copy_m::<_, M>(&mut self.u_last, &self.u, m);
-        }
+        st.u_last.copy_from_slice(s.u_applied.unwrap_or(&st.u));
         // Estimation: a bad sample is replaced by the last good one so the time base stays uniform.
-        let first_bad = self.samples == 0 && bad;
-        for ((est, e3), &good) in self
+        let first_bad = st.samples == 0 && bad;
+        for (((design, est), e3), &good) in d
             .y_est
-            .iter_mut()
-            .zip(&mut self.est)
-            .zip(&self.last_good_y)
+            .iter()
+            .zip(&mut st.y_est)
+            .zip(&mut st.est)
+            .zip(&st.last_good_y)
         {
-            let out = est
-                .push(if first_bad { 0.0 } else { good })
+            design
+                .push(est, if first_bad { 0.0 } else { good })
                 .map_err(|_| ControllerError::NonFiniteInput("y"))?;
-            let at = |n: usize| out.get(n).copied().unwrap_or(0.0);
+            let at = |n: usize| est.estimates().get(n).copied().unwrap_or(0.0);
             *e3 = [at(0), at(1), at(2)];
         }
-        for (k, est) in self.u_est.iter_mut().enumerate() {
-            let _ = est.push(self.u_last[k % m]);
+        for (k, (design, est)) in d.u_est.iter().zip(&mut st.u_est).enumerate() {
+            let _ = design.push(est, st.u_last[k % m]);
         }
         // Reference.
         match s.reference {
             Reference::External { y, dy, ddy } => {
-                for (j, r) in self.refs.iter_mut().enumerate() {
+                for (j, r) in st.refs.iter_mut().enumerate() {
                     *r = [y[j], dy[j], ddy[j]];
                 }
             }
             Reference::Setpoint(sp) => {
-                for ((r, g), &target) in self.refs.iter_mut().zip(&mut self.gen).zip(sp) {
-                    g.set_setpoint(target, s.t);
-                    let v = g.eval(s.t);
+                for (j, (r, g)) in st.refs.iter_mut().zip(&mut st.transitions).enumerate() {
+                    let duration = t.transition_time[j];
+                    g.set_setpoint(sp[j], s.t, duration);
+                    let v = g.eval(s.t, duration);
                     *r = [v[0], v[1], v[2]];
                 }
             }
@@ -715,20 +814,16 @@ impl Controller {
         // F_j = [y^(n)]_e - Σ_i α_ji u_i (held, or smoothed) - β_j. The loops below run over
         // slices cut to exactly m first, so that the compiler can drop the per-element checks.
         {
-            let (alpha, u_last) = (&self.alpha[..m * m], &self.u_last[..m]);
-            let (f, est, gains, order) = (
-                &mut self.f[..m],
-                &self.est[..m],
-                &self.gains[..m],
-                &self.order[..m],
-            );
-            let smoothed = !self.u_est.is_empty();
+            let (alpha, u_last) = (&self.applied.alpha[..m * m], &st.u_last[..m]);
+            let (f, est, gains, order) =
+                (&mut st.f[..m], &st.est[..m], &t.gains[..m], &d.order[..m]);
+            let smoothed = !st.u_est.is_empty();
             for j in 0..m {
                 let row = &alpha[j * m..j * m + m];
                 let mut au = 0.0;
                 for i in 0..m {
                     let ui = if smoothed {
-                        self.u_est[j * m + i].estimates()[0]
+                        st.u_est[j * m + i].estimates()[0]
                     } else {
                         u_last[i]
                     };
@@ -737,19 +832,20 @@ impl Controller {
                 f[j] = est[j][order[j]] - au - gains[j].beta;
             }
         }
-        self.samples += 1;
+        st.samples += 1;
         if bad {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
         }
-        let classical = self.mode == Mode::ClassicalPid;
+        let classical = t.mode == Mode::ClassicalPid;
+        let sc = &mut self.scratch;
         {
-            let raw = self.cfg.error_from == ErrorFrom::Raw;
+            let raw = d.cfg.error_from == ErrorFrom::Raw;
             let (e, de, refs, est, y) = (
-                &mut self.e[..m],
-                &mut self.de[..m],
-                &self.refs[..m],
-                &self.est[..m],
+                &mut sc.e[..m],
+                &mut sc.de[..m],
+                &st.refs[..m],
+                &st.est[..m],
                 &s.y[..m],
             );
             for j in 0..m {
@@ -759,43 +855,45 @@ impl Controller {
             }
             // The integrators advance into `integ_try` (swapped in below), so that conditional
             // integration can go back to the old value without keeping a copy.
-            let (next, now, gains) = (&mut self.integ_try[..m], &self.integ[..m], &self.gains[..m]);
+            let (next, now, gains) = (&mut sc.integ_try[..m], &st.integ[..m], &t.gains[..m]);
             for j in 0..m {
-                next[j] = now[j] + gains[j].ki * e[j] * self.ts;
+                next[j] = now[j] + gains[j].ki * e[j] * d.ts;
             }
         }
-        core::mem::swap(&mut self.integ, &mut self.integ_try);
-        let clamped = self.compute_u::<M>(classical, dt);
-        if self.mode != Mode::Manual {
-            match self.cfg.anti_windup {
+        core::mem::swap(&mut st.integ, &mut sc.integ_try);
+        let clamped = self.compute_u(classical, dt);
+        let (d, t, a) = (&self.design, &self.tunables, &self.applied);
+        let (st, sc) = (&mut self.state, &self.scratch);
+        if t.mode != Mode::Manual {
+            match d.cfg.anti_windup {
                 AntiWindup::None => {}
                 // Nothing clamped: no integrator pushes into a limit (u = u_unc everywhere).
                 AntiWindup::Conditional if !clamped => {}
                 AntiWindup::Conditional => {
                     let mut frozen = false;
                     for j in 0..m {
-                        let push = self.gains[j].ki * self.e[j];
+                        let push = t.gains[j].ki * sc.e[j];
                         for i in 0..m {
-                            let dir = self.alpha_inv[i * m + j] * push;
-                            let over = self.u_unc[i] > self.u[i] && dir > 0.0;
-                            let under = self.u_unc[i] < self.u[i] && dir < 0.0;
+                            let dir = a.inv[i * m + j] * push;
+                            let over = sc.u_unc[i] > st.u[i] && dir > 0.0;
+                            let under = sc.u_unc[i] < st.u[i] && dir < 0.0;
                             if over || under {
-                                self.integ[j] = self.integ_try[j];
+                                st.integ[j] = sc.integ_try[j];
                                 frozen = true;
                             }
                         }
                     }
                     if frozen {
-                        self.compute_u::<M>(classical, dt);
+                        self.compute_u(classical, dt);
                     }
                 }
                 AntiWindup::BackCalculation => {
                     for j in 0..m {
-                        if self.gains[j].ki != 0.0 {
+                        if t.gains[j].ki != 0.0 {
                             let excess: f64 = (0..m)
-                                .map(|i| self.alpha[j * m + i] * (self.u[i] - self.u_unc[i]))
+                                .map(|i| a.alpha[j * m + i] * (st.u[i] - sc.u_unc[i]))
                                 .sum();
-                            self.integ[j] += self.ts / self.tracking[j] * excess;
+                            st.integ[j] += d.ts / t.tracking_time[j] * excess;
                         }
                     }
                 }
@@ -803,9 +901,9 @@ impl Controller {
         } else {
             // Bumpless return: integrators (where K_I ≠ 0) track what the manual u implies.
             for j in 0..m {
-                if self.gains[j].ki != 0.0 {
-                    let au: f64 = (0..m).map(|i| self.alpha[j * m + i] * self.u[i]).sum();
-                    self.integ[j] += au - self.v[j];
+                if t.gains[j].ki != 0.0 {
+                    let au: f64 = (0..m).map(|i| a.alpha[j * m + i] * st.u[i]).sum();
+                    st.integ[j] += au - sc.v[j];
                 }
             }
         }
@@ -814,18 +912,19 @@ impl Controller {
 
     /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
     /// Returns whether a limit or the rate changed some u_i (u ≠ u_unc).
-    fn compute_u<const M: usize>(&mut self, classical: bool, dt: f64) -> bool {
-        let m = if M == 0 { self.m } else { M };
+    fn compute_u(&mut self, classical: bool, dt: f64) -> bool {
+        let (t, st, sc) = (&self.tunables, &mut self.state, &mut self.scratch);
+        let m = self.design.m;
         {
             let (v, gains, order, e, de, integ, refs, f) = (
-                &mut self.v[..m],
-                &self.gains[..m],
-                &self.order[..m],
-                &self.e[..m],
-                &self.de[..m],
-                &self.integ[..m],
-                &self.refs[..m],
-                &self.f[..m],
+                &mut sc.v[..m],
+                &t.gains[..m],
+                &self.design.order[..m],
+                &sc.e[..m],
+                &sc.de[..m],
+                &st.integ[..m],
+                &st.refs[..m],
+                &st.f[..m],
             );
             for j in 0..m {
                 let g = gains[j];
@@ -837,17 +936,17 @@ impl Controller {
                 };
             }
         }
-        if self.mode == Mode::Manual {
-            crate::copy_m::<_, M>(&mut self.u_unc, &self.manual, m);
+        if t.mode == Mode::Manual {
+            sc.u_unc.copy_from_slice(&t.manual);
         } else {
-            self.factored.solve_m::<M>(&self.v, &mut self.u_unc);
+            self.applied.factored.solve(&sc.v, &mut sc.u_unc);
         }
         let mut clamped = false;
         let (u, u_unc, limits, u_last) = (
-            &mut self.u[..m],
-            &self.u_unc[..m],
-            &self.limits[..m],
-            &self.u_last[..m],
+            &mut st.u[..m],
+            &sc.u_unc[..m],
+            &t.limits[..m],
+            &st.u_last[..m],
         );
         for i in 0..m {
             let l = limits[i];
@@ -868,328 +967,5 @@ impl Controller {
             u[i] = x;
         }
         clamped
-    }
-
-    /// Copy the dynamic state and tunables of a controller built from the same configuration,
-    /// without allocating (used by hosts that evaluate a sample tentatively and redo it).
-    pub fn copy_state_from(&mut self, o: &Controller) {
-        self.alpha.copy_from_slice(&o.alpha);
-        self.alpha_pending.copy_from_slice(&o.alpha_pending);
-        self.alpha_dirty = o.alpha_dirty;
-        self.factored.copy_from(&o.factored);
-        self.alpha_inv.copy_from_slice(&o.alpha_inv);
-        self.gains.copy_from_slice(&o.gains);
-        self.limits.copy_from_slice(&o.limits);
-        self.tracking.copy_from_slice(&o.tracking);
-        self.mode = o.mode;
-        for (a, b) in [
-            (&mut self.integ, &o.integ),
-            (&mut self.u, &o.u),
-            (&mut self.u_last, &o.u_last),
-            (&mut self.manual, &o.manual),
-            (&mut self.f, &o.f),
-            (&mut self.last_good_y, &o.last_good_y),
-        ] {
-            a.copy_from_slice(b);
-        }
-        self.est.copy_from_slice(&o.est);
-        self.refs.copy_from_slice(&o.refs);
-        self.gen.clone_from_slice(&o.gen);
-        self.bad_count = o.bad_count;
-        self.samples = o.samples;
-        self.last_t = o.last_t;
-        for (a, b) in self.y_est.iter_mut().zip(&o.y_est) {
-            a.copy_state_from(b);
-        }
-        for (a, b) in self.u_est.iter_mut().zip(&o.u_est) {
-            a.copy_state_from(b);
-        }
-    }
-
-    /// A checkpoint of this controller's dynamic state (allocates: create it once).
-    pub fn new_checkpoint(&self) -> Checkpoint {
-        Checkpoint {
-            words: vec![0.0; 6 * self.m],
-            est: self.est.clone(),
-            refs: self.refs.clone(),
-            gen: self.gen.iter().map(Generator::transition).collect(),
-            counters: (0, 0, 0.0),
-            y_est: self.y_est.iter().map(Estimator::new_checkpoint).collect(),
-            u_est: self.u_est.iter().map(Estimator::new_checkpoint).collect(),
-        }
-    }
-
-    /// Record what the next [`Controller::step`] changes, to undo it with
-    /// [`Controller::rollback`]. O(m·k), independent of the windows; no allocation. Tunables
-    /// (gains, α, limits, mode, manual values) are not part of it: a redone sample uses the
-    /// values set since.
-    pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
-        by_m!(self.save_checkpoint_m(cp))
-    }
-
-    /// [`Controller::save_checkpoint`] for m = M (M > 0), or for m = self.m (M = 0).
-    fn save_checkpoint_m<const M: usize>(&self, cp: &mut Checkpoint) {
-        let m = if M == 0 { self.m } else { M };
-        for (k, v) in [
-            &self.integ,
-            &self.u,
-            &self.u_last,
-            &self.f,
-            &self.last_good_y,
-            &self.e,
-        ]
-        .iter()
-        .enumerate()
-        {
-            crate::copy_m::<_, M>(&mut cp.words[k * m..(k + 1) * m], v, m);
-        }
-        crate::copy_m::<_, M>(&mut cp.est, &self.est, m);
-        crate::copy_m::<_, M>(&mut cp.refs, &self.refs, m);
-        for (c, g) in cp.gen[..m].iter_mut().zip(&self.gen[..m]) {
-            *c = g.transition();
-        }
-        cp.counters = (self.bad_count, self.samples, self.last_t);
-        for (c, e) in cp.y_est[..m].iter_mut().zip(&self.y_est[..m]) {
-            e.save_checkpoint(c);
-        }
-        for (c, e) in cp.u_est.iter_mut().zip(&self.u_est) {
-            e.save_checkpoint(c);
-        }
-    }
-
-    /// Undo the one [`Controller::step`] made since `cp` was saved (no allocation).
-    pub fn rollback(&mut self, cp: &Checkpoint) {
-        by_m!(self.rollback_m(cp))
-    }
-
-    /// [`Controller::rollback`] for m = M (M > 0), or for m = self.m (M = 0).
-    fn rollback_m<const M: usize>(&mut self, cp: &Checkpoint) {
-        let m = if M == 0 { self.m } else { M };
-        for (k, v) in [
-            &mut self.integ,
-            &mut self.u,
-            &mut self.u_last,
-            &mut self.f,
-            &mut self.last_good_y,
-            &mut self.e,
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            crate::copy_m::<_, M>(v, &cp.words[k * m..(k + 1) * m], m);
-        }
-        crate::copy_m::<_, M>(&mut self.est, &cp.est, m);
-        crate::copy_m::<_, M>(&mut self.refs, &cp.refs, m);
-        for (g, c) in self.gen[..m].iter_mut().zip(&cp.gen[..m]) {
-            g.set_transition(c);
-        }
-        (self.bad_count, self.samples, self.last_t) = cp.counters;
-        for (c, e) in cp.y_est[..m].iter().zip(self.y_est[..m].iter_mut()) {
-            e.rollback(c);
-        }
-        for (c, e) in cp.u_est.iter().zip(self.u_est.iter_mut()) {
-            e.rollback(c);
-        }
-    }
-
-    /// Serialise the dynamic state and the tunables as f64 words.
-    pub fn save_state(&self, out: &mut Vec<f64>) {
-        out.push(self.samples as f64);
-        out.push(self.bad_count as f64);
-        out.push(self.last_t);
-        out.push(match self.mode {
-            Mode::Automatic => 0.0,
-            Mode::Manual => 1.0,
-            Mode::ClassicalPid => 2.0,
-        });
-        for v in [
-            &self.integ,
-            &self.u,
-            &self.u_last,
-            &self.manual,
-            &self.f,
-            &self.last_good_y,
-            &self.alpha_pending,
-        ] {
-            out.extend_from_slice(v);
-        }
-        for j in 0..self.m {
-            out.extend_from_slice(&self.est[j]);
-            out.extend_from_slice(&self.refs[j]);
-            let g = self.gains[j];
-            out.extend_from_slice(&[g.kp, g.ki, g.kd, g.beta]);
-            self.gen[j].save(out);
-        }
-        for l in &self.limits {
-            out.extend_from_slice(&[l.u_min, l.u_max, l.rate_max]);
-        }
-        for e in self.y_est.iter().chain(&self.u_est) {
-            e.save_state(out);
-        }
-    }
-
-    /// Restore a state written by [`Controller::save_state`] of an identically configured
-    /// controller; on failure nothing changes. Nothing is cloned or allocated: a first pass over
-    /// the words only checks them, a second copies them in.
-    pub fn restore_state(&mut self, w: &[f64]) -> Result<(), ControllerError> {
-        if self.restore_pass(w, false).is_none() {
-            return Err(ControllerError::Parameter(String::from(
-                "state does not match this controller's configuration",
-            )));
-        }
-        let written = self.restore_pass(w, true);
-        debug_assert!(written.is_some(), "the checking pass accepted these words");
-        Ok(())
-    }
-
-    /// One pass over the layout of [`Controller::save_state`]: every check, and the writes only
-    /// when `write` (so that one function knows the layout, and a checking pass can go first).
-    fn restore_pass(&mut self, w: &[f64], write: bool) -> Option<()> {
-        let m = self.m;
-        let put = |dst: &mut [f64], src: &[f64]| {
-            if write {
-                dst.copy_from_slice(src);
-            }
-        };
-        let mut i = 0;
-        let mut take = |n: usize| -> Option<&[f64]> {
-            let s = w.get(i..i + n)?;
-            i += n;
-            Some(s)
-        };
-        let head = take(4)?;
-        let mode = [Mode::Automatic, Mode::Manual, Mode::ClassicalPid]
-            .into_iter()
-            .zip([0.0, 1.0, 2.0])
-            .find_map(|(mode, code)| (head[3] == code).then_some(mode))?;
-        if write {
-            self.samples = head[0] as u64;
-            self.bad_count = head[1] as u32;
-            self.last_t = head[2];
-            self.mode = mode;
-        }
-        for v in [
-            &mut self.integ,
-            &mut self.u,
-            &mut self.u_last,
-            &mut self.manual,
-            &mut self.f,
-            &mut self.last_good_y,
-        ] {
-            put(v, take(m)?);
-        }
-        put(&mut self.alpha_pending, take(m * m)?);
-        for j in 0..m {
-            put(&mut self.est[j], take(3)?);
-            put(&mut self.refs[j], take(3)?);
-            let g = take(4)?;
-            if g.iter().any(|v| !v.is_finite()) {
-                return None;
-            }
-            let gen = take(Generator::WORDS)?;
-            if !Generator::words_valid(gen) {
-                return None;
-            }
-            if write {
-                self.gains[j] = Gains {
-                    kp: g[0],
-                    ki: g[1],
-                    kd: g[2],
-                    beta: g[3],
-                };
-                self.gen[j].restore(gen);
-            }
-        }
-        for j in 0..self.limits.len() {
-            let v = take(3)?;
-            let l = Limits {
-                u_min: v[0],
-                u_max: v[1],
-                rate_max: v[2],
-            };
-            // The rules of set_limits: a crafted state must not bring in what no setter accepts.
-            if l.u_min.is_nan()
-                || l.u_max.is_nan()
-                || l.rate_max.is_nan()
-                || l.u_min >= l.u_max
-                || l.rate_max <= 0.0
-            {
-                return None;
-            }
-            if write {
-                self.limits[j] = l;
-            }
-        }
-        let mut rest = &w[i..];
-        for e in self.y_est.iter_mut().chain(self.u_est.iter_mut()) {
-            let used = if write {
-                e.restore_state(rest)?
-            } else {
-                e.check_state(rest)?
-            };
-            rest = &rest[used..];
-        }
-        if !rest.is_empty() {
-            return None;
-        }
-        if write {
-            // α: re-factorise what was saved (it was valid when saved, or pending); if it does
-            // not factorise, it stays pending and the next sample reports it.
-            self.alpha_dirty = true;
-            let _ = self.apply_alpha();
-        }
-        Some(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The body compiled for a fixed m gives, to the bit, what the one for any m gives (both
-    /// shipped examples, saturating limits and bad samples included).
-    #[test]
-    fn fixed_m_bodies_match_the_general_one() {
-        for name in ["linear2x2", "three_tanks"] {
-            let text = std::fs::read_to_string(alloc::format!(
-                "{}/../examples/{name}.toml",
-                env!("CARGO_MANIFEST_DIR")
-            ))
-            .unwrap();
-            let cfg = ControllerConfig::from_toml(&text).unwrap();
-            let (mut a, mut b) = (
-                Controller::new(&cfg).unwrap(),
-                Controller::new(&cfg).unwrap(),
-            );
-            let m = a.m();
-            assert_eq!(m, 2);
-            for k in 0..2000u32 {
-                let t = f64::from(k) * cfg.design_period();
-                let y: Vec<f64> = (0..m)
-                    .map(|j| match k % 211 {
-                        17 => f64::NAN,
-                        _ => 0.3 * libm::sin(0.01 * f64::from(k) + j as f64),
-                    })
-                    .collect();
-                let sp: Vec<f64> = (0..m)
-                    .map(|j| f64::from((k / 500) % 2) * (j + 1) as f64)
-                    .collect();
-                let s = Sample {
-                    t,
-                    y: &y,
-                    reference: Reference::Setpoint(&sp),
-                    u_applied: None,
-                };
-                let ra = a.step_m::<2>(&s);
-                let rb = b.step_m::<0>(&s);
-                assert_eq!(ra, rb);
-                let bits = |c: &Controller| -> Vec<u64> {
-                    let mut w = Vec::new();
-                    c.save_state(&mut w);
-                    w.iter().map(|v| v.to_bits()).collect()
-                };
-                assert_eq!(bits(&a), bits(&b), "{name} k={k}");
-            }
-        }
     }
 }

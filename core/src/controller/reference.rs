@@ -4,18 +4,16 @@
 //! and reaches (setpoint, 0, 0, 0) after the transition time, so y* is C³ even when the setpoint
 //! changes in the middle of a transition.
 
-/// A reference generator for one channel.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Generator {
+/// The state of a channel's reference generator: the transition under way (what a new
+/// setpoint changes). Its transition time is a tunable, passed in.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Transition {
     /// Polynomial coefficients in the normalised time x = (t - t0)/duration.
     coef: [f64; 8],
+    /// Start of the transition (s).
     t0: f64,
-    /// Transition time (s).
-    duration: f64,
     /// Setpoint being approached.
     target: f64,
-    /// 1/duration^k, k = 0..3 (kept so that `eval` needs no `pow`).
-    inv_d: [f64; 4],
 }
 
 /// FALLING[k][i] = i!/(i-k)!: coefficient of x^(i-k) in the k-th derivative of x^i.
@@ -39,64 +37,20 @@ const FALLING: [[f64; 8]; 4] = {
     t
 };
 
+/// 1/d^k, k = 0..3.
 fn inverse_powers(d: f64) -> [f64; 4] {
     [1.0, 1.0 / d, 1.0 / (d * d), 1.0 / (d * d * d)]
 }
 
-/// What a sample can change in a generator: the transition under way (coefficients, start,
-/// target). The transition time is a tunable and not part of it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Transition {
-    coef: [f64; 8],
-    t0: f64,
-    target: f64,
-}
-
 impl Transition {
-    /// Number of f64 words [`Transition::save`] writes.
-    pub const WORDS: usize = 10;
-
-    /// Append as f64 words.
-    pub fn save(&self, out: &mut alloc::vec::Vec<f64>) {
-        out.extend_from_slice(&self.coef);
-        out.extend_from_slice(&[self.t0, self.target]);
-    }
-
-    /// Restore from [`Transition::WORDS`] words written by [`Transition::save`].
-    pub fn restore(&mut self, w: &[f64]) {
-        self.coef.copy_from_slice(&w[..8]);
-        self.t0 = w[8];
-        self.target = w[9];
-    }
-}
-
-impl Generator {
-    /// The transition under way (what [`Generator::set_setpoint`] changes).
-    pub fn transition(&self) -> Transition {
-        Transition {
-            coef: self.coef,
-            t0: self.t0,
-            target: self.target,
-        }
-    }
-
-    /// Go back to a transition saved by [`Generator::transition`]; the transition time is kept.
-    pub fn set_transition(&mut self, t: &Transition) {
-        self.coef = t.coef;
-        self.t0 = t.t0;
-        self.target = t.target;
-    }
-
-    /// Start at rest at `value`; transitions will take `duration` seconds.
-    pub fn new(value: f64, duration: f64) -> Self {
+    /// At rest at `value`.
+    pub fn at_rest(value: f64) -> Self {
         let mut coef = [0.0; 8];
         coef[0] = value;
-        Generator {
+        Transition {
             coef,
             t0: 0.0,
-            duration,
             target: value,
-            inv_d: inverse_powers(duration),
         }
     }
 
@@ -105,24 +59,13 @@ impl Generator {
         self.target
     }
 
-    /// Transition time (s).
-    pub fn duration(&self) -> f64 {
-        self.duration
-    }
-
-    /// Change the transition time (s) for the next transitions.
-    pub fn set_duration(&mut self, duration: f64) {
-        self.duration = duration;
-        self.inv_d = inverse_powers(duration);
-    }
-
-    /// Move towards `setpoint` from time `t` on (no-op if it is already the target).
-    pub fn set_setpoint(&mut self, setpoint: f64, t: f64) {
+    /// Move towards `setpoint` from time `t` on, in `d` seconds (no-op if it is already the
+    /// target).
+    pub fn set_setpoint(&mut self, setpoint: f64, t: f64, d: f64) {
         if setpoint == self.target {
             return;
         }
-        let s = self.eval(t);
-        let d = self.duration;
+        let s = self.eval(t, d);
         // Start conditions in x: p, p' = v d, p'' = a d², p''' = j d³.
         let (p0, p1, p2, p3) = (s[0], s[1] * d, s[2] * d * d, s[3] * d * d * d);
         let mut c = [p0, p1, p2 / 2.0, p3 / 6.0, 0.0, 0.0, 0.0, 0.0];
@@ -142,9 +85,9 @@ impl Generator {
         self.target = setpoint;
     }
 
-    /// (y*, y*', y*'', y*''') at time t (s).
-    pub fn eval(&self, t: f64) -> [f64; 4] {
-        let d = self.duration;
+    /// (y*, y*', y*'', y*''') at time t (s) of a transition that takes `d` seconds.
+    pub fn eval(&self, t: f64, d: f64) -> [f64; 4] {
+        let inv_d = inverse_powers(d);
         let x = (t - self.t0) / d;
         if x >= 1.0 {
             return [self.target, 0.0, 0.0, 0.0];
@@ -157,33 +100,9 @@ impl Generator {
             for i in (k..8).rev() {
                 v = v * x + self.coef[i] * FALLING[k][i];
             }
-            *o = v * self.inv_d[k];
+            *o = v * inv_d[k];
         }
         out
-    }
-
-    /// Coefficients, origin, duration and target, for state saving.
-    pub fn save(&self, out: &mut alloc::vec::Vec<f64>) {
-        out.extend_from_slice(&self.coef);
-        out.extend_from_slice(&[self.t0, self.duration, self.target]);
-    }
-
-    /// Number of f64 words [`Generator::save`] writes.
-    pub const WORDS: usize = 11;
-
-    /// Whether [`Generator::WORDS`] words hold a generator [`Generator::restore`] may take: a
-    /// transition time that is finite and > 0 (the rule of the controller's setter).
-    pub fn words_valid(w: &[f64]) -> bool {
-        w.len() == Self::WORDS && w[9].is_finite() && w[9] > 0.0
-    }
-
-    /// Restore from [`Generator::WORDS`] words written by [`Generator::save`].
-    pub fn restore(&mut self, w: &[f64]) {
-        self.coef.copy_from_slice(&w[..8]);
-        self.t0 = w[8];
-        self.duration = w[9];
-        self.target = w[10];
-        self.inv_d = inverse_powers(w[9]);
     }
 }
 
@@ -193,17 +112,17 @@ mod tests {
 
     #[test]
     fn transition_is_smooth_and_reaches_the_setpoint() {
-        let mut g = Generator::new(0.0, 2.0);
-        g.set_setpoint(1.0, 1.0);
-        assert_eq!(g.eval(0.5), [0.0, 0.0, 0.0, 0.0]);
-        let s = g.eval(1.0);
+        let mut g = Transition::at_rest(0.0);
+        g.set_setpoint(1.0, 1.0, 2.0);
+        assert_eq!(g.eval(0.5, 2.0), [0.0, 0.0, 0.0, 0.0]);
+        let s = g.eval(1.0, 2.0);
         assert!(s.iter().all(|v| v.abs() < 1e-12));
-        let e = g.eval(3.0 - 1e-9);
+        let e = g.eval(3.0 - 1e-9, 2.0);
         assert!((e[0] - 1.0).abs() < 1e-9 && e[1].abs() < 1e-6);
         // Derivatives are the derivatives: finite differences agree.
         let h = 1e-6;
         for t in [1.3, 2.0, 2.7] {
-            let (a, b, c) = (g.eval(t - h), g.eval(t), g.eval(t + h));
+            let (a, b, c) = (g.eval(t - h, 2.0), g.eval(t, 2.0), g.eval(t + h, 2.0));
             for k in 0..3 {
                 let fd = (c[k] - a[k]) / (2.0 * h);
                 assert!(
@@ -213,12 +132,12 @@ mod tests {
             }
         }
         // A new setpoint mid-transition keeps y*, y*', y*'' continuous.
-        let before = g.eval(2.0);
-        g.set_setpoint(0.5, 2.0);
-        let after = g.eval(2.0);
+        let before = g.eval(2.0, 2.0);
+        g.set_setpoint(0.5, 2.0, 2.0);
+        let after = g.eval(2.0, 2.0);
         for k in 0..4 {
             assert!((before[k] - after[k]).abs() < 1e-9, "k={k}");
         }
-        assert!((g.eval(4.5)[0] - 0.5).abs() < 1e-12);
+        assert!((g.eval(4.5, 2.0)[0] - 0.5).abs() < 1e-12);
     }
 }

@@ -8,7 +8,9 @@ pub mod streaming;
 
 pub use discrete::{Correction, Rule, Taps};
 pub use kernel::{Kernel, KernelSpec, Theta, Window};
-pub use streaming::{Checkpoint, Estimator, EstimatorSpec, Evaluation, NonFiniteSample};
+pub use streaming::{
+    Design, Estimator, EstimatorSpec, Evaluation, InvalidState, NonFiniteSample, State,
+};
 
 use alloc::string::{String, ToString};
 use core::fmt;

@@ -60,88 +60,38 @@ impl EstimatorSpec {
     }
 }
 
-/// What one [`Estimator::push`] changes, so that it can be undone in O(1) (see
-/// [`Estimator::save_checkpoint`] and [`Estimator::rollback`]).
-#[derive(Clone, Debug)]
-pub struct Checkpoint {
-    /// Window length of the estimator this checkpoint belongs to.
-    len: usize,
-    pos: usize,
-    pushed: u64,
-    /// The ring slot the next push overwrites.
-    slot: f64,
-    out: Vec<f64>,
-    acc: Option<[Accumulator; 2]>,
-}
-
-impl Checkpoint {
-    /// Append the checkpoint as f64 words.
-    pub fn save(&self, w: &mut Vec<f64>) {
-        w.extend_from_slice(&[self.pos as f64, self.pushed as f64, self.slot]);
-        w.extend_from_slice(&self.out);
-        if let Some(acc) = &self.acc {
-            for a in acc {
-                w.extend_from_slice(&[a.age as f64, a.offset]);
-                w.extend_from_slice(&a.m);
-            }
-        }
-    }
-
-    /// Whether `w` starts with words [`Checkpoint::restore`] would take; the number of them.
-    pub fn check(&self, w: &[f64]) -> Option<usize> {
-        let n = 3 + self.out.len() + self.acc.map_or(0, |_| 2 * (2 + K_MAX));
-        let w = w.get(..n)?;
-        let (pos, pushed) = (w[0], w[1]);
-        let valid = pos >= 0.0
-            && pushed >= 0.0
-            && libm::trunc(pos) == pos
-            && libm::trunc(pushed) == pushed
-            && (pos as usize) < self.len;
-        valid.then_some(n)
-    }
-
-    /// Read words written by [`Checkpoint::save`] of a checkpoint of the same estimator;
-    /// returns the number of words read. On failure nothing changes.
-    pub fn restore(&mut self, w: &[f64]) -> Option<usize> {
-        let n = self.check(w)?;
-        let (pos, pushed) = (w[0], w[1]);
-        self.pos = pos as usize;
-        self.pushed = pushed as u64;
-        self.slot = w[2];
-        let o = self.out.len();
-        self.out.copy_from_slice(&w[3..3 + o]);
-        if let Some(acc) = self.acc.as_mut() {
-            let mut i = 3 + o;
-            for a in acc.iter_mut() {
-                a.age = w[i] as usize;
-                a.offset = w[i + 1];
-                a.m.copy_from_slice(&w[i + 2..i + 2 + K_MAX]);
-                i += 2 + K_MAX;
-            }
-        }
-        Some(n)
-    }
-}
-
 /// Returned by [`Estimator::push`] for a NaN or infinite sample; the estimator is unchanged.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct NonFiniteSample;
 
-/// A streaming algebraic estimator of y, y', ..., y^(max_order).
+/// The design of a streaming estimator: its taps and evaluation engine, fixed by its
+/// [`EstimatorSpec`] and Ts.
 #[derive(Clone, Debug)]
-pub struct Estimator {
+pub struct Design {
     taps: Vec<Taps>,
     len: usize,
-    /// Ring buffer stored twice, so that the window is always the contiguous slice buf[pos..pos+len].
-    buf: Vec<f64>,
-    pos: usize,
-    pushed: u64,
-    out: Vec<f64>,
     moments: Option<Moments>,
 }
 
-impl Estimator {
-    /// Build the estimator for sampling period `ts` (s); every setting is validated.
+crate::plain_data! {
+    /// The dynamic state of a streaming estimator: what a push changes.
+    pub struct State {
+        /// The window as a ring buffer stored twice, so that it is always the contiguous slice
+        /// `buf[pos..pos + len]`, newest sample first.
+        buf: Vec<f64>,
+        /// Where the newest sample is.
+        pos: usize,
+        /// Samples pushed since the reset (saturating).
+        pushed: u64,
+        /// The latest estimates, index = derivative order.
+        out: Vec<f64>,
+        /// The two accumulators of the sliding-moment engine (None with the direct FIR).
+        acc: Option<[Accumulator; 2]>,
+    }
+}
+
+impl Design {
+    /// The design for sampling period `ts` (s); every setting is validated.
     pub fn new(spec: &EstimatorSpec, ts: f64) -> Result<Self, EstimatorError> {
         let kernel = Kernel::new(spec.kernel, spec.max_order, ts)?;
         let taps: Vec<Taps> = (0..=spec.max_order)
@@ -164,15 +114,32 @@ impl Estimator {
                 ),
             })?),
         };
-        Ok(Estimator {
-            out: vec![0.0; taps.len()],
-            buf: vec![0.0; 2 * len],
+        Ok(Design { taps, len, moments })
+    }
+
+    /// The state before the first push (allocates: make it once).
+    pub fn initial_state(&self) -> State {
+        State {
+            buf: vec![0.0; 2 * self.len],
             pos: 0,
             pushed: 0,
-            len,
-            taps,
-            moments,
-        })
+            out: vec![0.0; self.taps.len()],
+            acc: self.moments.as_ref().map(|_| [Accumulator::EMPTY; 2]),
+        }
+    }
+
+    /// Whether `s` is a state this design can continue from (the shape it gives its states,
+    /// a ring position inside the window, both copies of the ring equal, accumulator ages that
+    /// its pushes reach).
+    pub fn is_valid(&self, s: &State) -> bool {
+        let len = self.len;
+        let (a, b) = s.buf.split_at(len.min(s.buf.len()));
+        s.buf.len() == 2 * len
+            && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+            && s.pos < len
+            && s.out.len() == self.taps.len()
+            && s.acc.is_some() == self.moments.is_some()
+            && s.acc.iter().flatten().all(|a| a.age <= 2 * len)
     }
 
     /// Taps of derivative order n (0 = denoised signal).
@@ -199,228 +166,156 @@ impl Estimator {
     pub fn uses_sliding_moments(&self) -> bool {
         self.moments.is_some()
     }
-    /// True once the window holds only real samples (no start-up padding).
-    pub fn is_warm(&self) -> bool {
-        self.pushed >= self.len as u64
+
+    /// Push one sample into `s`. A NaN or infinite sample is refused and changes nothing.
+    pub fn push(&self, s: &mut State, y: f64) -> Result<(), NonFiniteSample> {
+        if !y.is_finite() {
+            return Err(NonFiniteSample);
+        }
+        let len = self.len;
+        if s.pushed == 0 {
+            s.buf.iter_mut().for_each(|v| *v = y);
+            s.pos = 0;
+            if let (Some(m), Some(acc)) = (&self.moments, s.acc.as_mut()) {
+                m.start(acc, &s.buf[..len]);
+            }
+        } else {
+            let new_pos = if s.pos == 0 { len - 1 } else { s.pos - 1 };
+            // The slot the new sample takes holds the oldest one, which leaves the window.
+            let oldest = s.buf[new_pos];
+            if let (Some(m), Some(acc)) = (&self.moments, s.acc.as_mut()) {
+                m.push(acc, y, oldest);
+            }
+            s.buf[new_pos] = y;
+            s.buf[new_pos + len] = y;
+            s.pos = new_pos;
+        }
+        s.pushed = s.pushed.saturating_add(1);
+        let window = &s.buf[s.pos..s.pos + len];
+        match (&self.moments, &s.acc) {
+            (Some(m), Some(acc)) => m.evaluate(acc, window, &mut s.out),
+            _ => {
+                for (o, t) in s.out.iter_mut().zip(&self.taps) {
+                    *o = t.apply(window);
+                }
+            }
+        }
+        Ok(())
     }
+}
+
+impl State {
     /// The latest estimates, index = derivative order. All zero before the first push.
     pub fn estimates(&self) -> &[f64] {
         &self.out
     }
     /// The current window, newest sample first.
     pub fn window(&self) -> &[f64] {
-        &self.buf[self.pos..self.pos + self.len]
+        &self.buf[self.pos..self.pos + self.buf.len() / 2]
     }
 
-    /// Forget every sample (back to the state after construction).
+    /// Forget every sample (back to the state before the first push); no allocation.
     pub fn reset(&mut self) {
         self.pushed = 0;
         self.pos = 0;
         self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.out.iter_mut().for_each(|v| *v = 0.0);
-    }
-
-    /// A checkpoint for this estimator (allocates: create it once, then reuse it).
-    pub fn new_checkpoint(&self) -> Checkpoint {
-        let mut cp = Checkpoint {
-            len: self.len,
-            pos: 0,
-            pushed: 0,
-            slot: 0.0,
-            out: vec![0.0; self.out.len()],
-            acc: None,
-        };
-        self.save_checkpoint(&mut cp);
-        cp
-    }
-
-    /// Record what the next [`Estimator::push`] will change (no allocation).
-    pub fn save_checkpoint(&self, cp: &mut Checkpoint) {
-        cp.pos = self.pos;
-        cp.pushed = self.pushed;
-        let next = if self.pos == 0 {
-            self.len - 1
-        } else {
-            self.pos - 1
-        };
-        cp.slot = self.buf[next];
-        crate::copy_words(&mut cp.out, &self.out);
-        // Accumulator by accumulator: each is small enough to be copied inline.
-        match (&mut cp.acc, &self.moments) {
-            (Some(dst), Some(m)) => {
-                dst[0] = m.acc[0];
-                dst[1] = m.acc[1];
-            }
-            (dst, m) => *dst = m.as_ref().map(|m| m.acc),
+        if let Some(acc) = self.acc.as_mut() {
+            *acc = [Accumulator::EMPTY; 2];
         }
     }
+}
 
-    /// Undo the one push made since `cp` was saved (no allocation). O(1) in the window.
-    pub fn rollback(&mut self, cp: &Checkpoint) {
-        if cp.pushed == 0 {
-            // The push pre-filled the whole window: back to empty.
-            self.reset();
-            return;
+/// A streaming algebraic estimator of y, y', ..., y^(max_order): its [`Design`] and its
+/// [`State`]. The design's methods (`len`, `taps`, `delay`, ...) are reached through `Deref`.
+#[derive(Clone, Debug)]
+pub struct Estimator {
+    design: Design,
+    state: State,
+}
+
+impl core::ops::Deref for Estimator {
+    type Target = Design;
+    fn deref(&self) -> &Design {
+        &self.design
+    }
+}
+
+impl Estimator {
+    /// Build the estimator for sampling period `ts` (s); every setting is validated.
+    pub fn new(spec: &EstimatorSpec, ts: f64) -> Result<Self, EstimatorError> {
+        let design = Design::new(spec, ts)?;
+        let state = design.initial_state();
+        Ok(Estimator { design, state })
+    }
+
+    /// True once the window holds only real samples (no start-up padding).
+    pub fn is_warm(&self) -> bool {
+        self.state.pushed >= self.design.len as u64
+    }
+    /// The latest estimates, index = derivative order. All zero before the first push.
+    pub fn estimates(&self) -> &[f64] {
+        self.state.estimates()
+    }
+    /// The current window, newest sample first.
+    pub fn window(&self) -> &[f64] {
+        self.state.window()
+    }
+    /// The design (taps and engine).
+    pub fn design(&self) -> &Design {
+        &self.design
+    }
+    /// The dynamic state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+    /// Continue from `s` (a state of an identically designed estimator); refused, and nothing
+    /// changed, if this design cannot continue from it.
+    pub fn set_state(&mut self, s: &State) -> Result<(), InvalidState> {
+        if !self.design.is_valid(s) {
+            return Err(InvalidState);
         }
-        let len = self.len;
-        let next = if cp.pos == 0 { len - 1 } else { cp.pos - 1 };
-        self.buf[next] = cp.slot;
-        self.buf[next + len] = cp.slot;
-        self.pos = cp.pos;
-        self.pushed = cp.pushed;
-        crate::copy_words(&mut self.out, &cp.out);
-        if let (Some(m), Some(acc)) = (self.moments.as_mut(), &cp.acc) {
-            m.acc[0] = acc[0];
-            m.acc[1] = acc[1];
-        }
+        self.state.clone_from(s);
+        Ok(())
+    }
+
+    /// Forget every sample (back to the state after construction).
+    pub fn reset(&mut self) {
+        self.state.reset();
     }
 
     /// Push one sample and return the estimates (index = derivative order). A NaN or infinite
     /// sample is refused and changes nothing.
     pub fn push(&mut self, y: f64) -> Result<&[f64], NonFiniteSample> {
-        if !y.is_finite() {
-            return Err(NonFiniteSample);
-        }
-        let len = self.len;
-        if self.pushed == 0 {
-            self.buf.iter_mut().for_each(|v| *v = y);
-            self.pos = 0;
-            if let Some(m) = self.moments.as_mut() {
-                m.start(&self.buf[..len]);
-            }
-        } else {
-            let new_pos = if self.pos == 0 { len - 1 } else { self.pos - 1 };
-            // The slot the new sample takes holds the oldest one, which leaves the window.
-            let oldest = self.buf[new_pos];
-            if let Some(m) = self.moments.as_mut() {
-                m.push(y, oldest);
-            }
-            self.buf[new_pos] = y;
-            self.buf[new_pos + len] = y;
-            self.pos = new_pos;
-        }
-        self.pushed = self.pushed.saturating_add(1);
-        let window = &self.buf[self.pos..self.pos + len];
-        match &self.moments {
-            None => {
-                for (o, t) in self.out.iter_mut().zip(&self.taps) {
-                    *o = t.apply(window);
-                }
-            }
-            Some(m) => m.evaluate(window, &mut self.out),
-        }
-        Ok(&self.out)
-    }
-
-    /// Copy the dynamic state of an identically configured estimator, without allocating.
-    pub fn copy_state_from(&mut self, other: &Estimator) {
-        self.buf.copy_from_slice(&other.buf);
-        self.pos = other.pos;
-        self.pushed = other.pushed;
-        self.out.copy_from_slice(&other.out);
-        if let (Some(a), Some(b)) = (self.moments.as_mut(), other.moments.as_ref()) {
-            for (x, y) in a.acc.iter_mut().zip(&b.acc) {
-                x.m = y.m;
-                x.age = y.age;
-                x.offset = y.offset;
-            }
-        }
-    }
-
-    /// Serialise the dynamic state (window, counters, moment accumulators) as f64 words.
-    pub fn save_state(&self, out: &mut Vec<f64>) {
-        out.push(self.pushed as f64);
-        out.push(self.pos as f64);
-        out.extend_from_slice(&self.buf[..self.len]);
-        out.extend_from_slice(&self.out);
-        if let Some(m) = &self.moments {
-            for a in &m.acc {
-                out.push(a.age as f64);
-                out.push(a.offset);
-                out.extend_from_slice(&a.m[..m.k]);
-            }
-        }
-    }
-
-    /// Number of f64 words [`Estimator::save_state`] writes.
-    pub fn state_len(&self) -> usize {
-        2 + self.len + self.out.len() + self.moments.as_ref().map_or(0, |m| 2 * (2 + m.k))
-    }
-
-    /// Whether `words` starts with a state [`Estimator::restore_state`] would take; the number
-    /// of words it would read.
-    pub fn check_state(&self, words: &[f64]) -> Option<usize> {
-        let need = self.state_len();
-        let (&pushed, &pos) = (words.first()?, words.get(1)?);
-        let valid = words.len() >= need
-            && pushed >= 0.0
-            && pos >= 0.0
-            && (pos as usize) < self.len
-            && libm::trunc(pushed) == pushed
-            && libm::trunc(pos) == pos;
-        valid.then_some(need)
-    }
-
-    /// Restore a state written by [`Estimator::save_state`] of an identically configured
-    /// estimator. Returns the number of words read, or None if `words` is too short or invalid.
-    /// On failure nothing changes.
-    pub fn restore_state(&mut self, words: &[f64]) -> Option<usize> {
-        self.check_state(words)?;
-        let (pushed, pos) = (words[0], words[1]);
-        let len = self.len;
-        let mut i = 2;
-        self.buf[..len].copy_from_slice(&words[i..i + len]);
-        let (a, b) = self.buf.split_at_mut(len);
-        b.copy_from_slice(a);
-        i += len;
-        let n_out = self.out.len();
-        self.out.copy_from_slice(&words[i..i + n_out]);
-        i += n_out;
-        if let Some(m) = self.moments.as_mut() {
-            for acc in m.acc.iter_mut() {
-                acc.age = words[i] as usize;
-                acc.offset = words[i + 1];
-                i += 2;
-                acc.m[..m.k].copy_from_slice(&words[i..i + m.k]);
-                i += m.k;
-            }
-        }
-        self.pushed = pushed as u64;
-        self.pos = pos as usize;
-        Some(i)
+        self.design.push(&mut self.state, y)?;
+        Ok(&self.state.out)
     }
 }
+
+/// Returned by [`Estimator::set_state`] for a state its design cannot continue from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InvalidState;
 
 /// One moment accumulator: M_k = Σ_j x_j^k (y_j - offset) over the samples since its restart.
 /// The offset (the first sample after a restart) keeps a large constant level out of the
 /// moments, where it would cost digits; it is added back through the taps' sums.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Accumulator {
     m: [f64; K_MAX],
     age: usize,
     offset: f64,
 }
 
-/// Most moments the engine keeps (polynomial degree 8).
-const K_MAX: usize = 9;
-
-/// `self.f::<K>(args)` with K = the number of moments (one body per K, so that the moment loops
-/// unroll).
-macro_rules! by_k {
-    ($self:ident . $f:ident ($($a:expr),*)) => {
-        match $self.k {
-            1 => $self.$f::<1>($($a),*),
-            2 => $self.$f::<2>($($a),*),
-            3 => $self.$f::<3>($($a),*),
-            4 => $self.$f::<4>($($a),*),
-            5 => $self.$f::<5>($($a),*),
-            6 => $self.$f::<6>($($a),*),
-            7 => $self.$f::<7>($($a),*),
-            8 => $self.$f::<8>($($a),*),
-            _ => $self.$f::<K_MAX>($($a),*),
-        }
+impl Accumulator {
+    const EMPTY: Accumulator = Accumulator {
+        m: [0.0; K_MAX],
+        age: 0,
+        offset: 0.0,
     };
 }
+
+/// Most moments the engine keeps (polynomial degree 8).
+const K_MAX: usize = 9;
 
 /// Sliding power moments in the centred, scaled age x_j = (j - c)/h ∈ [-1, 1].
 #[derive(Clone, Debug)]
@@ -435,7 +330,6 @@ struct Moments {
     /// x_0^k (newest) and x_{L-1}^k (oldest).
     x_new: [f64; K_MAX],
     x_old: [f64; K_MAX],
-    acc: [Accumulator; 2],
 }
 
 /// The taps of one derivative order in the moment representation.
@@ -507,11 +401,6 @@ impl Moments {
             }
             v
         };
-        let acc = Accumulator {
-            m: [0.0; K_MAX],
-            age: 0,
-            offset: 0.0,
-        };
         Ok(Moments {
             k,
             len,
@@ -519,7 +408,6 @@ impl Moments {
             shift,
             x_new: powers(Self::x(len, 0)),
             x_old: powers(Self::x(len, len - 1)),
-            acc: [acc, acc],
         })
     }
 
@@ -530,9 +418,9 @@ impl Moments {
 
     /// Start on a full window (the pre-filled buffer): accumulator 0 computed exactly,
     /// accumulator 1 empty, so that their ages differ by one window.
-    fn start(&mut self, window: &[f64]) {
+    fn start(&self, acc: &mut [Accumulator; 2], window: &[f64]) {
         let len = self.len;
-        let a0 = &mut self.acc[0];
+        let a0 = &mut acc[0];
         a0.offset = window[0];
         for (p, m) in a0.m.iter_mut().enumerate().take(self.k) {
             *m = window
@@ -542,21 +430,14 @@ impl Moments {
                 .sum();
         }
         a0.age = len;
-        self.acc[1].m = [0.0; K_MAX];
-        self.acc[1].age = 0;
+        acc[1].m = [0.0; K_MAX];
+        acc[1].age = 0;
     }
 
-    /// Slide by one sample. The number of moments is made a compile-time constant (one
-    /// monomorphised body per k) so that the triangular shift unrolls into straight-line
-    /// multiply-adds; the arithmetic, and its order, is the same for every k.
-    fn push(&mut self, y_new: f64, y_oldest: f64) {
-        by_k!(self.push_k(y_new, y_oldest))
-    }
-
-    #[inline(always)]
-    fn push_k<const K: usize>(&mut self, y_new: f64, y_oldest: f64) {
-        let len = self.len;
-        for a in self.acc.iter_mut() {
+    /// Slide `acc` by one sample.
+    fn push(&self, acc: &mut [Accumulator; 2], y_new: f64, y_oldest: f64) {
+        let (len, k) = (self.len, self.k);
+        for a in acc.iter_mut() {
             if a.age >= 2 * len {
                 a.m = [0.0; K_MAX];
                 a.age = 0;
@@ -565,27 +446,27 @@ impl Moments {
                 a.offset = y_new;
             }
         }
-        let [a0, a1] = &mut self.acc;
+        let [a0, a1] = acc;
         let (new0, old0) = (y_new - a0.offset, y_oldest - a0.offset);
         let (new1, old1) = (y_new - a1.offset, y_oldest - a1.offset);
         let (full0, full1) = (a0.age >= len, a1.age >= len);
-        let (m0, m1) = (&mut a0.m[..K], &mut a1.m[..K]);
+        let (m0, m1) = (&mut a0.m[..k], &mut a1.m[..k]);
         // The oldest sample leaves first (once the window is full), then every age grows by
         // one (binomial shift, from the highest power down so that it can be done in place:
         // moment p only reads the lower ones), then the new sample enters at age 0. Both
         // accumulators in one pass: the shift coefficients are loaded once, and the two
         // independent chains overlap; each accumulator's arithmetic is unchanged.
         if full0 {
-            for r in 0..K {
+            for r in 0..k {
                 m0[r] -= self.x_old[r] * old0;
             }
         }
         if full1 {
-            for r in 0..K {
+            for r in 0..k {
                 m1[r] -= self.x_old[r] * old1;
             }
         }
-        for p in (0..K).rev() {
+        for p in (0..k).rev() {
             let row = &self.shift[p];
             let mut s0 = self.x_new[p] * new0;
             let mut s1 = self.x_new[p] * new1;
@@ -600,22 +481,19 @@ impl Moments {
         a1.age += 1;
     }
 
-    fn evaluate(&self, window: &[f64], out: &mut [f64]) {
-        by_k!(self.evaluate_k(window, out))
-    }
-
-    #[inline(always)]
-    fn evaluate_k<const K: usize>(&self, window: &[f64], out: &mut [f64]) {
-        let a = if self.acc[0].age >= self.len {
-            &self.acc[0]
+    /// The estimates of every order from the accumulator that has seen a whole window.
+    fn evaluate(&self, acc: &[Accumulator; 2], window: &[f64], out: &mut [f64]) {
+        let k = self.k;
+        let a = if acc[0].age >= self.len {
+            &acc[0]
         } else {
-            &self.acc[1]
+            &acc[1]
         };
         let (newest, oldest) = (window[0], window[self.len - 1]);
         for (o, row) in out.iter_mut().zip(&self.orders) {
-            let poly = row.coef[..K]
+            let poly = row.coef[..k]
                 .iter()
-                .zip(&a.m[..K])
+                .zip(&a.m[..k])
                 .map(|(c, m)| c * m)
                 .sum::<f64>()
                 + a.offset * row.sum;

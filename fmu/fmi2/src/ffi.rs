@@ -26,7 +26,7 @@ use crate::model::Model;
 use crate::state::Call;
 
 /// The logger callback type with the `Option` removed.
-pub(crate) type LoggerFn = unsafe extern "C" fn(
+pub type LoggerFn = unsafe extern "C" fn(
     sys::fmi2ComponentEnvironment,
     sys::fmi2String,
     sys::fmi2Status,

@@ -99,8 +99,10 @@ impl fmt::Debug for Logger {
 pub struct UnknownCategory(pub String);
 
 impl Logger {
-    /// Builds a logger from the host callback (already checked non-null).
-    pub(crate) fn new(
+    /// Builds a logger from the host callback (already checked non-null; a model crate's
+    /// tests may pass e.g. fmi-sys's `callback_logger_handler` to drive a model through
+    /// [`crate::Instance`]).
+    pub fn new(
         callback: crate::ffi::LoggerFn,
         env: sys::fmi2ComponentEnvironment,
         instance_name: &str,

@@ -43,11 +43,10 @@ fn crafted_limits(fx: &Fixture, inst: &Inst<'_>) {
         call!(f.serialized_fmu_state_size)(inst.c, st, &mut size);
         let mut blob = vec![0u8; size];
         call!(f.serialize_fmu_state)(inst.c, st, blob.as_mut_ptr() as *mut _, size);
-        // Swap every (lo, hi) pair of words: u_min > u_max in both controller copies.
+        // Swap every (lo, hi) pair of adjacent f64s, at any byte offset of the payload (its
+        // encoding packs integers, so fields are not word-aligned): u_min > u_max.
         let mut swapped = 0;
-        let words = (blob.len() - 72) / 8;
-        for w in 0..words.saturating_sub(1) {
-            let at = 64 + 8 * w;
+        for at in 64..=(blob.len() - 8).saturating_sub(16) {
             let a = f64::from_le_bytes(blob[at..at + 8].try_into().unwrap());
             let b = f64::from_le_bytes(blob[at + 8..at + 16].try_into().unwrap());
             if a == lo && b == hi {

@@ -1,8 +1,9 @@
-//! The controller FMU's variable table, derived from a controller configuration: the one source
-//! of truth for names, value references, causality, variability, start values and units. The
-//! FMU dispatches value references through [`ControllerModel::bindings`].
+//! The controller FMU's variables, derived from a controller configuration: the one source of
+//! truth for names, value references, causality, variability, start values and units (what a
+//! Reference FMU keeps in its `config.h`). The FMU dispatches value references through
+//! [`ControllerModel::bindings`].
 
-use crate::{
+use fmi2_slave::model_description::{
     Causality, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit, Variability,
     Variable, VariableTable,
 };
@@ -85,23 +86,17 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[(
     "Controller events: bad samples, margin warnings, mode changes",
 )];
 
+/// The codes of the Integer variable `mode`: code = index.
+const MODES: [Mode; 3] = [Mode::Automatic, Mode::Manual, Mode::ClassicalPid];
+
 /// Integer code of a mode in the `mode` variable.
 pub fn mode_code(m: Mode) -> i32 {
-    match m {
-        Mode::Automatic => 0,
-        Mode::Manual => 1,
-        Mode::ClassicalPid => 2,
-    }
+    MODES.iter().position(|&x| x == m).unwrap_or(0) as i32
 }
 
 /// Mode of an integer code.
 pub fn mode_from_code(c: i32) -> Option<Mode> {
-    match c {
-        0 => Some(Mode::Automatic),
-        1 => Some(Mode::Manual),
-        2 => Some(Mode::ClassicalPid),
-        _ => None,
-    }
+    usize::try_from(c).ok().and_then(|i| MODES.get(i).copied())
 }
 
 /// A limit (`u_min`, `u_max`, `rate_max`) as FMI sees it: "no limit", ±inf in the

@@ -1,0 +1,134 @@
+//! Describing the controller FMU: its model description (from the variable table of
+//! [`crate::variables`]), GUID, settings report and documentation page.
+
+use fmi2_slave::model_description::{
+    guid_for, write_documentation_html, write_model_description, DocSection,
+};
+use modelfree_core::controller::config::channel_label;
+use modelfree_core::controller::{stability, ControllerConfig};
+
+use crate::variables::{controller_model, ControllerModel};
+use crate::ControllerFmu;
+
+/// Everything derived from one configuration that the FMU and the packager share.
+pub struct Description {
+    /// Variable table and model info.
+    pub model: ControllerModel,
+    /// GUID derived from the model description (hence from the configuration and the build).
+    pub guid: String,
+}
+
+/// The model description data of a configuration (one source of truth for XML and dispatch).
+pub fn describe(cfg: &ControllerConfig) -> Description {
+    let mut model = controller_model(cfg);
+    model.info.log_categories = fmi2_slave::log_categories::<ControllerFmu>()
+        .into_iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    let guid = guid_for(&model.info, &model.table);
+    Description { model, guid }
+}
+
+/// modelDescription.xml for a configuration.
+pub fn model_description_xml(cfg: &ControllerConfig) -> String {
+    let d = describe(cfg);
+    write_model_description(&d.model.info, &d.model.table, &d.guid)
+}
+
+/// `x` rounded to `digits` significant digits, printed without trailing zeros (0.045, 24.4949,
+/// 1543, 0): reports show what is meaningful, not a fixed number of decimals.
+fn sig(x: f64, digits: usize) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let rounded: f64 = format!("{:.*e}", digits.saturating_sub(1), x)
+        .parse()
+        .unwrap_or(x);
+    if (1e-4..1e7).contains(&rounded.abs()) {
+        format!("{rounded}")
+    } else {
+        format!("{rounded:e}")
+    }
+}
+
+/// The settings report shared by `modelfree check` and documentation/index.html.
+pub fn settings_report(cfg: &ControllerConfig) -> String {
+    use std::fmt::Write;
+    let mut o = String::new();
+    let ts = cfg.design_period();
+    let _ = writeln!(o, "controller {}: m = {}, Ts = {ts} s (sample_period = {}), F form = {:?}, error from {:?}, reference {:?}, anti-windup {:?}", cfg.name, cfg.m(), cfg.sample_period, cfg.f_form, cfg.error_from, cfg.reference, cfg.anti_windup);
+    let margins = stability::report(cfg);
+    for (j, c) in cfg.channel.iter().enumerate() {
+        let spec = c.estimator.spec(c.order).expect("validated configuration");
+        let est =
+            modelfree_core::estimator::Estimator::new(&spec, ts).expect("validated configuration");
+        let taps = est.taps(c.order);
+        let mg = &margins[j];
+        let theta = modelfree_core::estimator::Kernel::new(spec.kernel, spec.max_order, ts)
+            .map(|k| k.theta())
+            .unwrap_or(f64::NAN);
+        let _ = writeln!(
+            o,
+            "{}: n = {}, Kp = {}, Ki = {}, Kd = {}; estimator kappa = {}, mu = {}, N = {}, theta = {}, window = {} s ({} taps, {:?}, {:?}{}): delay {} s, cutoff {} rad/s, noise gain {}, exact to degree {}",
+            channel_label(cfg, j),
+            c.order,
+            c.kp,
+            c.ki,
+            c.kd,
+            spec.kernel.kappa,
+            spec.kernel.mu,
+            spec.kernel.n_trunc,
+            sig(theta, 6),
+            c.estimator.window,
+            est.len(),
+            spec.rule,
+            spec.correction,
+            if est.uses_sliding_moments() { ", sliding moments" } else { "" },
+            sig(taps.delay(), 6),
+            sig(taps.cutoff(), 6),
+            sig(taps.noise_gain(), 5),
+            taps.degree_of_exactness()
+        );
+        let _ = writeln!(
+            o,
+            "  stability: F loop stable for alpha_true/alpha < r_max = {} (true gain below {}){}",
+            sig(mg.r_max, 4),
+            sig(mg.max_plant_gain, 4),
+            match (mg.expected_ratio, mg.margin) {
+                (Some(r), Some(m)) =>
+                    format!("; expected ratio {}, margin x{}", sig(r, 4), sig(m, 3)),
+                _ => String::new(),
+            }
+        );
+        if let Some(w) = &mg.warning {
+            let _ = writeln!(o, "  WARNING: {w}");
+        }
+    }
+    o
+}
+
+/// documentation/index.html for a configuration.
+pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
+    let d = describe(cfg);
+    write_documentation_html(
+        &d.model.info,
+        &d.model.table,
+        &[
+            DocSection::text(
+                "What this FMU does",
+                "Model-free control (Fliess & Join): an intelligent PID on the ultra-local model y^(n) = F + alpha u + beta, \
+                 F re-estimated at every sample from algebraic estimates of the derivatives of the measured outputs.\n\n\
+                 Timing: u has direct feedthrough. At a sampling instant, reading an output takes the sample from the inputs set so far; \
+                 setting inputs again at the same instant redoes the sample (never pushes it twice). fmi2DoStep takes the sample at its \
+                 start if no output was read. With sample_period > 0 the instants strictly inside a step are sampled with the inputs \
+                 held and u holds between instants; with sample_period = 0 every communication point is a sampling instant and the \
+                 estimators are designed for the nominal step.\n\n\
+                 Measurements y that are NaN or infinite are not pushed into the estimators: u is held, bad_samples counts them, and \
+                 fmi2DoStep returns fmi2Error after bad_sample_limit consecutive ones. mode: 0 automatic, 1 manual (u = u_manual, \
+                 bumpless both ways), 2 classical PID (F = 0, no feedforward).",
+            ),
+            DocSection::preformatted("Settings", &settings_report(cfg)),
+            DocSection::preformatted("Configuration (resources/config.toml)", config_text),
+        ],
+    )
+}
