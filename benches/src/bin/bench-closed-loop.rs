@@ -76,13 +76,21 @@ fn scenario(cfmu: &Fmu, pfmu: &Fmu, record: bool) -> (f64, Vec<Vec<f64>>, Vec<Ve
     (s, ys, us)
 }
 
+/// Closed loop through the C API with a Rust master (see the module docs).
+#[derive(clap::Parser)]
+#[command(about)]
+struct Args {
+    /// Scenarios (fresh instance pairs) per timed run.
+    #[arg(default_value_t = 50)]
+    scenarios: usize,
+    /// Timed runs (the best is reported).
+    #[arg(default_value_t = 5)]
+    runs: usize,
+}
+
 fn main() {
-    let mut args = std::env::args().skip(1);
-    let per_run: usize = args
-        .next()
-        .map(|s| s.parse().expect("SCENARIOS"))
-        .unwrap_or(50);
-    let runs: usize = args.next().map(|s| s.parse().expect("RUNS")).unwrap_or(5);
+    let args = <Args as clap::Parser>::parse();
+    let (per_run, runs) = (args.scenarios, args.runs);
     let dir = modelfree_bench::fmu_dir();
     let cfmu = Fmu::load(&dir.join("controller_linear2x2.fmu")).expect("controller FMU");
     let pfmu = Fmu::load(&dir.join("linear2x2.fmu")).expect("plant FMU");

@@ -151,16 +151,25 @@ fn rss_child(label: &str, instances: usize) {
     drop(warm);
 }
 
+/// Memory per controller-FMU instance (see the module docs).
+#[derive(clap::Parser)]
+#[command(about)]
+struct Args {
+    /// Instances of the 10-tap configurations (1/20 of it for 100 taps).
+    #[arg(default_value_t = 1000)]
+    instances: usize,
+    /// Internal: measure the RSS of LABEL's configuration in this (child) process.
+    #[arg(long, value_name = "LABEL", hide = true)]
+    rss: Option<String>,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some("--rss") {
-        rss_child(&args[1], args[2].parse().expect("INSTANCES"));
+    let args = <Args as clap::Parser>::parse();
+    if let Some(label) = &args.rss {
+        rss_child(label, args.instances);
         return;
     }
-    let n: usize = args
-        .first()
-        .map(|s| s.parse().expect("INSTANCES"))
-        .unwrap_or(1000);
+    let n = args.instances;
     let rows = vec![
         measure("paper (10/8 taps)", &config("paper (10/8 taps)"), n),
         measure("10 taps", &config("10 taps"), n),

@@ -17,12 +17,48 @@ use modelfree_core::controller::{Controller, Reference, Sample};
 
 const H: f64 = 0.01;
 
-fn regime(s: &str) -> Regime {
-    match s {
-        "steady" => Regime::Steady,
-        "moving" => Regime::Moving,
-        _ => panic!("regime: steady or moving"),
+/// The input sequence: setpoints at rest or moving.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RegimeArg {
+    Steady,
+    Moving,
+}
+
+impl From<RegimeArg> for Regime {
+    fn from(r: RegimeArg) -> Regime {
+        match r {
+            RegimeArg::Steady => Regime::Steady,
+            RegimeArg::Moving => Regime::Moving,
+        }
     }
+}
+
+/// The order of the C-API calls in one cycle.
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum Pattern {
+    SetStepGet,
+    SetGetStep,
+}
+
+/// Many cycles of one benchmark case, for a profiler.
+#[derive(clap::Parser)]
+#[command(about)]
+enum Case {
+    /// The core controller step.
+    Core {
+        taps: usize,
+        regime: RegimeArg,
+        cycles: u64,
+    },
+    /// The controller FMU through the C API (controller_taps<TAPS>.fmu).
+    Capi {
+        taps: usize,
+        regime: RegimeArg,
+        pattern: Pattern,
+        cycles: u64,
+    },
+    /// The pass-through FMU through the C API (passthrough.fmu).
+    Floor { pattern: Pattern, cycles: u64 },
 }
 
 /// One cycle of the core (not inlined: `valgrind --tool=callgrind --toggle-collect='*core_cycle*'`
@@ -69,20 +105,15 @@ fn capi_cycle(
     black_box(&out);
 }
 
-fn usage() -> ! {
-    eprintln!("usage: bench-profile core TAPS REGIME CYCLES | capi TAPS REGIME PATTERN CYCLES | floor PATTERN CYCLES");
-    std::process::exit(2)
-}
-
 fn main() {
-    let a: Vec<String> = std::env::args().skip(1).collect();
     let inputs = Inputs::new();
-    let arg = |i: usize| a.get(i).cloned().unwrap_or_else(|| usage());
-    match a.first().map(String::as_str) {
-        Some("core") => {
-            let taps: usize = arg(1).parse().unwrap_or_else(|_| usage());
-            let r = regime(&arg(2));
-            let n: u64 = arg(3).parse().unwrap_or_else(|_| usage());
+    match <Case as clap::Parser>::parse() {
+        Case::Core {
+            taps,
+            regime,
+            cycles: n,
+        } => {
+            let r = regime.into();
             let mut c = Controller::new(&config_with_taps(taps)).expect("valid configuration");
             let t0 = Instant::now();
             for k in 0..n {
@@ -90,53 +121,53 @@ fn main() {
             }
             println!("{:.1} ns/cycle", t0.elapsed().as_nanos() as f64 / n as f64);
         }
-        Some("capi") | Some("floor") => {
-            let floor = a[0] == "floor";
-            let (fmu_name, r, pattern, n) = if floor {
-                (
-                    "passthrough.fmu".to_string(),
-                    Regime::Steady,
-                    arg(1),
-                    arg(2),
-                )
-            } else {
-                (
-                    format!("controller_taps{}.fmu", arg(1)),
-                    regime(&arg(2)),
-                    arg(3),
-                    arg(4),
-                )
-            };
-            let n: u64 = n.parse().unwrap_or_else(|_| usage());
-            // An extracted FMU directory of the same name without .fmu is used if present (to
-            // profile a library built with debug information in place of the packaged one).
-            let path = modelfree_bench::fmu_dir().join(&fmu_name);
-            let extracted = path.with_extension("");
-            let fmu = if extracted.is_dir() {
-                Fmu::load_dir(&extracted)
-            } else {
-                Fmu::load(&path)
-            }
-            .expect("load FMU");
-            let mut inst = fmu.instance("profile", &[]).expect("instantiate");
-            let (vr_in, vr_out) = if floor {
-                (fmu.vrs(&["y"]), fmu.vrs(&["u"]))
-            } else {
-                (
-                    fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]),
-                    fmu.vrs(&["u[1]", "u[2]"]),
-                )
-            };
-            let mut out = vec![0.0; vr_out.len()];
-            let step_first = pattern == "set-step-get";
-            let t0 = Instant::now();
-            for k in 0..n {
-                capi_cycle(
-                    &mut inst, &vr_in, &vr_out, &mut out, &inputs, r, k, step_first,
-                );
-            }
-            println!("{:.1} ns/cycle", t0.elapsed().as_nanos() as f64 / n as f64);
+        Case::Floor { pattern, cycles } => {
+            fmu_cycles("passthrough.fmu", Regime::Steady, pattern, cycles, &inputs)
         }
-        _ => usage(),
+        Case::Capi {
+            taps,
+            regime,
+            pattern,
+            cycles,
+        } => fmu_cycles(
+            &format!("controller_taps{taps}.fmu"),
+            regime.into(),
+            pattern,
+            cycles,
+            &inputs,
+        ),
     }
+}
+
+/// Many C-API cycles of one FMU of the benchmark folder (the pass-through or a controller).
+fn fmu_cycles(fmu_name: &str, r: Regime, pattern: Pattern, n: u64, inputs: &Inputs) {
+    let floor = fmu_name == "passthrough.fmu";
+    // An extracted FMU directory of the same name without .fmu is used if present (to
+    // profile a library built with debug information in place of the packaged one).
+    let path = modelfree_bench::fmu_dir().join(fmu_name);
+    let extracted = path.with_extension("");
+    let fmu = if extracted.is_dir() {
+        Fmu::load_dir(&extracted)
+    } else {
+        Fmu::load(&path)
+    }
+    .expect("load FMU");
+    let mut inst = fmu.instance("profile", &[]).expect("instantiate");
+    let (vr_in, vr_out) = if floor {
+        (fmu.vrs(&["y"]), fmu.vrs(&["u"]))
+    } else {
+        (
+            fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]),
+            fmu.vrs(&["u[1]", "u[2]"]),
+        )
+    };
+    let mut out = vec![0.0; vr_out.len()];
+    let step_first = pattern == Pattern::SetStepGet;
+    let t0 = Instant::now();
+    for k in 0..n {
+        capi_cycle(
+            &mut inst, &vr_in, &vr_out, &mut out, inputs, r, k, step_first,
+        );
+    }
+    println!("{:.1} ns/cycle", t0.elapsed().as_nanos() as f64 / n as f64);
 }

@@ -826,10 +826,17 @@ fn callgrind(d: &Data) -> Vec<Profile> {
     out
 }
 
+/// Writes the performance tables (Markdown and CSV) from the measurements of a run.
+#[derive(clap::Parser)]
+#[command(about)]
+struct Args {
+    /// Folder of the tables (default: reports/performance/tables).
+    dir: Option<PathBuf>,
+}
+
 fn main() {
-    let dir = std::env::args()
-        .nth(1)
-        .map(PathBuf::from)
+    let dir = <Args as clap::Parser>::parse()
+        .dir
         .unwrap_or_else(|| workspace_root().join("reports/performance/tables"));
     let criterion = std::env::var_os("MODELFREE_BENCH_CRITERION")
         .map(PathBuf::from)

@@ -10,11 +10,17 @@ use modelfree_bench::setup::{config_with_taps, Inputs, Regime, TAPS};
 use modelfree_core::controller::{Controller, Reference, Sample};
 use serde_json::json;
 
+/// Writes the numpy comparison's inputs and the Rust controller's u (see the module docs).
+#[derive(clap::Parser)]
+#[command(about)]
+struct Args {
+    /// Control cycles to record.
+    #[arg(default_value_t = 3000)]
+    cycles: u64,
+}
+
 fn main() {
-    let cycles: u64 = std::env::args()
-        .nth(1)
-        .map(|s| s.parse().expect("CYCLES"))
-        .unwrap_or(3000);
+    let cycles = <Args as clap::Parser>::parse().cycles;
     let inputs = Inputs::new();
     for taps in TAPS {
         let cfg = config_with_taps(taps);

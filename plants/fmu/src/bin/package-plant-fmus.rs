@@ -16,6 +16,24 @@ use modelfree_plants::PlantConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Packages the plant FMUs (see the module docs).
+#[derive(clap::Parser)]
+#[command(about)]
+struct Args {
+    /// Output directory (default: <target>/fmus).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Shared library to package instead of the one built next to this executable.
+    #[arg(long)]
+    so: Option<PathBuf>,
+    /// A custom plant.toml to package as one FMU (with --output).
+    #[arg(long, requires = "output")]
+    config: Option<PathBuf>,
+    /// Where the FMU of --config goes.
+    #[arg(long, requires = "config")]
+    output: Option<PathBuf>,
+}
+
 fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
@@ -33,21 +51,10 @@ fn run() -> Result<(), String> {
         .parent()
         .ok_or("no target directory")?
         .to_path_buf();
-    let mut out_dir = target_dir.join("fmus");
-    let mut so = profile_dir.join(SHARED_LIBRARY);
-    let mut config: Option<PathBuf> = None;
-    let mut output: Option<PathBuf> = None;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().ok_or(format!("{a} needs a value"));
-        match a.as_str() {
-            "--out" => out_dir = PathBuf::from(value()?),
-            "--so" => so = PathBuf::from(value()?),
-            "--config" => config = Some(PathBuf::from(value()?)),
-            "--output" => output = Some(PathBuf::from(value()?)),
-            _ => return Err(format!("unknown argument {a}")),
-        }
-    }
+    let args = <Args as clap::Parser>::parse();
+    let out_dir = args.out.unwrap_or_else(|| target_dir.join("fmus"));
+    let so = args.so.unwrap_or_else(|| profile_dir.join(SHARED_LIBRARY));
+    let (config, output) = (args.config, args.output);
     if !so.exists() {
         return Err(format!(
             "{} not found: build it with `cargo build -p modelfree-plant-fmu`",

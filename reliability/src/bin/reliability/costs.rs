@@ -4,7 +4,7 @@ use std::time::Instant;
 use fmi_host::call;
 use reliability::host::{Fixture, Inst, Recorder};
 
-pub fn main(_args: Vec<String>) {
+pub fn main() {
     for name in ["linear2x2", "three_tanks"] {
         let fx = Fixture::example(name);
         let rec = Recorder::new();

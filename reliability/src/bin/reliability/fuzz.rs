@@ -13,41 +13,63 @@ use reliability::fuzz::{run, Options};
 use reliability::host::Fixture;
 use reliability::mem::rss_bytes;
 
-pub fn main(args: Vec<String>) {
+/// Options of `reliability fuzz`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Number of call sequences.
+    #[arg(long)]
+    sequences: Option<u64>,
+    /// Seed of the sequences (each sequence k has its own seed derived from it).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Largest number of operations in one sequence.
+    #[arg(long)]
+    ops: Option<usize>,
+    /// Share of hostile operations (bad arguments, wrong states), 0 to 1.
+    #[arg(long)]
+    hostile: Option<f64>,
+    /// Include the expensive operations (restructuring, many instances).
+    #[arg(long)]
+    expensive: bool,
+    /// The packaged FMU whose library is fuzzed (default: target/fmus/controller_linear2x2.fmu).
+    #[arg(long, conflicts_with_all = ["in_process", "config"])]
+    fmu: Option<std::path::PathBuf>,
+    /// Fuzz the in-process rlib with examples/linear2x2.toml.
+    #[arg(long)]
+    in_process: bool,
+    /// Fuzz the in-process rlib with examples/<CONFIG>.toml.
+    #[arg(long)]
+    config: Option<String>,
+    /// Run only sequence K.
+    #[arg(long, value_name = "K")]
+    only: Option<u64>,
+    /// Print every call.
+    #[arg(long)]
+    trace: bool,
+    /// Exit 0 even with findings (scripts/memcheck judges memory errors only).
+    #[arg(long)]
+    no_fail: bool,
+}
+
+pub fn main(args: Args) {
     let mut opts = Options::default();
-    let mut fmu: Option<std::path::PathBuf> = Fixture::packaged_linear();
-    let mut config = "linear2x2".to_string();
-    let mut no_fail = false;
-    let mut it = args.iter();
-    let num = |s: Option<&String>| -> u64 {
-        s.and_then(|s| s.parse().ok()).unwrap_or_else(|| {
-            eprintln!("expected a number");
-            std::process::exit(2)
-        })
+    opts.sequences = args.sequences.unwrap_or(opts.sequences);
+    opts.seed = args.seed.unwrap_or(opts.seed);
+    opts.max_ops = args.ops.unwrap_or(opts.max_ops);
+    opts.hostile = args.hostile.unwrap_or(opts.hostile);
+    opts.expensive = args.expensive;
+    opts.only = args.only;
+    opts.trace = args.trace;
+    let no_fail = args.no_fail;
+    let config = args
+        .config
+        .clone()
+        .unwrap_or_else(|| "linear2x2".to_string());
+    let fmu = if args.in_process || args.config.is_some() {
+        None
+    } else {
+        args.fmu.or_else(Fixture::packaged_linear)
     };
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--sequences" => opts.sequences = num(it.next()),
-            "--seed" => opts.seed = num(it.next()),
-            "--ops" => opts.max_ops = num(it.next()) as usize,
-            "--hostile" => opts.hostile = it.next().and_then(|s| s.parse().ok()).unwrap_or(0.35),
-            "--expensive" => opts.expensive = true,
-            "--only" => opts.only = Some(num(it.next())),
-            "--trace" => opts.trace = true,
-            // Exit 0 even with findings (scripts/memcheck judges memory errors only).
-            "--no-fail" => no_fail = true,
-            "--fmu" => fmu = it.next().map(Into::into),
-            "--in-process" => fmu = None,
-            "--config" => {
-                config = it.next().cloned().unwrap_or_default();
-                fmu = None
-            }
-            _ => {
-                eprintln!("usage: reliability fuzz [--sequences N] [--seed S] [--ops N] [--hostile P] [--expensive] [--fmu PATH | --in-process | --config EXAMPLE] [--only K] [--trace] [--no-fail]");
-                std::process::exit(2);
-            }
-        }
-    }
     let fx = match &fmu {
         Some(p) => Fixture::from_fmu(p).unwrap_or_else(|e| {
             eprintln!("{}: {e}", p.display());

@@ -9,21 +9,30 @@
 use fmi_host::call;
 use reliability::host::{Fixture, Inst, Recorder};
 
-pub fn main(args: Vec<String>) {
+/// The hostile sequences.
+#[derive(clap::Subcommand)]
+pub enum Case {
+    /// A ready linear2x2 instance (no stop time), then fmi2DoStep(0, H).
+    HugeStep {
+        /// The communication step (s).
+        #[arg(default_value_t = 1e300, allow_negative_numbers = true)]
+        h: f64,
+    },
+    /// An FMU state whose limits were swapped (u_min > u_max) with its checksum recomputed,
+    /// then fmi2SetFMUstate and fmi2DoStep.
+    CraftedLimits,
+}
+
+pub fn main(case: Case) {
     let fx = Fixture::example("linear2x2");
     let rec = Recorder::new();
     let inst = Inst::ready(&fx, "probe", &rec, 0.0).expect("instance");
-    match args.first().map(String::as_str) {
-        Some("huge-step") => {
-            let h: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(1e300);
+    match case {
+        Case::HugeStep { h } => {
             let s = inst.do_step(0.0, h);
             println!("status fmi2DoStep {s}");
         }
-        Some("crafted-limits") => crafted_limits(&fx, &inst),
-        _ => {
-            eprintln!("usage: reliability probe huge-step [H] | crafted-limits");
-            std::process::exit(2);
-        }
+        Case::CraftedLimits => crafted_limits(&fx, &inst),
     }
     for r in rec.all() {
         println!("log {} [{}] {}", r.status, r.category, r.message);

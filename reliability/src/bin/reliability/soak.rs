@@ -3,11 +3,19 @@
 
 use reliability::soak::soak_fmu;
 
-pub fn main(args: Vec<String>) {
-    let mut a = args.into_iter();
-    let cycles: u64 = a.next().and_then(|s| s.parse().ok()).unwrap_or(10_000_000);
-    let cps: u64 = a.next().and_then(|s| s.parse().ok()).unwrap_or(20);
-    let r = soak_fmu(cycles, cps);
+/// Options of `reliability soak`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Control cycles through the C API.
+    #[arg(default_value_t = 10_000_000)]
+    cycles: u64,
+    /// Checkpoints (RSS and drift are read at each).
+    #[arg(default_value_t = 20)]
+    checkpoints: u64,
+}
+
+pub fn main(args: Args) {
+    let r = soak_fmu(args.cycles, args.checkpoints);
     println!(
         "{} control cycles through the C API in {:.1} s ({:.2} us/cycle); sliding moments per channel {:?}",
         r.cycles,
