@@ -12,11 +12,19 @@ fn examples() -> PathBuf {
 }
 
 fn run(exe: &Path, dir: &Path, args: &[&str]) -> Output {
-    Command::new(exe)
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("running modelfree")
+    // A binary copied by this test can be briefly "busy": another test thread's fork may still
+    // hold the copy's write descriptor until its own exec (the fork/exec ETXTBSY race of
+    // multithreaded test runners). Retry for up to 2 s rather than fail on the race.
+    let mut tries = 0;
+    loop {
+        match Command::new(exe).current_dir(dir).args(args).output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                tries += 1;
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            r => return r.expect("running modelfree"),
+        }
+    }
 }
 
 fn text(b: &[u8]) -> String {
