@@ -3,6 +3,7 @@
 //! * [`estimator`]: the Jacobi family of algebraic differentiators (Mboup, Join & Fliess 2009),
 //!   discretised into FIR taps and run as streaming estimators.
 //! * [`controller`]: the ultra-local model and the intelligent P/PI/PID, multivariable.
+//! * [`tune`]: the identification experiment that proposes α, windows and gains.
 #![cfg_attr(not(feature = "std"), no_std)]
 // Index loops mirror the formulas (sums over i, j, k) and are kept for readability.
 #![allow(clippy::needless_range_loop)]
@@ -10,6 +11,7 @@ extern crate alloc;
 
 pub mod controller;
 pub mod estimator;
+pub mod tune;
 
 /// A struct of plain data: `Debug`, `Default`, `PartialEq` and serde derived, and a `Clone` whose
 /// `clone_from` goes field by field. (The derived `clone_from` clones whole, which allocates;

@@ -588,7 +588,7 @@ fn a_refused_state_changes_nothing_and_a_crafted_one_is_refused() {
     let (auto, manual) = (code(Mode::Automatic), code(Mode::Manual));
     let at = (0..auto.len()).find(|&i| auto[i] != manual[i]).unwrap();
     let mut bad_mode = manual.clone();
-    bad_mode[at] = 3;
+    bad_mode[at] = 4; // 0..=3: automatic, manual, classical PID, tune
     assert!(postcard::from_bytes::<Tunables>(&bad_mode).is_err());
 
     let edit = |f: &dyn Fn(&mut Tunables)| {

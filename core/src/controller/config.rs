@@ -66,6 +66,9 @@ pub enum Mode {
     Manual,
     /// Classical PID: F ≡ 0 and no feedforward of y*^(n), for side-by-side studies.
     ClassicalPid,
+    /// Identification experiment ([`crate::tune`]): from manual, u excited around the held
+    /// value, then back to manual with a proposal. Entered at run time only.
+    Tune,
 }
 
 /// Derivative estimator of one output channel.
@@ -161,6 +164,8 @@ pub struct ChannelConfig {
     pub initial_reference: f64,
     /// Expected true control gain of this channel (optional): enables the margin warning.
     pub expected_plant_gain: Option<f64>,
+    /// Closed-loop time constant τ (s) the tuner places the gains at (default: what Kp, Kd imply).
+    pub tune_time_constant: Option<f64>,
 }
 
 /// One control input i: limits and start value.
@@ -182,6 +187,22 @@ pub struct InputConfig {
     /// Initial value u_i(0).
     #[serde(default)]
     pub u0: f64,
+    /// Size of the tuner's excitation of u_i (units of u; default: 5 % of [u_min, u_max], else 1).
+    pub tune_amplitude: Option<f64>,
+}
+
+impl InputConfig {
+    /// `tune_amplitude`, or its default.
+    pub fn tune_amplitude_or_default(&self) -> f64 {
+        self.tune_amplitude.unwrap_or_else(|| {
+            let range = self.u_max - self.u_min;
+            if range.is_finite() {
+                0.05 * range
+            } else {
+                1.0
+            }
+        })
+    }
 }
 
 /// The whole controller configuration.
@@ -423,6 +444,13 @@ impl ControllerConfig {
         }
         crate::controller::linalg::Factored::new(&self.alpha)
             .map_err(|why| ConfigError::new("alpha", format!("{:?}", self.alpha), why))?;
+        if self.mode == Mode::Tune {
+            return Err(ConfigError::new(
+                "mode",
+                "\"tune\"",
+                "\"automatic\", \"manual\" or \"classical_pid\": a tune is started at run time (mode = 3)",
+            ));
+        }
         if self.bad_sample_limit == 0 {
             return Err(ConfigError::new("bad_sample_limit", 0, "must be >= 1"));
         }
@@ -461,6 +489,15 @@ impl ControllerConfig {
             if let Some(g) = c.expected_plant_gain {
                 finite(&key("expected_plant_gain"), g)?;
             }
+            if let Some(t) = c.tune_time_constant {
+                if !(t.is_finite() && t > 0.0) {
+                    return Err(ConfigError::new(
+                        key("tune_time_constant"),
+                        t,
+                        "must be a finite number > 0 s",
+                    ));
+                }
+            }
             let spec = c.estimator.spec(c.order).map_err(|e| {
                 ConfigError::new(key(&format!("estimator.{}", e.key)), e.value, e.allowed)
             })?;
@@ -498,6 +535,15 @@ impl ControllerConfig {
                 }
             }
             finite(&key("u0"), u.u0)?;
+            if let Some(a) = u.tune_amplitude {
+                if !(a.is_finite() && a > 0.0) {
+                    return Err(ConfigError::new(
+                        key("tune_amplitude"),
+                        a,
+                        "must be a finite number > 0 (units of u)",
+                    ));
+                }
+            }
             if u.u_min >= u.u_max {
                 return Err(ConfigError::new(
                     key("u_max"),

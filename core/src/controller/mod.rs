@@ -17,10 +17,12 @@ pub mod config;
 pub mod linalg;
 pub mod reference;
 pub mod stability;
+mod tuning;
 
 pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
 
 use crate::estimator::{self, EstimatorSpec, Rule};
+use crate::tune;
 use alloc::string::String;
 use alloc::vec;
 use alloc::vec::Vec;
@@ -197,6 +199,8 @@ crate::plain_data! {
         pub mode: Mode,
         /// Manual value of each input (used in manual mode; limits and rate still apply).
         pub manual: Vec<f64>,
+        /// The identification experiment's settings.
+        pub tune: tune::Settings,
     }
 }
 
@@ -229,6 +233,8 @@ crate::plain_data! {
         y_est: Vec<estimator::State>,
         /// u_est[j*m + i]: u_i smoothed by channel j's kernel (integral form only).
         u_est: Vec<estimator::State>,
+        /// The identification experiment.
+        tune: tune::State,
     }
 }
 
@@ -242,6 +248,7 @@ struct Design {
     y_est: Vec<estimator::Design>,
     /// The smoothers of u (integral form only), as in [`State::u_est`].
     u_est: Vec<estimator::Design>,
+    tune: tune::Design,
 }
 
 /// α as applied, derived from [`Tunables::alpha`] when that changes: its factorisation and
@@ -308,6 +315,7 @@ impl Controller {
                 }
             }
         }
+        let tune = tune::Design::new(cfg, &y_est);
         let factored =
             Factored::new(&cfg.alpha).map_err(|why| config::ConfigError::new("alpha", "", why))?;
         let alpha: Vec<f64> = cfg.alpha.iter().flat_map(|r| r.iter().copied()).collect();
@@ -325,6 +333,7 @@ impl Controller {
             last_t: f64::NAN,
             y_est: y_est.iter().map(estimator::Design::initial_state).collect(),
             u_est: u_est.iter().map(estimator::Design::initial_state).collect(),
+            tune: tune.initial_state(),
         };
         let tunables = Tunables {
             alpha: alpha.clone(),
@@ -355,6 +364,7 @@ impl Controller {
                 .collect(),
             mode: cfg.mode,
             manual: vec![0.0; m],
+            tune: tune::Settings::from_config(cfg),
         };
         let mut c = Controller {
             design: Design {
@@ -364,6 +374,7 @@ impl Controller {
                 order: cfg.channel.iter().map(|c| c.order).collect(),
                 y_est,
                 u_est,
+                tune,
             },
             tunables,
             applied: AppliedAlpha {
@@ -418,6 +429,8 @@ impl Controller {
             t.transition_time[j] = c.transition_time;
         }
         t.mode = cfg.mode;
+        self.reset_tune();
+        let s = &mut self.state;
         s.bad_count = 0;
         s.samples = 0;
         s.last_t = f64::NAN;
@@ -578,12 +591,21 @@ impl Controller {
         Ok(())
     }
 
-    /// Switch mode. Entering manual starts the manual values at the current u (bumpless).
+    /// Switch mode. Entering manual starts the manual values at the current u (bumpless);
+    /// entering tune starts an experiment from there ([`crate::tune`]); leaving a running
+    /// experiment aborts it; entering automatic after a successful one applies its proposal.
     pub fn set_mode(&mut self, mode: Mode) {
-        if mode == Mode::Manual && self.tunables.mode != Mode::Manual {
+        let held = matches!(self.tunables.mode, Mode::Manual | Mode::Tune);
+        if matches!(mode, Mode::Manual | Mode::Tune) && !held {
             self.tunables.manual.copy_from_slice(&self.state.u);
         }
-        self.tunables.mode = mode;
+        self.switch_tune_mode(mode);
+        // A tune refused at once (no room for the excitation) stays in manual.
+        self.tunables.mode = if mode == Mode::Tune && self.tune_refused() {
+            Mode::Manual
+        } else {
+            mode
+        };
     }
 
     /// Set the manual value of input i (used in manual mode; limits and rate still apply).
@@ -614,6 +636,7 @@ impl Controller {
                 "tunables of a controller with another number of channels",
             )));
         }
+        t.tune.check(m).map_err(ControllerError::Parameter)?;
         if t.alpha.iter().chain(&t.manual).any(|v| !v.is_finite()) {
             return Err(ControllerError::Parameter(String::from(
                 "alpha and the manual values must be finite",
@@ -648,6 +671,7 @@ impl Controller {
             designs.len() == states.len() && designs.iter().zip(states).all(|(d, s)| d.is_valid(s))
         };
         if shape
+            && self.design.tune.is_valid(&s.tune)
             && estimators(&self.design.y_est, &s.y_est)
             && estimators(&self.design.u_est, &s.u_est)
         {
@@ -833,6 +857,10 @@ impl Controller {
             }
         }
         st.samples += 1;
+        if t.mode == Mode::Tune {
+            self.tune_sample(!bad);
+        }
+        let (d, t, st) = (&self.design, &self.tunables, &mut self.state);
         if bad {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
@@ -864,7 +892,7 @@ impl Controller {
         let clamped = self.compute_u(classical, dt);
         let (d, t, a) = (&self.design, &self.tunables, &self.applied);
         let (st, sc) = (&mut self.state, &self.scratch);
-        if t.mode != Mode::Manual {
+        if !matches!(t.mode, Mode::Manual | Mode::Tune) {
             match d.cfg.anti_windup {
                 AntiWindup::None => {}
                 // Nothing clamped: no integrator pushes into a limit (u = u_unc everywhere).
@@ -907,6 +935,7 @@ impl Controller {
                 }
             }
         }
+        self.tune_finish();
         Ok(StepStatus::Ok)
     }
 
@@ -938,6 +967,10 @@ impl Controller {
         }
         if t.mode == Mode::Manual {
             sc.u_unc.copy_from_slice(&t.manual);
+        } else if t.mode == Mode::Tune {
+            for ((u, man), off) in sc.u_unc.iter_mut().zip(&t.manual).zip(&st.tune.offset) {
+                *u = man + off;
+            }
         } else {
             self.applied.factored.solve(&sc.v, &mut sc.u_unc);
         }
