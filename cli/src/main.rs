@@ -15,6 +15,8 @@ use model_description::{Binary, Platform};
 use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
+mod simulate;
+
 mod embedded {
     include!(concat!(env!("OUT_DIR"), "/embedded.rs"));
 }
@@ -80,6 +82,13 @@ enum Command {
     },
     /// List the platforms whose FMU binaries this executable embeds.
     Platforms,
+    /// Couple the controller with a plant FMU in closed loop and write a CSV: a
+    /// co-simulation master in the style of the Reference FMUs' fmusim. Exit status: 0
+    /// success, 1 I/O or configuration error, 2 usage, 3 unknown variable, 4 causality or
+    /// type mismatch, 5 model-exchange-only FMU, 6 no binary for this platform, 7 unusable
+    /// input file, 8 a step refused (the CSV ends at the last good point), 9 another FMU
+    /// call failed.
+    Simulate(Box<simulate::SimulateArgs>),
 }
 
 fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
@@ -158,6 +167,7 @@ fn package(
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Simulate(args) => return ExitCode::from(simulate::main(&args)),
         Command::Check { config } => check(&config),
         Command::Package {
             config,

@@ -41,6 +41,10 @@ pub struct ModelDescription {
     pub co_simulation: Option<String>,
     /// Whether the co-simulation interface declares variable communication steps.
     pub variable_steps: bool,
+    /// `DefaultExperiment`'s `stopTime` (s), when given.
+    pub default_stop_time: Option<f64>,
+    /// `DefaultExperiment`'s `stepSize` (s): the preferred communication step, when given.
+    pub default_step: Option<f64>,
     /// Every scalar variable, in document order.
     pub variables: Vec<Variable>,
     by_name: HashMap<String, usize>,
@@ -91,6 +95,8 @@ impl ModelDescription {
             variable_steps: cs
                 .and_then(|c| c.can_handle_variable_communication_step_size)
                 .unwrap_or(false),
+            default_stop_time: md.default_experiment.as_ref().and_then(|d| d.stop_time),
+            default_step: md.default_experiment.as_ref().and_then(|d| d.step_size),
             variables,
             by_name,
         })
@@ -126,6 +132,7 @@ mod tests {
     const XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="m" guid="{abc}">
   <CoSimulation modelIdentifier="lib_m" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment stopTime="3.5" stepSize="0.25"/>
   <ModelVariables>
     <ScalarVariable name="y[1]" valueReference="0" causality="input"><Real start="0.5"/></ScalarVariable>
     <ScalarVariable name="mode" valueReference="3" causality="parameter" variability="tunable"><Integer start="2"/></ScalarVariable>
@@ -140,6 +147,10 @@ mod tests {
         assert_eq!(md.guid, "{abc}");
         assert_eq!(md.co_simulation_id().unwrap(), "lib_m");
         assert!(md.variable_steps);
+        assert_eq!(
+            (md.default_stop_time, md.default_step),
+            (Some(3.5), Some(0.25))
+        );
         let y = md.variable("y[1]").unwrap();
         assert_eq!(
             (y.vr, y.kind, y.causality.clone(), y.start),

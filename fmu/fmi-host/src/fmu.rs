@@ -34,6 +34,54 @@ pub fn file_uri(dir: &Path) -> String {
         .unwrap_or_else(|()| format!("file://{}", abs.display()))
 }
 
+/// Why an FMU could not be loaded: a category a host can act on (e.g. an exit code) and the
+/// one-line message naming the file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoadErrorKind {
+    /// The file is missing or is not a ZIP archive.
+    Archive,
+    /// modelDescription.xml is missing or invalid.
+    Description,
+    /// The FMU has no co-simulation interface.
+    ModelExchangeOnly,
+    /// The FMU carries no binary for the platform this host runs on.
+    NoBinary,
+    /// The binary would not load, or lacks a function a master calls.
+    Library,
+}
+
+/// An FMU that could not be loaded.
+#[derive(Clone, Debug)]
+pub struct LoadError {
+    /// What went wrong.
+    pub kind: LoadErrorKind,
+    /// One line naming the file and the cause.
+    pub message: String,
+}
+
+impl LoadError {
+    fn new(kind: LoadErrorKind, message: impl Into<String>) -> LoadError {
+        LoadError {
+            kind,
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for LoadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+impl From<LoadError> for String {
+    fn from(e: LoadError) -> String {
+        e.message
+    }
+}
+
 /// An extracted and loaded FMU.
 pub struct Fmu {
     /// Where it was extracted.
@@ -55,7 +103,7 @@ static EXTRACTED: AtomicUsize = AtomicUsize::new(0);
 
 impl Fmu {
     /// Extract `fmu` into a fresh temporary directory (removed on drop) and load it.
-    pub fn load(fmu: &Path) -> Result<Fmu, String> {
+    pub fn load(fmu: &Path) -> Result<Fmu, LoadError> {
         let n = EXTRACTED.fetch_add(1, Ordering::Relaxed);
         let stem = fmu
             .file_stem()
@@ -63,7 +111,10 @@ impl Fmu {
             .unwrap_or_default();
         let dir = std::env::temp_dir().join(format!("fmi-host-{}-{n}-{stem}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        crate::archive::extract(fmu, &dir).map_err(|e| e.to_string())?;
+        if let Err(e) = crate::archive::extract(fmu, &dir) {
+            let _ = std::fs::remove_dir_all(&dir);
+            return Err(LoadError::new(LoadErrorKind::Archive, e.to_string()));
+        }
         match Fmu::load_dir(&dir) {
             Ok(mut f) => {
                 f.remove_dir = true;
@@ -71,15 +122,19 @@ impl Fmu {
             }
             Err(e) => {
                 let _ = std::fs::remove_dir_all(&dir);
-                Err(format!("{}: {e}", fmu.display()))
+                Err(LoadError::new(e.kind, format!("{}: {e}", fmu.display())))
             }
         }
     }
 
     /// Load an already extracted FMU (the directory is left in place).
-    pub fn load_dir(dir: &Path) -> Result<Fmu, String> {
-        let description = ModelDescription::read(dir)?;
-        let id = description.co_simulation_id()?.to_string();
+    pub fn load_dir(dir: &Path) -> Result<Fmu, LoadError> {
+        let description = ModelDescription::read(dir)
+            .map_err(|e| LoadError::new(LoadErrorKind::Description, e))?;
+        let id = description
+            .co_simulation_id()
+            .map_err(|e| LoadError::new(LoadErrorKind::ModelExchangeOnly, e))?
+            .to_string();
         let platform = platform_folder();
         let file = format!(
             "{id}{}",
@@ -91,21 +146,27 @@ impl Fmu {
         );
         let so = dir.join("binaries").join(platform).join(file);
         if !so.is_file() {
-            let present: Vec<String> = std::fs::read_dir(dir.join("binaries"))
+            let mut present: Vec<String> = std::fs::read_dir(dir.join("binaries"))
                 .map(|d| {
                     d.filter_map(|e| e.ok())
                         .map(|e| e.file_name().to_string_lossy().into_owned())
                         .collect()
                 })
                 .unwrap_or_default();
-            return Err(format!(
-                "no binary for this platform: binaries/{platform}/ has no {id} library (the FMU carries: {})",
-                if present.is_empty() { "none".to_string() } else { present.join(", ") }
+            present.sort();
+            return Err(LoadError::new(
+                LoadErrorKind::NoBinary,
+                format!(
+                    "no binary for this platform: binaries/{platform}/ has no {id} library (the FMU carries: {})",
+                    if present.is_empty() { "none".to_string() } else { present.join(", ") }
+                ),
             ));
         }
         // SAFETY: loading a library runs its initialisers; an FMU's binary is code the user
         // chose to run, and FMI forbids initialisers with side effects on the host.
-        let lib = unsafe { Library::new(&so) }.map_err(|e| format!("{}: {e}", so.display()))?;
+        let lib = unsafe { Library::new(&so) }.map_err(|e| {
+            LoadError::new(LoadErrorKind::Library, format!("{}: {e}", so.display()))
+        })?;
         // SAFETY: an FMI 2.0 co-simulation library exports the standard's signatures; the table
         // lives in `Fmu` beside the library.
         let fns = unsafe { Fns::from_library_lenient(&lib) };
@@ -127,7 +188,10 @@ impl Fmu {
             ("fmi2DoStep", fns.do_step.is_some()),
         ];
         if let Some((name, _)) = required.iter().find(|(_, present)| !present) {
-            return Err(format!("{}: does not export {name}", so.display()));
+            return Err(LoadError::new(
+                LoadErrorKind::Library,
+                format!("{}: does not export {name}", so.display()),
+            ));
         }
         Ok(Fmu {
             dir: dir.to_path_buf(),
@@ -216,7 +280,10 @@ pub struct Instance<'a> {
 }
 
 impl<'a> Instance<'a> {
-    fn instantiate(fmu: &'a Fmu, name: &str) -> Result<Instance<'a>, String> {
+    /// fmi2Instantiate (co-simulation, visible = false, logging off) with a recording logger;
+    /// NULL is an error carrying what the FMU logged. The instance is in the instantiated
+    /// state: the caller sets it up ([`Instance::setup_experiment`], ...).
+    pub fn instantiate(fmu: &'a Fmu, name: &str) -> Result<Instance<'a>, String> {
         let name = CString::new(name).map_err(|e| e.to_string())?;
         let guid = CString::new(fmu.guid.as_str()).map_err(|e| e.to_string())?;
         let uri = CString::new(file_uri(&fmu.dir.join("resources"))).map_err(|e| e.to_string())?;
@@ -268,6 +335,71 @@ impl<'a> Instance<'a> {
                 self.fmu.model_identifier
             ))
         }
+    }
+
+    /// The FMU this is an instance of.
+    pub fn fmu(&self) -> &'a Fmu {
+        self.fmu
+    }
+
+    /// fmi2SetupExperiment: no tolerance, `start_time`, and `stop_time` if given.
+    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> sys::fmi2Status {
+        // SAFETY: live instance.
+        unsafe {
+            call!(self.fmu.fns.setup_experiment)(
+                self.c,
+                0,
+                0.0,
+                start_time,
+                i32::from(stop_time.is_some()),
+                stop_time.unwrap_or(0.0),
+            )
+        }
+    }
+
+    /// fmi2EnterInitializationMode.
+    pub fn enter_initialization_mode(&mut self) -> sys::fmi2Status {
+        // SAFETY: live instance.
+        unsafe { call!(self.fmu.fns.enter_initialization_mode)(self.c) }
+    }
+
+    /// fmi2ExitInitializationMode.
+    pub fn exit_initialization_mode(&mut self) -> sys::fmi2Status {
+        // SAFETY: live instance.
+        unsafe { call!(self.fmu.fns.exit_initialization_mode)(self.c) }
+    }
+
+    /// fmi2SetInteger (panics if the FMU does not export it; [`Fmu::load`] checks only the
+    /// Real functions).
+    #[inline]
+    pub fn set_integer(&mut self, vr: &[u32], v: &[i32]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), v.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.set_integer)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    /// fmi2GetInteger.
+    #[inline]
+    pub fn get_integer(&mut self, vr: &[u32], out: &mut [i32]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), out.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.get_integer)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
+    }
+
+    /// fmi2SetBoolean (fmi2Boolean is a C int: 0 or 1).
+    #[inline]
+    pub fn set_boolean(&mut self, vr: &[u32], v: &[i32]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), v.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.set_boolean)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    /// fmi2GetBoolean.
+    #[inline]
+    pub fn get_boolean(&mut self, vr: &[u32], out: &mut [i32]) -> sys::fmi2Status {
+        debug_assert_eq!(vr.len(), out.len());
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { call!(self.fmu.fns.get_boolean)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
     }
 
     /// fmi2SetReal.
@@ -368,6 +500,8 @@ mod tests {
         let e = Fmu::load_dir(&d)
             .err()
             .expect("no binary for this platform");
+        assert_eq!(e.kind, LoadErrorKind::NoBinary);
+        let e = e.to_string();
         assert!(
             e.contains(&format!("binaries/{}/", platform_folder())),
             "{e}"

@@ -1,0 +1,261 @@
+//! `modelfree simulate`: the command line of the co-simulation master of the
+//! `modelfree-simulate` crate (options named as the Reference FMUs' `fmusim` names them).
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use model_description::{Binary, Platform};
+use modelfree_simulate::batch::{read_runs, run_batch};
+use modelfree_simulate::{parse_connection, Coupling, CsvWriter, InputTable, Run, SimError};
+
+/// The options of `modelfree simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// The controller: a configuration (CONFIG.toml, packaged on the fly for this platform)
+    /// or a packaged FMU (.fmu).
+    #[arg(value_name = "CONTROLLER")]
+    pub controller: PathBuf,
+    /// The plant: any FMI 2.0 co-simulation FMU.
+    #[arg(long, value_name = "PLANT.fmu")]
+    pub plant: PathBuf,
+    /// Start time (s).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "T",
+        allow_negative_numbers = true
+    )]
+    pub start_time: f64,
+    /// Stop time (s) [default: the plant's DefaultExperiment stopTime, then the
+    /// controller's].
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    pub stop_time: Option<f64>,
+    /// Communication step (s) [default: the controller's sample period].
+    #[arg(long, value_name = "H", allow_negative_numbers = true)]
+    pub step: Option<f64>,
+    /// Start value of a parameter or input, set in initialization mode (repeatable):
+    /// `--start-value plant.noise_std 0.01`. Prefix `plant.` or `controller.`, or none when
+    /// only one FMU has the name. Booleans: true/false.
+    #[arg(long, num_args = 2, value_names = ["NAME", "VALUE"], action = clap::ArgAction::Append,
+          allow_negative_numbers = true)]
+    pub start_value: Vec<String>,
+    /// Inputs over time (CSV): a `time` column, then columns named after input variables
+    /// (e.g. `setpoint[1]`), applied piecewise-constant.
+    #[arg(long, value_name = "FILE.csv")]
+    pub input_file: Option<PathBuf>,
+    /// Connect an output of one FMU to an input of the other (repeatable):
+    /// `--connect plant.level=controller.y[1]`. The inputs left unconnected get the default
+    /// rule: plant y[j] -> controller y[j], controller u[i] -> plant u[i], plant
+    /// u_applied[i] -> controller u_applied[i].
+    #[arg(long, value_name = "OUTPUT=INPUT")]
+    pub connect: Vec<String>,
+    /// Where to write the CSV (time, then one column per recorded variable) [default:
+    /// standard output].
+    #[arg(long, value_name = "FILE.csv")]
+    pub output_file: Option<PathBuf>,
+    /// A variable to record (repeatable) [default: the controller's outputs, then the
+    /// plant's].
+    #[arg(long, value_name = "NAME")]
+    pub output_variable: Vec<String>,
+    /// Run every line of this file (one JSON object per run: id, start_values, stop_time,
+    /// step, inputs or input_file, output_file, metrics, diverged_if) on FMUs loaded once;
+    /// one JSON result per line on standard output. The options above are every run's
+    /// defaults.
+    #[arg(long, value_name = "RUNS.jsonl", conflicts_with_all = ["output_file"])]
+    pub batch: Option<PathBuf>,
+    /// Print nothing but errors on standard error (no connection list, no FMU warnings).
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// A controller FMU on disk: the given one, or one packaged from a configuration into a
+/// temporary directory (removed on drop).
+pub struct ControllerFmu {
+    /// The FMU file.
+    pub path: PathBuf,
+    _dir: Option<tempfile::TempDir>,
+}
+
+/// The controller FMU for `path`: a `.fmu` as it is; a configuration packaged with this
+/// executable's binary for the platform it runs on.
+pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+    {
+        return Ok(ControllerFmu {
+            path: path.to_path_buf(),
+            _dir: None,
+        });
+    }
+    let (cfg, text) = crate::load(path).map_err(SimError::Io)?;
+    let folder = fmi_host::platform_folder();
+    let binaries = crate::embedded_binaries();
+    let bytes = folder
+        .parse::<Platform>()
+        .ok()
+        .and_then(|p| binaries.get(&p))
+        .ok_or_else(|| {
+            SimError::Load(fmi_host::fmu::LoadError {
+                kind: fmi_host::fmu::LoadErrorKind::NoBinary,
+                message: format!(
+                    "{}: this modelfree carries no controller binary for this platform ({folder})",
+                    path.display()
+                ),
+            })
+        })?;
+    let dir = tempfile::Builder::new()
+        .prefix("modelfree-simulate-")
+        .tempdir()
+        .map_err(|e| SimError::Io(format!("temporary directory: {e}")))?;
+    let fmu = dir.path().join(format!("{}.fmu", cfg.name));
+    modelfree_fmu::package_controller(
+        &fmu,
+        &cfg,
+        &text,
+        &[Binary {
+            platform: folder,
+            bytes,
+        }],
+    )
+    .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
+    Ok(ControllerFmu {
+        path: fmu,
+        _dir: Some(dir),
+    })
+}
+
+fn parse_value(name: &str, v: &str) -> Result<f64, SimError> {
+    match v.trim() {
+        "true" => Ok(1.0),
+        "false" => Ok(0.0),
+        s => s.parse().map_err(|_| {
+            SimError::Usage(format!(
+                "--start-value {name} {v}: `{v}` is not a number (nor true/false)"
+            ))
+        }),
+    }
+}
+
+impl SimulateArgs {
+    /// The run the options describe.
+    fn run(&self) -> Result<Run, SimError> {
+        let start_values = self
+            .start_value
+            .chunks(2)
+            .map(|p| Ok((p[0].clone(), parse_value(&p[0], &p[1])?)))
+            .collect::<Result<_, SimError>>()?;
+        Ok(Run {
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            step: self.step,
+            start_values,
+            inputs: self
+                .input_file
+                .as_deref()
+                .map(InputTable::read_csv)
+                .transpose()?,
+            outputs: self.output_variable.clone(),
+        })
+    }
+}
+
+fn say(quiet: bool, line: impl AsRef<str>) {
+    if !quiet {
+        eprintln!("{}", line.as_ref());
+    }
+}
+
+/// Runs `modelfree simulate`; returns the exit code.
+pub fn main(args: &SimulateArgs) -> u8 {
+    match simulate(args) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
+    let connect = args
+        .connect
+        .iter()
+        .map(|s| parse_connection(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let run = args.run()?;
+    let controller = controller_fmu(&args.controller)?;
+    let coupling = Coupling::load(&controller.path, &args.plant, &connect)?;
+    let list: Vec<String> = coupling
+        .connections()
+        .iter()
+        .map(|k| format!("{k}{}", if k.default { "" } else { " (given)" }))
+        .collect();
+    say(args.quiet, format!("connected: {}", list.join(", ")));
+    for n in coupling.notes() {
+        say(args.quiet, format!("note: {n}"));
+    }
+    if let Some(batch) = &args.batch {
+        let runs = read_runs(batch)?;
+        let stdout = std::io::stdout();
+        let mut out = stdout.lock();
+        let mut failed = None;
+        run_batch(&coupling, &run, &runs, |r| {
+            let line = serde_json::to_string(&r).expect("a result serialises");
+            if failed.is_none() {
+                if let Err(e) = writeln!(out, "{line}") {
+                    failed = Some(SimError::Io(format!("standard output: {e}")));
+                }
+            }
+        });
+        return match failed {
+            Some(e) => Err(e),
+            None => out
+                .flush()
+                .map_err(|e| SimError::Io(format!("standard output: {e}"))),
+        };
+    }
+    let result = match &args.output_file {
+        Some(path) => {
+            let mut w = CsvWriter::create(path)?;
+            let r = coupling.run(&run, &mut w);
+            w.finish()?;
+            r
+        }
+        None => {
+            let mut w = CsvWriter::stdout();
+            let r = coupling.run(&run, &mut w);
+            w.finish()?;
+            r
+        }
+    };
+    match result {
+        Ok(o) => {
+            for (side, r) in &o.log {
+                if r.status >= fmi_host::WARNING {
+                    say(args.quiet, format!("{side}: {}", r.message));
+                }
+            }
+            let file = args
+                .output_file
+                .as_ref()
+                .map_or("standard output".to_string(), |p| p.display().to_string());
+            say(
+                args.quiet,
+                format!("{} points, step {} s: {file}", o.points, o.step),
+            );
+            Ok(())
+        }
+        Err(e @ SimError::StepRefused { .. }) => {
+            if let (SimError::StepRefused { points, .. }, Some(p)) = (&e, &args.output_file) {
+                eprintln!(
+                    "{}: ends at the last good point ({points} points)",
+                    p.display()
+                );
+            }
+            Err(e)
+        }
+        Err(e) => Err(e),
+    }
+}
