@@ -8,6 +8,7 @@ users would pick instead. Writes PNG figures and a results table (Markdown and C
 from __future__ import annotations
 
 import argparse
+import bisect
 import csv
 import math
 from dataclasses import dataclass
@@ -34,16 +35,32 @@ class Example:
     unit: str
     #: |y| beyond which a run counts as diverged (the references are of order 1 and 0.5 m).
     limit: float
+    #: The setpoint schedule: rows (time, setpoint of each channel), each held from its time
+    #: until the next row's (piecewise constant): what ``setpoints`` returns, and the input
+    #: table the Rust master (``modelfree simulate``) applies.
+    schedule: tuple = ()
 
     def setpoints(self, t: float) -> list[float]:
-        if self.key == "linear":
-            return [1.0 if 1.0 <= t < 11.0 else 0.0, 0.5 if 4.0 <= t < 14.0 else 0.0]
-        return [0.45 if t >= 100.0 else 0.2, 0.3 if t >= 400.0 else 0.1]
+        i = max(bisect.bisect_right(self._times, t) - 1, 0)
+        return list(self.schedule[i][1])
+
+    @property
+    def _times(self) -> list[float]:
+        return [row[0] for row in self.schedule]
+
+    def setpoint_columns(self) -> dict[str, list[float]]:
+        """The schedule as columns: ``time`` and ``setpoint[j]`` (an input table)."""
+        cols = {"time": [float(t) for t, _ in self.schedule]}
+        for j in range(len(self.schedule[0][1])):
+            cols[f"setpoint[{j + 1}]"] = [float(v[j]) for _, v in self.schedule]
+        return cols
 
 
-LINEAR = Example("linear", "Linear 2x2 system (paper, example 1)", "linear2x2.fmu", "controller_linear2x2.fmu", 20.0, 0.01, {}, "", 100.0)
+LINEAR = Example("linear", "Linear 2x2 system (paper, example 1)", "linear2x2.fmu", "controller_linear2x2.fmu", 20.0, 0.01, {}, "", 100.0,
+                 ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (4.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (14.0, (0.0, 0.0))))
 TANKS = Example("tanks", "Three tanks, pumps limited to [0, 1e-4] m3/s (paper, example 2)", "three_tanks.fmu", "controller_three_tanks.fmu",
-                1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m", 10.0)
+                1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m", 10.0,
+                ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3))))
 
 # ADRC tunings (pyadrc.StateSpace): per channel (order, b0, w_cl rad/s, k_eso).
 ADRC = {
