@@ -212,22 +212,59 @@ class Result:
     metrics: dict = field(default_factory=dict)
 
     def compute_metrics(self, m: int, skip: float = 0.0) -> dict:
+        """The metrics of ``metric_specs`` over the recorded points from ``skip`` on; the
+        tracking errors of a diverged run are inf (``mark_diverged``)."""
         keep = self.t >= skip
         out = {}
         for j in range(m):
             ref = self.extra.get(f"y_ref_used[{j + 1}]")
             e = ref[keep] - self.y_true[keep, j] if ref is not None and len(ref) else np.array([np.inf])
-            out[f"rms_e{j + 1}"] = float(np.sqrt(np.mean(e**2))) if not self.diverged else math.inf
-            out[f"max_e{j + 1}"] = float(np.max(np.abs(e))) if not self.diverged else math.inf
+            out[f"rms_e{j + 1}"] = float(np.sqrt(np.mean(e**2))) if not self.diverged else None
+            out[f"max_e{j + 1}"] = float(np.max(np.abs(e))) if not self.diverged else None
         for i in range(self.u.shape[1]):
             ui = self.u[keep, i]
             out[f"rms_u{i + 1}"] = float(np.sqrt(np.mean(ui**2))) if len(ui) else math.nan
+        if self.diverged:
+            mark_diverged(out, m)
         out["diverged"] = self.diverged
         self.metrics = out
         return out
 
 
-def run(name: str, controller, plant, t_end: float, h: float, setpoints: Setpoints, m: int = 2, limit: float = 1e6) -> Result:
+def metric_specs(m: int, n_inputs: int) -> dict:
+    """What ``Result.compute_metrics`` computes, as ``modelfree simulate --batch`` metrics:
+    per channel j the RMS and maximum of e_j = y_ref_used[j] - y_true[j], per input the RMS of
+    u_i, over the points at which a step starts."""
+    specs = {}
+    for j in range(1, m + 1):
+        e = [f"controller.y_ref_used[{j}]", f"plant.y_true[{j}]"]
+        specs[f"rms_e{j}"] = {"rms": e}
+        specs[f"max_e{j}"] = {"max_abs": e}
+    for i in range(1, n_inputs + 1):
+        specs[f"rms_u{i}"] = {"rms": [f"controller.u[{i}]"]}
+    return specs
+
+
+def mark_diverged(metrics: dict, m: int) -> dict:
+    """A diverged run has no tracking error to speak of: its RMS and maximum errors are inf."""
+    for j in range(1, m + 1):
+        metrics[f"rms_e{j}"] = metrics[f"max_e{j}"] = math.inf
+    return metrics
+
+
+def divergence_spec(limit: float, n_outputs: int, n_inputs: int) -> dict:
+    """``run``'s divergence rule as ``modelfree simulate --batch``'s ``diverged_if``: a
+    noise-free output not finite or beyond ``limit`` in magnitude, or a control not finite."""
+    return {"limit": limit, "abs_above": [f"plant.y_true[{j}]" for j in range(1, n_outputs + 1)],
+            "not_finite": [f"controller.u[{i}]" for i in range(1, n_inputs + 1)]}
+
+
+#: |y| beyond which ``run`` ends a run as diverged, by default
+DIVERGENCE_LIMIT = 1e6
+
+
+def run(name: str, controller, plant, t_end: float, h: float, setpoints: Setpoints, m: int = 2,
+        limit: float = DIVERGENCE_LIMIT) -> Result:
     """Run the closed loop from 0 to t_end with communication step h; closes both components."""
     n = int(round(t_end / h))
     ts, ys, ytrue, us = [], [], [], []

@@ -122,7 +122,7 @@ def test_cli_csv_and_plots(study_fmus, serial_sweep, tmp_path):
     out = tmp_path / "sweep.csv"
     args = ["--example", "linear", "--t-end", "3", "--seeds", "4", "--grid", "alpha[1,1]=1,5,10,20,40",
             "--grid", "window[1]=0,0.05,0.1,0.2,0.5", "--fmus", str(study_fmus), "--out", str(out),
-            "--serial", "--no-progress", "--map", "window[1]", "alpha[1,1]", "--metric", "rms_e1"]
+            "--serial", "--master", "fmpy", "--no-progress", "--map", "window[1]", "alpha[1,1]", "--metric", "rms_e1"]
     assert S.main(args) == 0
     assert rows_equal(S.read_table(out), serial_sweep)  # CSV round trip of the same study
     assert (tmp_path / "sweep_map.png").stat().st_size > 10_000

@@ -18,7 +18,10 @@ depends on where or when a run ran, so a study re-run with the same definition (
 seed included) reproduces the table exactly, serially or on any cluster.
 
 The FMUs travel with the job: their bytes are scattered to the workers, and each worker process
-writes them once to a temporary directory of its own.
+writes them once to a temporary directory of its own. The runs are simulated by the Rust master
+(``--master rust``, the default: ``modelfree simulate --batch``, a batch of runs per Dask task in
+one process that loads the FMUs once) or by the fmpy master loop (``--master fmpy``, one run per
+task); both give the same table (the same numbers to the last bit, error texts aside).
 
     python -m modelfree_py.study --example linear --grid 'alpha[1,1]=5,10,20' \\
         --grid 'window[1]=0.05,0.1,0.2' --seeds 3 --out out/study/sweep.parquet \\
@@ -46,14 +49,14 @@ A study file (TOML or JSON) has the same fields as the options::
 # to the workers), execution (the masters that simulate runs, and the serial / Dask dispatch),
 # table (the result table and its files), plots, and cli (whose --help shows the doc above).
 from .cli import build_study, main, parser
-from .execution import FMPY, FmpyMaster, Master, default_workers, execute, run_study
+from .execution import FMPY, MASTERS, FmpyMaster, Master, RustMaster, default_modelfree, default_workers, execute, result_row, run_study
 from .fmus import FmuBlob, StudyFmus, local_fmu
 from .language import (ALIASES, DISTRIBUTIONS, EXAMPLES, Distribution, Study, StudyError, Value, parse_grid_values,
                        parse_seeds, parse_value)
 from .table import METRICS, ROW_COLUMNS, STATUS_COLUMNS, failed_row, make_table, read_table, study_meta, summary, write_table
 
 __all__ = [
-    "ALIASES", "DISTRIBUTIONS", "EXAMPLES", "FMPY", "METRICS", "ROW_COLUMNS", "STATUS_COLUMNS", "Distribution", "FmpyMaster",
+    "ALIASES", "DISTRIBUTIONS", "EXAMPLES", "FMPY", "MASTERS", "METRICS", "RustMaster", "default_modelfree", "result_row", "ROW_COLUMNS", "STATUS_COLUMNS", "Distribution", "FmpyMaster",
     "FmuBlob", "Master", "Study", "StudyError", "StudyFmus", "Value", "build_study", "default_workers", "execute",
     "failed_row", "local_fmu", "main", "make_table", "parse_grid_values", "parse_seeds", "parse_value", "parser",
     "read_table", "run_study", "study_meta", "summary", "write_table",

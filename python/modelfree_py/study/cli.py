@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from .execution import default_workers, run_study
+from .execution import MASTERS, FmpyMaster, RustMaster, default_workers, run_study
 from .fmus import StudyFmus
 from .language import ALIASES, EXAMPLES, Study, StudyError, _assignment
 from .table import read_table, summary, write_table
@@ -51,6 +51,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster started here)")
     r.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
     r.add_argument("--serial", action="store_true", help="run in this process, no Dask")
+    r.add_argument("--master", choices=sorted(MASTERS), default="rust",
+                   help="rust (default): modelfree simulate --batch, batches of runs per task; fmpy: the Python master loop, one run per task")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--dry-run", action="store_true", help="print the runs and stop")
     p = ap.add_argument_group("plots (PNG next to the table)")
@@ -75,9 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"{study.n_runs} runs, t_end {study.horizon[0]:g} s, h {study.horizon[1]:g} s", file=sys.stderr)
                 return 0
             t0 = time.perf_counter()
-            where = "in-process (serial)" if args.serial else (args.scheduler or f"LocalCluster, {args.workers or default_workers()} workers")
-            print(f"study: {study.n_runs} runs of the {study.example} example, t_end {study.horizon[0]:g} s, h {study.horizon[1]:g} s, on {where}", file=sys.stderr)
-            table = run_study(study, args.fmus, serial=args.serial, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+            workers = 1 if args.serial else (args.workers or default_workers())
+            where = "in-process (serial)" if args.serial else (args.scheduler or f"LocalCluster, {workers} workers")
+            master = RustMaster.for_study(study.n_runs, workers) if args.master == "rust" else FmpyMaster()
+            print(f"study: {study.n_runs} runs of the {study.example} example, t_end {study.horizon[0]:g} s, h {study.horizon[1]:g} s, "
+                  f"on {where}, {args.master} master ({master.batch} runs per task)", file=sys.stderr)
+            table = run_study(study, args.fmus, serial=args.serial, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress,
+                              master=master)
             out = write_table(table, args.out)
             s = summary(table)
             print(f"{table.num_rows} runs in {time.perf_counter() - t0:.1f} s: {s['ok']} ok, {s['diverged']} diverged, {s['error']} error; table: {out}")

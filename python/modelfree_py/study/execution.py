@@ -2,7 +2,9 @@
 ``table.ROW_COLUMNS``) and a *dispatcher* hands the runs to it, in this process one after the
 other or as tasks on a Dask cluster. The masters:
 
-* ``FMPY`` (``FmpyMaster``): the fmpy master loop of ``closed_loop.run``, one run per task.
+* ``FMPY`` (``FmpyMaster``): the fmpy master loop of ``closed_loop.run``, one run per task;
+* ``RustMaster``: ``modelfree simulate --batch``, the Rust master, a batch of runs per task in
+  one process that loads the FMUs once (the same rows, metrics computed as the points come).
 
 Another master (e.g. one that hands a batch of runs to a compiled simulator) implements
 ``Master``: a picklable object with ``batch`` (the runs per task) and ``run(specs, controller,
@@ -18,14 +20,16 @@ import io
 import json
 import math
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Protocol, Sequence
 
-from ..closed_loop import ControllerFmu, PlantFmu, run
+from ..closed_loop import DIVERGENCE_LIMIT, ControllerFmu, PlantFmu, divergence_spec, mark_diverged, metric_specs, run
 from .fmus import FmuBlob, StudyFmus, local_fmu, scratch
 from .language import EXAMPLES, Study
 from .table import METRICS, failed_row, make_table
@@ -61,9 +65,30 @@ def _unique(lines: Iterable[str]) -> list[str]:
     return list(dict.fromkeys(lines))
 
 
+def result_row(run_id: int, metrics: dict | None, *, diverged: bool, error: str, log: str, points: int, h: float) -> dict:
+    """The table row of one run, whichever master ran it: ``metrics`` (None if the run failed),
+    whether it diverged, its error ("" if none), what the FMUs printed (fmpy's ``[LABEL]
+    message`` lines: errors go to ``error``, the rest to ``fmu_log``) and the points it
+    recorded."""
+    row: dict[str, Any] = {"run_id": run_id}
+    errors, other = _fmu_messages(log)
+    if error and errors:
+        error = error + " | " + " | ".join(_unique(errors))
+    row["error"] = error
+    row["fmu_log"] = " | ".join(_unique(other))[:4000]
+    t_stop = float(points) * h
+    if metrics is None or error:
+        row.update({m: math.nan for m in METRICS})
+        row.update(status="error", diverged=False, t_stop=t_stop)
+        return row
+    row.update({k: float(metrics[k]) for k in METRICS if k in metrics})
+    row["rms_e"] = float(math.sqrt((metrics["rms_e1"] ** 2 + metrics["rms_e2"] ** 2) / 2))
+    row.update(status="diverged" if diverged else "ok", diverged=bool(diverged), t_stop=t_stop)
+    return row
+
+
 def execute(spec: dict, controller: FmuBlob, plant: FmuBlob, example: str, t_end: float, h: float) -> dict:
     """Run one closed loop; never raises: a failure is returned as ``status = error``."""
-    row: dict[str, Any] = {"run_id": spec["run_id"]}
     res, error = None, ""
     log = io.StringIO()
     try:
@@ -80,21 +105,8 @@ def execute(spec: dict, controller: FmuBlob, plant: FmuBlob, example: str, t_end
         error = res.error
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-    errors, other = _fmu_messages(log.getvalue())
-    if error and errors:
-        error = error + " | " + " | ".join(_unique(errors))
-    row["error"] = error
-    row["fmu_log"] = " | ".join(_unique(other))[:4000]
-    if res is None or error:
-        row.update({m: math.nan for m in METRICS})
-        row.update(status="error", diverged=False, t_stop=float(len(res.t)) * h if res is not None else 0.0)
-        return row
-    m = res.metrics
-    row.update({k: float(m[k]) for k in METRICS if k in m})
-    row["rms_e"] = float(math.sqrt((m["rms_e1"] ** 2 + m["rms_e2"] ** 2) / 2))
-    row.update(status="diverged" if res.diverged else "ok", diverged=bool(res.diverged), t_stop=float(len(res.t)) * h)
-    return row
-
+    return result_row(spec["run_id"], None if res is None else res.metrics, diverged=res is not None and res.diverged,
+                      error=error, log=log.getvalue(), points=0 if res is None else len(res.t), h=h)
 
 
 @dataclass(frozen=True)
@@ -109,6 +121,92 @@ class FmpyMaster:
 
 
 FMPY = FmpyMaster()
+
+
+# --------------------------------------------------------------------------------------------
+# The Rust master: modelfree simulate --batch, a batch of runs per call
+
+
+def default_modelfree() -> str:
+    """The ``modelfree`` command: $MODELFREE, else this checkout's target/release/modelfree
+    (built by scripts/build-fmus), else ``modelfree`` on the PATH."""
+    if os.environ.get("MODELFREE"):
+        return os.environ["MODELFREE"]
+    built = Path(__file__).resolve().parents[3] / "target" / "release" / "modelfree"
+    if built.is_file():
+        return str(built)
+    return shutil.which("modelfree") or "modelfree"
+
+
+#: runs per batch: enough that starting the process and loading the FMUs (a few ms) is small
+#: beside the batch, few enough that every worker gets several batches (load balance)
+BATCH_RANGE = (1, 250)
+
+
+@dataclass(frozen=True)
+class RustMaster:
+    """``modelfree simulate --batch``: each call writes its runs as JSON lines (start values,
+    the example's setpoint schedule as inputs, ``closed_loop.run``'s metrics and divergence
+    rule) and reads one result line per run. ``exe``: the ``modelfree`` command."""
+
+    exe: str = field(default_factory=default_modelfree)
+    batch: int = 64
+
+    @classmethod
+    def for_study(cls, n_runs: int, workers: int, exe: str | None = None) -> "RustMaster":
+        """A batch size giving each worker about four batches."""
+        lo, hi = BATCH_RANGE
+        batch = max(lo, min(hi, math.ceil(n_runs / (4 * max(workers, 1)))))
+        return cls(exe or default_modelfree(), batch)
+
+    def job_lines(self, specs: Sequence[dict], example: str, t_end: float, h: float) -> list[str]:
+        ex = EXAMPLES[example]
+        m = len(ex.schedule[0][1])
+        inputs = {("controller." + k if k != "time" else k): v for k, v in ex.setpoint_columns().items()}
+        metrics = metric_specs(m, m)
+        diverged_if = divergence_spec(DIVERGENCE_LIMIT, m, m)
+        lines = []
+        for spec in specs:
+            start = {f"controller.{k}": v for k, v in spec["controller"].items()}
+            start.update({f"plant.{k}": v for k, v in spec["plant"].items()})
+            lines.append(json.dumps({"id": spec["run_id"], "stop_time": t_end, "step": h, "start_values": start,
+                                     "inputs": inputs, "metrics": metrics, "diverged_if": diverged_if}))
+        return lines
+
+    def run(self, specs: Sequence[dict], controller: FmuBlob, plant: FmuBlob, example: str, t_end: float,
+            h: float) -> list[dict]:
+        try:
+            ctrl_path, plant_path = local_fmu(controller), local_fmu(plant)
+            with tempfile.TemporaryDirectory(prefix="mf_batch_") as d:
+                runs = Path(d) / "runs.jsonl"
+                runs.write_text("\n".join(self.job_lines(specs, example, t_end, h)) + "\n")
+                proc = subprocess.run([self.exe, "simulate", str(ctrl_path), "--plant", str(plant_path), "--batch", str(runs),
+                                       "--quiet"], capture_output=True, text=True)
+            lines = proc.stdout.splitlines()
+            if proc.returncode != 0 or len(lines) != len(specs):
+                why = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+                raise RuntimeError(f"modelfree simulate --batch: {why}")
+        except Exception as exc:  # the batch as a whole failed: every run is a failed row
+            return [result_row(s["run_id"], None, diverged=False, error=f"{type(exc).__name__}: {exc}", log="", points=0, h=h)
+                    for s in specs]
+        rows = []
+        m = len(EXAMPLES[example].schedule[0][1])
+        for spec, line in zip(specs, lines):
+            r = json.loads(line)
+            if r["id"] != spec["run_id"]:
+                raise RuntimeError(f"modelfree simulate --batch: result {r['id']} for run {spec['run_id']}")
+            diverged = r["status"] == "diverged"
+            metrics = None
+            if r["status"] != "error":
+                metrics = {k: (math.nan if v is None else v) for k, v in r["metrics"].items()}
+                if diverged:
+                    mark_diverged(metrics, m)
+            log = "\n".join(f"[{x['status']}] {x['message']}" for x in r["log"])
+            rows.append(result_row(spec["run_id"], metrics, diverged=diverged, error=r["error"], log=log, points=r["points"], h=h))
+        return rows
+
+
+MASTERS = {"rust": RustMaster, "fmpy": FmpyMaster}
 
 
 # --------------------------------------------------------------------------------------------
