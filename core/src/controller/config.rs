@@ -9,6 +9,13 @@ use alloc::vec::Vec;
 use core::fmt;
 use serde::{Deserialize, Serialize};
 
+/// Most taps the estimator windows of one configuration may have, per window and in total over
+/// the channels. Design cost is linear in the taps (kernels, estimators, and the stability
+/// margin by FFT); at this size the largest accepted design is checked and instantiated in
+/// well under a second (reports/performance/design.md). A window of more taps is refused
+/// with its key, its taps and this limit.
+pub const MAX_TAPS: usize = 20_000;
+
 /// How the unknown term F of the ultra-local model is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -456,6 +463,7 @@ impl ControllerConfig {
         }
         finite("margin_warning", self.margin_warning)?;
         let ts = self.design_period();
+        let mut total_taps = 0;
         for (j, c) in self.channel.iter().enumerate() {
             let key = |k: &str| format!("channel[{}].{k}", j + 1);
             if !(1..=2).contains(&c.order) {
@@ -509,14 +517,44 @@ impl ControllerConfig {
                     ..spec
                 },
             ] {
-                crate::estimator::Estimator::new(&order_spec, ts).map_err(|e| {
-                    let k = match e.setting {
-                        "Ts" => "sample_period".to_string(),
-                        "order" => key("order"),
-                        s => key(&format!("estimator.{s}")),
-                    };
-                    ConfigError::new(k, e.value, e.allowed)
-                })?;
+                // Refused before any check that could mention another limit.
+                let intervals = crate::estimator::discrete::intervals(c.estimator.window, ts);
+                let taps = intervals
+                    .saturating_add(
+                        matches!(c.estimator.rule, Rule::Trapezoidal | Rule::Simpson) as usize,
+                    );
+                let taps = if c.estimator.window.is_finite()
+                    && c.estimator.window > 0.0
+                    && taps > MAX_TAPS
+                {
+                    taps
+                } else {
+                    order_spec.check(ts).map_err(|e| {
+                        let k = match e.setting {
+                            "Ts" => "sample_period".to_string(),
+                            "order" => key("order"),
+                            s => key(&format!("estimator.{s}")),
+                        };
+                        ConfigError::new(k, e.value, e.allowed)
+                    })?
+                };
+                if order_spec.max_order == c.order {
+                    total_taps += taps;
+                }
+                if taps > MAX_TAPS || total_taps > MAX_TAPS {
+                    return Err(ConfigError::new(
+                        key("estimator.window"),
+                        c.estimator.window,
+                        format!(
+                            "makes {taps} taps at sample period {ts} s{}; at most {MAX_TAPS} taps per window and in total over the channels (so that the design is checked and built in well under a second): lengthen sample_period or shorten the window",
+                            if total_taps > taps {
+                                format!(" ({total_taps} with the channels before it)")
+                            } else {
+                                String::new()
+                            }
+                        ),
+                    ));
+                }
             }
         }
         for (i, u) in self.input.iter().enumerate() {

@@ -310,9 +310,9 @@ impl Controller {
                     rule: Rule::Analytic,
                     ..*s
                 };
-                for _ in 0..m {
-                    u_est.push(mk(&smoother)?);
-                }
+                // One build per channel: the m smoothers of its inputs share its taps.
+                let built = mk(&smoother)?;
+                u_est.resize(u_est.len() + m, built);
             }
         }
         let tune = tune::Design::new(cfg, &y_est);

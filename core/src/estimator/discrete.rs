@@ -69,6 +69,70 @@ pub fn intervals(window: f64, ts: f64) -> usize {
     }
 }
 
+/// Most taps a filter may have (beyond it the taps are refused before anything is computed).
+pub const MAX_TAPS: usize = 1_000_000;
+
+/// Number of taps the n-th derivative filter of `kernel` has at sampling period `ts` under
+/// `rule`, or why it cannot be built. Costs O(1): nothing is computed but the settings' checks,
+/// the same that [`Taps::new`] makes first.
+pub fn tap_count(
+    kernel: &Kernel,
+    n: usize,
+    ts: f64,
+    rule: Rule,
+    correction: Correction,
+) -> Result<usize, EstimatorError> {
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(EstimatorError::new("Ts", ts, "a finite number > 0 s"));
+    }
+    let l0 = intervals(kernel.window(), ts);
+    let degree = kernel.degree_of_exactness(n);
+    let needed = match correction {
+        Correction::Moments => degree + 1,
+        _ => n + 1,
+    };
+    let len = match rule {
+        Rule::MidPoint | Rule::Analytic => l0,
+        Rule::Trapezoidal | Rule::Simpson => l0.saturating_add(1),
+    };
+    if len > MAX_TAPS {
+        return Err(EstimatorError::new(
+            "window",
+            kernel.window(),
+            &format!("short enough for at most {MAX_TAPS} taps (it makes {len} at Ts = {ts} s)"),
+        ));
+    }
+    if len < needed || (rule == Rule::Simpson && l0 < 2) {
+        return Err(EstimatorError::new(
+            "window",
+            kernel.window(),
+            &format!(
+                "long enough for {needed} taps (at least {} s at Ts = {ts} s with the {rule:?} rule)",
+                {
+                    // mid-point and analytic use one tap per interval, the others one per node
+                    let intervals = match rule {
+                        Rule::MidPoint | Rule::Analytic => needed,
+                        Rule::Trapezoidal => needed.saturating_sub(1).max(1),
+                        Rule::Simpson => needed.saturating_sub(1).max(2),
+                    };
+                    intervals as f64 * ts
+                }
+            ),
+        ));
+    }
+    let samples_ends = matches!(rule, Rule::Trapezoidal | Rule::Simpson);
+    let low = kernel.spec().kappa.min(kernel.spec().mu);
+    if samples_ends && low < n as f64 {
+        // The kernel is infinite at a window end; a rule that samples the ends is meaningless.
+        return Err(EstimatorError::new(
+            if kernel.spec().kappa < n as f64 { "kappa" } else { "mu" },
+            low,
+            &format!(">= {n} with the {rule:?} rule (the kernel is infinite at the window ends otherwise); use mid_point or analytic"),
+        ));
+    }
+    Ok(len)
+}
+
 impl Taps {
     /// Discretise the n-th derivative of `kernel` for sampling period `ts`.
     pub fn new(
@@ -78,47 +142,9 @@ impl Taps {
         rule: Rule,
         correction: Correction,
     ) -> Result<Self, EstimatorError> {
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(EstimatorError::new("Ts", ts, "a finite number > 0 s"));
-        }
+        tap_count(kernel, n, ts, rule, correction)?;
         let l0 = intervals(kernel.window(), ts);
         let degree = kernel.degree_of_exactness(n);
-        let needed = match correction {
-            Correction::Moments => degree + 1,
-            _ => n + 1,
-        };
-        let len = match rule {
-            Rule::MidPoint | Rule::Analytic => l0,
-            Rule::Trapezoidal | Rule::Simpson => l0 + 1,
-        };
-        if len < needed || (rule == Rule::Simpson && l0 < 2) || len > 1_000_000 {
-            return Err(EstimatorError::new(
-                "window",
-                kernel.window(),
-                &format!(
-                    "long enough for {needed} taps (at least {} s at Ts = {ts} s with the {rule:?} rule) and at most 1e6 taps",
-                    {
-                        // mid-point and analytic use one tap per interval, the others one per node
-                        let intervals = match rule {
-                            Rule::MidPoint | Rule::Analytic => needed,
-                            Rule::Trapezoidal => needed.saturating_sub(1).max(1),
-                            Rule::Simpson => needed.saturating_sub(1).max(2),
-                        };
-                        intervals as f64 * ts
-                    }
-                ),
-            ));
-        }
-        let samples_ends = matches!(rule, Rule::Trapezoidal | Rule::Simpson);
-        let low = kernel.spec().kappa.min(kernel.spec().mu);
-        if samples_ends && low < n as f64 {
-            // The kernel is infinite at a window end; a rule that samples the ends is meaningless.
-            return Err(EstimatorError::new(
-                if kernel.spec().kappa < n as f64 { "kappa" } else { "mu" },
-                low,
-                &format!(">= {n} with the {rule:?} rule (the kernel is infinite at the window ends otherwise); use mid_point or analytic"),
-            ));
-        }
         let delta = kernel.delay();
         let (mut taps, delay): (Vec<f64>, f64) = match rule {
             Rule::MidPoint => (
@@ -152,10 +178,10 @@ impl Taps {
                         kernel.eval(t, n - 1)
                     }
                 };
+                // The primitive at each sampling instant once (each is both ends' value).
+                let at: Vec<f64> = (0..=l0).map(|i| prim(i as f64 * ts)).collect();
                 (
-                    (0..l0)
-                        .map(|i| prim((i + 1) as f64 * ts) - prim(i as f64 * ts))
-                        .collect(),
+                    at.windows(2).map(|p| p[1] - p[0]).collect(),
                     delta - ts / 2.0,
                 )
             }

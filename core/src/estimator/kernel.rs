@@ -12,7 +12,7 @@
 //! boundary terms of the n integrations by parts vanish.
 
 use super::special::{
-    beta, beta_inc_regularized, binomial, factorial, gamma, jacobi, jacobi_largest_root,
+    beta, binomial, factorial, gamma, jacobi, jacobi_largest_root, IncompleteBeta,
 };
 use super::EstimatorError;
 use alloc::vec::Vec;
@@ -105,6 +105,52 @@ pub struct Kernel {
     theta_is_root: bool,
     /// Coefficients P_i(θ)/h_i, i = 0..=N.
     coef: Vec<f64>,
+    /// What [`Kernel::integral`] needs that does not depend on t, computed once.
+    primitive: Primitive,
+}
+
+/// The t-independent parts of G(t) = Σ_i coef_i lead_i Σ_{k<=i} (-1)^k c_ik B_x(a+k+1, b+1).
+#[derive(Clone, Debug)]
+struct Primitive {
+    /// lead_i = Γ(a+i+1) / (i! Γ(a+b+i+1)).
+    lead: Vec<f64>,
+    /// (-1)^k c_ik = (-1)^k C(i,k) Γ(a+b+i+k+1) / Γ(a+k+1), row i, k = 0..=i.
+    terms: Vec<Vec<f64>>,
+    /// x ↦ I_x(a+k+1, b+1) and B(a+k+1, b+1), k = 0..=N.
+    beta: Vec<(IncompleteBeta, f64)>,
+}
+
+impl Primitive {
+    fn new(a: f64, b: f64, n: usize) -> Self {
+        Primitive {
+            lead: (0..=n)
+                .map(|i| {
+                    let fi = i as f64;
+                    gamma(a + fi + 1.0) / (factorial(i) * gamma(a + b + fi + 1.0))
+                })
+                .collect(),
+            terms: (0..=n)
+                .map(|i| {
+                    let fi = i as f64;
+                    (0..=i)
+                        .map(|k| {
+                            let fk = k as f64;
+                            let ck =
+                                binomial(i, k) * gamma(a + b + fi + fk + 1.0) / gamma(a + fk + 1.0);
+                            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                            sign * ck
+                        })
+                        .collect()
+                })
+                .collect(),
+            beta: (0..=n)
+                .map(|k| {
+                    let (p, q) = (a + k as f64 + 1.0, b + 1.0);
+                    (IncompleteBeta::new(p, q), beta(p, q))
+                })
+                .collect(),
+        }
+    }
 }
 
 fn check_finite(name: &'static str, v: f64) -> Result<(), EstimatorError> {
@@ -160,6 +206,7 @@ impl Kernel {
             theta,
             theta_is_root,
             coef,
+            primitive: Primitive::new(a, b, n),
         };
         k.window = match spec.window {
             Window::Length(t) => {
@@ -290,17 +337,15 @@ impl Kernel {
         let (a, b) = (self.spec.kappa, self.spec.mu);
         // With u = t/T: w = 2^{a+b} u^a (1-u)^b and
         // P_i^{(a,b)}(1-2u) = Γ(a+i+1)/(i! Γ(a+b+i+1)) Σ_k C(i,k) Γ(a+b+i+k+1)/Γ(a+k+1) (-u)^k.
+        // The incomplete Beta integrals B_x(a + k + 1, b + 1), k = 0..=N, each once: every
+        // term i >= k uses the k-th.
+        let pr = &self.primitive;
+        let incomplete: Vec<(f64, f64)> = pr.beta.iter().map(|(ix, b)| (ix.eval(x), *b)).collect();
         let mut out = 0.0;
-        for (i, c) in self.coef.iter().enumerate() {
-            let fi = i as f64;
-            let lead = gamma(a + fi + 1.0) / (factorial(i) * gamma(a + b + fi + 1.0));
+        for ((c, lead), terms) in self.coef.iter().zip(&pr.lead).zip(&pr.terms) {
             let mut inner = 0.0;
-            for k in 0..=i {
-                let fk = k as f64;
-                let ck = binomial(i, k) * gamma(a + b + fi + fk + 1.0) / gamma(a + fk + 1.0);
-                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-                let (p, q) = (a + fk + 1.0, b + 1.0);
-                inner += sign * ck * beta_inc_regularized(p, q, x) * beta(p, q);
+            for (term, (ix, bpq)) in terms.iter().zip(&incomplete) {
+                inner += term * ix * bpq;
             }
             out += c * lead * inner;
         }

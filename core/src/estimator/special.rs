@@ -88,19 +88,45 @@ pub fn jacobi_largest_root(n: usize, a: f64, b: f64) -> f64 {
 /// Regularised incomplete Beta function I_x(a, b), a, b > 0, x in [0, 1], by the continued
 /// fraction (modified Lentz), using the symmetry I_x(a,b) = 1 - I_{1-x}(b,a) for convergence.
 pub fn beta_inc_regularized(a: f64, b: f64, x: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
+    IncompleteBeta::new(a, b).eval(x)
+}
+
+/// I_x(a, b) for fixed (a, b) at many x: the Gamma functions, which do not depend on x, are
+/// evaluated once.
+#[derive(Clone, Copy, Debug)]
+pub struct IncompleteBeta {
+    a: f64,
+    b: f64,
+    /// ln Γ(a+b) - ln Γ(a) - ln Γ(b).
+    ln_norm: f64,
+}
+
+impl IncompleteBeta {
+    /// The function x ↦ I_x(a, b).
+    pub fn new(a: f64, b: f64) -> Self {
+        IncompleteBeta {
+            a,
+            b,
+            ln_norm: ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b),
+        }
     }
-    if x >= 1.0 {
-        return 1.0;
-    }
-    let ln_front =
-        ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * libm::log(x) + b * libm::log1p(-x);
-    let front = libm::exp(ln_front);
-    if x < (a + 1.0) / (a + b + 2.0) {
-        front * beta_cf(a, b, x) / a
-    } else {
-        1.0 - front * beta_cf(b, a, 1.0 - x) / b
+
+    /// I_x(a, b).
+    pub fn eval(&self, x: f64) -> f64 {
+        let (a, b) = (self.a, self.b);
+        if x <= 0.0 {
+            return 0.0;
+        }
+        if x >= 1.0 {
+            return 1.0;
+        }
+        let ln_front = self.ln_norm + a * libm::log(x) + b * libm::log1p(-x);
+        let front = libm::exp(ln_front);
+        if x < (a + 1.0) / (a + b + 2.0) {
+            front * beta_cf(a, b, x) / a
+        } else {
+            1.0 - front * beta_cf(b, a, 1.0 - x) / b
+        }
     }
 }
 

@@ -11,7 +11,7 @@
 //! two accumulators run staggered by one window and each restarts from zero every two windows,
 //! so the one read has always summed at most 2L samples since its restart.
 
-use super::discrete::{Correction, Rule, Taps};
+use super::discrete::{tap_count, Correction, Rule, Taps};
 use super::kernel::{Kernel, KernelSpec};
 use super::special::binomial;
 use super::EstimatorError;
@@ -57,6 +57,20 @@ impl EstimatorSpec {
             correction: Correction::Moments,
             evaluation: Evaluation::Auto,
         }
+    }
+}
+
+impl EstimatorSpec {
+    /// Validate every setting for sampling period `ts` (s) and return the number of taps,
+    /// computing none of them (O(1)). [`Estimator::new`] refuses what this refuses, and
+    /// beyond it only [`Evaluation::SlidingMoments`] for taps that turn out not polynomial.
+    pub fn check(&self, ts: f64) -> Result<usize, EstimatorError> {
+        let kernel = Kernel::new(self.kernel, self.max_order, ts)?;
+        let mut len = 0;
+        for n in 0..=self.max_order {
+            len = tap_count(&kernel, n, ts, self.rule, self.correction)?;
+        }
+        Ok(len)
     }
 }
 
@@ -507,36 +521,47 @@ fn horner(c: &[f64], x: f64) -> f64 {
 }
 
 /// Least-squares polynomial (monomials in x ∈ [-1, 1]) through the interior taps; accepted when
-/// the largest interior residual is below 1e-12 of the largest tap.
+/// the largest interior residual is below 1e-12 of the largest tap. The lowest such degree is
+/// returned. One QR factorisation at the highest degree the window allows serves every degree
+/// (its leading columns are the factorisation of the lower-degree fits), and since a higher
+/// degree never fits worse, taps that fail at the highest degree are refused at once.
 fn fit_poly(taps: &[f64], max_degree: usize) -> Result<(Vec<f64>, usize), FitFail> {
     let len = taps.len();
     let scale = taps.iter().fold(0.0f64, |m, w| m.max(w.abs()));
     if scale == 0.0 {
         return Err(FitFail::NotPolynomial);
     }
+    // Enough interior points to tell a polynomial of degree d from noise-free data.
+    let need = |d: usize| 2 * (d + 1) + 8;
+    let Some(top) = (0..=max_degree).rev().find(|&d| len >= need(d)) else {
+        return Err(FitFail::TooShort(need(0)));
+    };
     let interior = 1..len - 1;
-    for d in 0..=max_degree {
-        // Enough interior points to tell a polynomial of degree d from noise-free data.
-        if len < 2 * (d + 1) + 8 {
-            return Err(FitFail::TooShort(2 * (d + 1) + 8));
-        }
-        let a = nalgebra::DMatrix::from_fn(len - 2, d + 1, |i, p| {
-            libm::pow(Moments::x(len, i + 1), p as f64)
-        });
-        let b = nalgebra::DVector::from_iterator(len - 2, taps[interior.clone()].iter().copied());
-        let qr = a.clone().qr();
-        let qtb = qr.q().transpose() * &b;
-        let c = qr
-            .r()
-            .solve_upper_triangular(&qtb)
-            .ok_or(FitFail::NotPolynomial)?;
+    let a = nalgebra::DMatrix::from_fn(len - 2, top + 1, |i, p| {
+        libm::pow(Moments::x(len, i + 1), p as f64)
+    });
+    let mut qtb = nalgebra::DVector::from_iterator(len - 2, taps[interior.clone()].iter().copied());
+    let qr = a.qr();
+    qr.q_tr_mul(&mut qtb);
+    let r = qr.r();
+    let fit = |d: usize| {
+        let c = r
+            .view((0, 0), (d + 1, d + 1))
+            .solve_upper_triangular(&qtb.rows(0, d + 1))?;
         let worst = interior
             .clone()
             .map(|j| (taps[j] - horner(c.as_slice(), Moments::x(len, j))).abs())
             .fold(0.0, f64::max);
-        if worst <= 1e-12 * scale {
-            return Ok((c.as_slice().to_vec(), d));
-        }
+        (worst <= 1e-12 * scale).then(|| c.as_slice().to_vec())
+    };
+    if fit(top).is_none() {
+        return Err(if top < max_degree {
+            FitFail::TooShort(need(top + 1))
+        } else {
+            FitFail::NotPolynomial
+        });
     }
-    Err(FitFail::NotPolynomial)
+    (0..=top)
+        .find_map(|d| fit(d).map(|c| (c, d)))
+        .ok_or(FitFail::NotPolynomial)
 }
