@@ -54,11 +54,11 @@ fn cell((best, median): (Duration, Duration)) -> String {
 
 fn runs_for(taps: usize) -> usize {
     if taps >= 50_000 {
-        3
+        1
     } else if taps >= 5_000 {
-        5
+        3
     } else {
-        15
+        9
     }
 }
 
@@ -220,13 +220,13 @@ One channel of order 2, derivative form. Best of several runs (median in parenth
         let taps = MAX_TAPS / m;
         let text = config(m, taps, name, form);
         check(&text).expect("the largest admitted design is accepted");
-        let chk = time(3, || check(&text));
+        let chk = time(runs_for(MAX_TAPS), || check(&text));
         let fx = fixture(&text);
         assert!(
             instantiate(&fx),
             "fmi2Instantiate accepts what check accepts"
         );
-        let inst = time(3, || instantiate(&fx));
+        let inst = time(runs_for(MAX_TAPS), || instantiate(&fx));
         let (_, label) = kernel(name, 10);
         println!(
             "| {m} channel(s), {form} form, {label} | {m} × {taps} | {} | {} |",

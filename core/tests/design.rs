@@ -164,3 +164,17 @@ fn shipped_examples_keep_their_margins() {
         }
     }
 }
+
+/// Found by the config_check fuzz target (fuzz/regressions/config_check/): a line that is
+/// neither `key = value` nor a header, before any table, was refused with an empty key.
+#[test]
+fn a_syntax_error_before_any_table_names_what_was_written() {
+    let e =
+        ControllerConfig::from_toml("name = \"siso\"\nsample_periol]]\norder = 2\n").unwrap_err();
+    assert_eq!(e.key, "sample_periol]]", "{e}");
+    assert!(e.allowed.contains("line 2"), "{e}");
+    for text in ["x\n", "[[channel]]\n]\n", "a = 1\n\u{0}\n", " \n=\n"] {
+        let e = ControllerConfig::from_toml(text).unwrap_err();
+        assert!(!e.key.is_empty(), "{text:?}: {e}");
+    }
+}

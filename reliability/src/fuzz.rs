@@ -55,8 +55,12 @@ pub struct Options {
     pub only: Option<u64>,
     /// Print every call of every sequence to stderr.
     pub trace: bool,
-    /// A call taking longer than this aborts the process (a hang).
+    /// A call taking longer than this aborts the process (a hang); zero: no watchdog (the
+    /// caller has its own).
     pub call_timeout: Duration,
+    /// Draw every decision of the sequences from these bytes first ([`Rng::from_bytes`]):
+    /// how a coverage-guided fuzzer (fuzz/) drives this generator.
+    pub tape: Option<Vec<u8>>,
 }
 
 impl Default for Options {
@@ -70,6 +74,7 @@ impl Default for Options {
             only: None,
             trace: false,
             call_timeout: Duration::from_secs(20),
+            tape: None,
         }
     }
 }
@@ -1651,6 +1656,16 @@ impl Watchdog {
         let what = Arc::new(std::sync::Mutex::new(String::new()));
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let t0 = Instant::now();
+        if timeout.is_zero() {
+            // The caller watches for hangs itself (libFuzzer's -timeout).
+            return Watchdog {
+                started,
+                what,
+                stop,
+                t0,
+                handle: None,
+            };
+        }
         let (s2, w2, st2) = (started.clone(), what.clone(), stop.clone());
         let handle = std::thread::spawn(move || {
             while !st2.load(Ordering::Relaxed) {
@@ -1725,7 +1740,10 @@ fn sequence(fx: &Fixture, opts: &Options, vars: &Vars, k: u64, wd: &Watchdog) ->
         sequences: 1,
         ..Default::default()
     };
-    let mut rng = Rng::new(sequence_seed(opts.seed, k));
+    let mut rng = match &opts.tape {
+        Some(bytes) => Rng::from_bytes(bytes),
+        None => Rng::new(sequence_seed(opts.seed, k)),
+    };
     let logging_on = rng.chance(0.3);
     let name = CString::new(format!("fuzz-{k}")).expect("no NUL");
     let junk = Junk::new(&mut rng);

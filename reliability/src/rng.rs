@@ -6,17 +6,46 @@ use rand_xoshiro::Xoshiro256StarStar;
 
 /// A reproducible generator: the same seed gives the same sequence.
 #[derive(Clone, Debug)]
-pub struct Rng(Xoshiro256StarStar);
+pub struct Rng {
+    gen: Xoshiro256StarStar,
+    /// Bytes drawn before the generator (a coverage-guided fuzzer's input): each draw of 64
+    /// bits takes the next 8, so that mutating a byte changes one decision.
+    tape: std::sync::Arc<[u8]>,
+    at: usize,
+}
 
 impl Rng {
     /// A generator from a seed (any value, 0 included).
     pub fn new(seed: u64) -> Rng {
-        Rng(Xoshiro256StarStar::seed_from_u64(seed))
+        Rng {
+            gen: Xoshiro256StarStar::seed_from_u64(seed),
+            tape: std::sync::Arc::from([]),
+            at: 0,
+        }
+    }
+
+    /// A generator that draws `bytes` first, then continues as [`Rng::new`] seeded from them
+    /// (so that every input, however short, drives a whole sequence, reproducibly).
+    pub fn from_bytes(bytes: &[u8]) -> Rng {
+        let seed = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+            (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+        });
+        Rng {
+            tape: std::sync::Arc::from(bytes),
+            ..Rng::new(seed)
+        }
     }
 
     /// Next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0.next_u64()
+        if self.at < self.tape.len() {
+            let mut w = [0u8; 8];
+            let chunk = &self.tape[self.at..self.tape.len().min(self.at + 8)];
+            w[..chunk.len()].copy_from_slice(chunk);
+            self.at += 8;
+            return u64::from_le_bytes(w);
+        }
+        self.gen.next_u64()
     }
 
     /// Uniform in [0, n) (n > 0).

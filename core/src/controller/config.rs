@@ -706,6 +706,19 @@ fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
         }
     }
     let (key, value) = key_at(text, pos);
+    if key.is_empty() {
+        // A line that is neither `key = value` nor a table header, before any table: what the
+        // user wrote there is the only name it has.
+        let line = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+        let end = text[line..].find('\n').map_or(text.len(), |i| line + i);
+        let written: String = text[line..end].trim().chars().take(60).collect();
+        let key = if written.is_empty() {
+            format!("(line {line_no})")
+        } else {
+            written
+        };
+        return ConfigError::new(key, value, msg);
+    }
     ConfigError::new(key, value, msg)
 }
 

@@ -197,9 +197,9 @@ fn loop_gain(form: FForm, c: &[f64], a: &[f64], omega: f64) -> C64 {
 
 /// Number of grid intervals over (0, π] for a pulse response of `len` taps: at least 8 per tap
 /// (a real trigonometric polynomial of degree L has at most L sign changes of Im L in between),
-/// a power of two for the FFT, and never below 4096.
+/// a power of two for the FFT, and never below 512.
 fn grid_points(len: usize) -> usize {
-    (8 * len).max(4096).next_power_of_two()
+    (8 * len).max(512).next_power_of_two()
 }
 
 /// (ω, Im L(e^{jω})).
