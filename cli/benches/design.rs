@@ -140,7 +140,7 @@ fn instantiate(fx: &Fixture) -> bool {
     let ok = !c.is_null();
     if ok {
         // SAFETY: `c` was just returned by fmi2Instantiate and is freed once.
-        unsafe { reliability::call!(fx.fns.free_instance)(c) };
+        unsafe { reliability::host::call!(fx.fns.free_instance)(c) };
     }
     ok
 }

@@ -26,8 +26,8 @@ use std::sync::{Mutex, Once};
 use fmi2_slave::model_description::ScalarType;
 use fmi2_slave::sys;
 use modelfree_core::controller::ControllerConfig;
-use reliability::call;
-use reliability::host::{file_uri, Fixture, Fns, Recorder, FATAL, OK};
+use reliability::host::call;
+use reliability::host::{file_uri, in_process_fns, Fixture, Fns, Recorder, FATAL, OK};
 
 // ---- counters ----------------------------------------------------------------------------------
 
@@ -299,7 +299,7 @@ pub fn config_instantiate(data: &[u8]) {
     );
     let guid = CString::new(guid).expect("no NUL");
     let before = files(&res);
-    let f = Fns::in_process();
+    let f = in_process_fns();
     let rec = Recorder::new();
     let c = instantiate(&f, &guid, &uri, &rec);
     assert_eq!(

@@ -10,7 +10,7 @@
 use std::path::Path;
 
 use modelfree_fuzz::{linear, serialized, state_target};
-use reliability::call;
+use reliability::host::call;
 use reliability::host::Recorder;
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) {
