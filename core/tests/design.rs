@@ -165,7 +165,7 @@ fn shipped_examples_keep_their_margins() {
     }
 }
 
-/// Found by the config_check fuzz target (fuzz/regressions/config_check/): a line that is
+/// Found by the config_check fuzz target (tools/fuzz/regressions/config_check/): a line that is
 /// neither `key = value` nor a header, before any table, was refused with an empty key.
 #[test]
 fn a_syntax_error_before_any_table_names_what_was_written() {

@@ -10,7 +10,7 @@ Fliess, Join, Mboup & Sira-Ramirez, *Vers une commande multivariable sans modele
   Dormand-Prince 5(4) integrator as the Rust crate, written with the same floating-point
   operations in the same order, so that both agree to round-off (in practice bit for bit).
 * :class:`Gaussian` / :class:`Noisy` -- the same reproducible output noise (SplitMix64 seeding,
-  xoshiro256++, Marsaglia polar method); see ``plants/src/noise.rs`` for the specification.
+  xoshiro256++, Marsaglia polar method); see ``tools/plants/src/noise.rs`` for the specification.
 * :func:`make_plant` builds either plant from the same configuration document (dict or TOML
   text) that the plant FMU reads; :func:`simulate` runs an input sequence.
 
@@ -191,7 +191,7 @@ def _check_step(u, n: int, h: float) -> list[float]:
 # --------------------------------------------------------------------------------------------
 
 #: (numerator, denominator roots, input, output) of the nonzero entries; G11 = s^3/(... s) with
-#: the common factor s cancelled (minimal realisation, see plants/src/linear.rs).
+#: the common factor s cancelled (minimal realisation, see tools/plants/src/linear.rs).
 LINEAR2X2_ENTRIES = [
     ([1.0, 0.0, 0.0], [-0.01, -0.1, 1.0], 0, 0),
     ([1.0, 1.0], [-0.003, 0.03, -0.3, -3.0], 0, 1),
@@ -367,7 +367,7 @@ def _clamp(v: float, hi: float) -> float:
 
 class ThreeTanks:
     """The three tanks: inputs pump flows q1, q2 in m^3/s (clamped to [0, q_max]),
-    outputs levels x1, x2, x3 in m. Same algorithm as ``plants/src/tanks.rs``."""
+    outputs levels x1, x2, x3 in m. Same algorithm as ``tools/plants/src/tanks.rs``."""
 
     n_inputs = 2
     n_outputs = 3

@@ -1,11 +1,11 @@
-//! Writes the committed seed corpora (fuzz/seeds/<target>/), from real inputs:
+//! Writes the committed seed corpora (tools/fuzz/seeds/<target>/), from real inputs:
 //! * config_check, config_instantiate: the shipped examples and variants of them (integral
 //!   form, SISO, a refused one);
 //! * fmu_state: FMU states serialized by live instances of the paper's controller in each
 //!   state of the FMI state machine (run again after the state format changes);
 //! * fmi_calls: a few fixed byte strings (every decision comes from the bytes).
 //!
-//! Usage (from the repository root): cargo run --manifest-path fuzz/Cargo.toml --bin seeds
+//! Usage (from the repository root): cargo run --manifest-path tools/fuzz/Cargo.toml --bin seeds
 
 use std::path::Path;
 
@@ -21,8 +21,8 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) {
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let seeds = root.join("seeds");
-    let linear_toml = include_str!("../../../examples/linear2x2.toml");
-    let tanks_toml = include_str!("../../../examples/three_tanks.toml");
+    let linear_toml = include_str!("../../../../examples/linear2x2.toml");
+    let tanks_toml = include_str!("../../../../examples/three_tanks.toml");
     let integral = linear_toml.replace("f_form = \"derivative\"", "f_form = \"integral\"");
     let siso = "name = \"siso\"\nsample_period = 0.001\nalpha = [[5.0]]\n[[channel]]\norder = 2\nKp = 1.0\nKi = 0.5\n[channel.estimator]\nwindow = 0.05\nkappa = 2.5\nN = 2\nrule = \"analytic\"\ntheta = 0.5\n[[input]]\nu_min = -1.0\nu_max = 1.0\n";
     let refused = linear_toml.replace("sample_period = 0.01", "sample_period = 0.0000001");

@@ -17,11 +17,12 @@ pub mod soak;
 
 use std::path::PathBuf;
 
-/// The workspace root (parent of this crate).
+/// The workspace root (two levels above this crate: tools/<crate>).
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("crate has a parent")
+        .ancestors()
+        .nth(2)
+        .expect("the crate lives in tools/<crate>")
         .to_path_buf()
 }
 

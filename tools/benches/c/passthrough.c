@@ -1,5 +1,5 @@
 /* A trivial pass-through FMU in C (u = gain * y), written for the benchmark as the API's floor
- * (benches/benches/performance.rs, group c_api, "passthrough_c"): the checks a careful C FMU
+ * (tools/benches/benches/performance.rs, group c_api, "passthrough_c"): the checks a careful C FMU
  * makes on every call, in the manner of the Reference FMUs (instance, state machine, value
  * references, NULL arrays, step size and time), and no other work. It implements the calls the
  * benchmark host makes; it is not shipped.

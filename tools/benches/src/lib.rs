@@ -21,11 +21,12 @@ pub mod setup;
 
 use std::path::PathBuf;
 
-/// The workspace root (the parent of this crate's directory).
+/// The workspace root (two levels above this crate: tools/<crate>).
 pub fn workspace_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("benches/ has a parent")
+        .ancestors()
+        .nth(2)
+        .expect("the crate lives in tools/<crate>")
         .to_path_buf()
 }
 

@@ -59,7 +59,7 @@ pub struct Options {
     /// caller has its own).
     pub call_timeout: Duration,
     /// Draw every decision of the sequences from these bytes first ([`Rng::from_bytes`]):
-    /// how a coverage-guided fuzzer (fuzz/) drives this generator.
+    /// how a coverage-guided fuzzer (tools/fuzz/) drives this generator.
     pub tape: Option<Vec<u8>>,
 }
 

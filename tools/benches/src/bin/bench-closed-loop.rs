@@ -13,7 +13,7 @@
 //!
 //! Writes `OUT/closed_loop_rust.json` (OUT = MODELFREE_BENCH_OUT): steps per second of each
 //! run, the plant alone and the controller alone on the same master, and the trajectory of
-//! the first 20 s (compared with the fmpy master by benches/python/fmpy_closed_loop.py).
+//! the first 20 s (compared with the fmpy master by tools/benches/python/fmpy_closed_loop.py).
 //!
 //! Usage: bench-closed-loop [SCENARIOS_PER_RUN] [RUNS]   (default 50 scenarios (100 000 steps), 5 runs)
 

@@ -8,9 +8,9 @@
 //!   setpoint[2]), fmi2DoStep and fmi2GetReal(u[1], u[2]), in the two orders a master uses;
 //! * `c_api/passthrough{,_c}-{set-step-get,set-get-step}/{1in1out,4in2out}`: the same harness on
 //!   the pass-through FMUs (the API floor), in Rust on the same generic FMI layer as the
-//!   controller, and in C (benches/c/passthrough.c), measured in the same run;
+//!   controller, and in C (tools/benches/c/passthrough.c), measured in the same run;
 //! * `parts/*`: pieces of the cycle (a full state copy, the FMU's checkpoint, one estimator
-//!   push, the reference generator) beside prototypes of the recommended changes (benches/src/proto.rs);
+//!   push, the reference generator) beside prototypes of the recommended changes (tools/benches/src/proto.rs);
 //! * `fmu_state/{get,set}/{taps}`: fmi2GetFMUstate (into a state handle it reuses) and
 //!   fmi2SetFMUstate of the controller FMU, what a master that rolls steps back pays;
 //! * `fma/*`: the machine's floating-point rate (register-only FMA/mul+add loops), a dot
@@ -381,7 +381,7 @@ fn fma(c: &mut Criterion) {
 }
 
 /// Parts of the cycle, and prototypes of the recommended changes beside them
-/// (benches/src/proto.rs): the copy of the controller's state the FMU keeps to redo a sample
+/// (tools/benches/src/proto.rs): the copy of the controller's state the FMU keeps to redo a sample
 /// (`State::clone_from`), one
 /// `Estimator::push` with sliding moments against the same update on fixed arrays, and the
 /// reference generator's evaluation against one with its constants cached.

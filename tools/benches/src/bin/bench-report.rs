@@ -370,7 +370,7 @@ fn targets(d: &Data) -> Option<Table> {
     }
     if let Some(log) = text(&d.out.join("no_alloc.log")) {
         let ok = log.contains("test result: ok") && !log.contains("FAILED");
-        let case = "benches/tests/no_alloc.rs".to_string();
+        let case = "tools/benches/tests/no_alloc.rs".to_string();
         let measured = if ok {
             "0 allocations"
         } else {

@@ -1,4 +1,4 @@
-//! The pass-through FMU written in C (benches/c/passthrough.c), built into an unpacked FMU
+//! The pass-through FMU written in C (tools/benches/c/passthrough.c), built into an unpacked FMU
 //! directory that [`fmi_host::Fmu::load_dir`] loads: the FMI floor of a C implementation,
 //! measured beside the Rust pass-through and the controller.
 
@@ -9,7 +9,7 @@ use std::process::Command;
 /// passthrough_c.so) with the system C compiler (`$CC`, default `cc`, -O2); returns the FMU
 /// directory.
 pub fn build_c_passthrough(dir: &Path) -> Result<PathBuf, String> {
-    let src = crate::workspace_root().join("benches/c");
+    let src = crate::workspace_root().join("tools/benches/c");
     let fmu = dir.join("passthrough_c");
     let bin = fmu.join("binaries/linux64");
     std::fs::create_dir_all(&bin).map_err(|e| format!("{}: {e}", bin.display()))?;

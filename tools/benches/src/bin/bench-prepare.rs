@@ -3,7 +3,7 @@
 //! examples/linear2x2.toml with both windows at taps × Ts) with `target/release/modelfree
 //! package`, and copies of target/fmus/{passthrough,linear2x2,controller_linear2x2}.fmu
 //! (built by scripts/build-fmus and the pass-through packager), and the C pass-through FMU
-//! (benches/c, unpacked in `passthrough_c/`).
+//! (tools/benches/c, unpacked in `passthrough_c/`).
 //!
 //! Usage: bench-prepare   (run from anywhere; needs target/release/modelfree)
 

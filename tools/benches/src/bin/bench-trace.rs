@@ -1,4 +1,4 @@
-//! Write what the numpy version of the controller (benches/python/numpy_ipid.py) needs to run
+//! Write what the numpy version of the controller (tools/benches/python/numpy_ipid.py) needs to run
 //! the same computation, and the u the Rust controller produced, to `OUT/trace_taps{N}.json`
 //! (OUT = MODELFREE_BENCH_OUT, default target/bench-performance): the configuration's numbers,
 //! the FIR taps of every channel and order, the inputs (y and setpoints of the `moving` regime,
