@@ -4,6 +4,7 @@
 //!
 //! This crate knows the FMI variable table and XML and nothing of control.
 
+mod declared;
 mod doc;
 mod guid;
 mod info;
@@ -12,6 +13,7 @@ mod platform;
 mod variable;
 mod xml;
 
+pub use declared::Declared;
 pub use doc::{write_documentation_html, DocSection};
 pub use guid::guid_from;
 pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};

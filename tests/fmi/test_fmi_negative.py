@@ -27,10 +27,10 @@ from fmi2_ctypes import (
 )
 
 # value references (see fmu/passthrough/src/lib.rs)
-Y, U, GAIN, BIAS, GAIN_AT_INIT = 0, 1, 2, 3, 4
-STEPS, DISCARD_AT_STEP, PANIC_AT_STEP = 0, 1, 2
-ENABLED = 0
-LABEL = 0
+Y, U, GAIN, BIAS, GAIN_AT_INIT = 0, 1, 2, 3, 4  # declared in this order: dense from 0
+STEPS, DISCARD_AT_STEP, PANIC_AT_STEP = 7, 8, 9
+ENABLED = 5
+LABEL = 6
 
 
 def still_usable(host, c, t=None):

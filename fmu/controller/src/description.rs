@@ -25,14 +25,14 @@ pub fn describe(cfg: &ControllerConfig) -> Description {
         .into_iter()
         .map(|(a, b)| (a.to_string(), b.to_string()))
         .collect();
-    let guid = guid_for(&model.info, &model.table);
+    let guid = guid_for(&model.info, model.vars.table());
     Description { model, guid }
 }
 
 /// modelDescription.xml for a configuration.
 pub fn model_description_xml(cfg: &ControllerConfig) -> String {
     let d = describe(cfg);
-    write_model_description(&d.model.info, &d.model.table, &d.guid)
+    write_model_description(&d.model.info, d.model.vars.table(), &d.guid)
 }
 
 /// `x` rounded to `digits` significant digits, printed without trailing zeros (0.045, 24.4949,
@@ -112,7 +112,7 @@ pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
     let d = describe(cfg);
     write_documentation_html(
         &d.model.info,
-        &d.model.table,
+        d.model.vars.table(),
         &[
             DocSection::text(
                 "What this FMU does",

@@ -110,7 +110,7 @@ impl ControllerFmu {
     }
 
     fn binding(&self, vr: u32) -> Binding {
-        self.model.bindings[vr as usize]
+        self.model.vars.bindings()[vr as usize]
     }
 
     fn inputs(&self) -> Inputs<'_> {

@@ -40,7 +40,7 @@ impl Model for ControllerFmu {
     }
 
     fn variables(&self) -> &VariableTable {
-        &self.model.table
+        self.model.vars.table()
     }
 
     fn log_categories() -> &'static [(&'static str, &'static str)] {

@@ -4,8 +4,8 @@
 //! [`ControllerModel::bindings`].
 
 use fmi2_slave::model_description::{
-    Causality, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit, Variability,
-    Variable, VariableTable,
+    Causality, Declared, DefaultExperiment, Initial, ModelInfo, ScalarType, Start, Unit,
+    Variability, Variable,
 };
 use modelfree_core::controller::config::{channel_label, input_label};
 use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
@@ -74,10 +74,8 @@ pub enum Binding {
 pub struct ControllerModel {
     /// modelDescription header data.
     pub info: ModelInfo,
-    /// The variables.
-    pub table: VariableTable,
-    /// bindings[vr] for every value reference (value references are dense from 0).
-    pub bindings: Vec<Binding>,
+    /// The variables, each with what it stands for.
+    pub vars: Declared<Binding>,
 }
 
 /// Log categories of the controller FMU (besides the generic layer's).
@@ -116,23 +114,6 @@ pub fn limit_from_fmi(v: f64) -> f64 {
     }
 }
 
-struct Builder {
-    table: VariableTable,
-    bindings: Vec<Binding>,
-}
-
-impl Builder {
-    fn add(&mut self, b: Binding, var: Variable) {
-        let vr = self.bindings.len() as u32;
-        let mut var = var;
-        var.value_reference = vr;
-        self.table
-            .add(var)
-            .expect("names and value references are unique by construction");
-        self.bindings.push(b);
-    }
-}
-
 fn real(name: String, c: Causality, v: Variability, start: Option<f64>, desc: String) -> Variable {
     let mut var = Variable::new(name, 0, ScalarType::Real, c, v).with_description(desc);
     if let Some(s) = start {
@@ -144,10 +125,7 @@ fn real(name: String, c: Causality, v: Variability, start: Option<f64>, desc: St
 /// Build the controller's model description data from a validated configuration.
 pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     let m = cfg.m();
-    let mut b = Builder {
-        table: VariableTable::new(),
-        bindings: Vec::new(),
-    };
+    let mut b = Declared::new();
     let (inp, out, par) = (Causality::Input, Causality::Output, Causality::Parameter);
     let (cont, tun, fixed) = (
         Variability::Continuous,
@@ -489,20 +467,20 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     }
     // Direct feedthrough: every output depends on every input.
     let inputs: Vec<String> = b
-        .table
+        .table()
         .iter()
         .filter(|v| v.causality == Causality::Input)
         .map(|v| v.name.clone())
         .collect();
     let input_refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
     let outputs: Vec<String> = b
-        .table
+        .table()
         .iter()
         .filter(|v| v.causality == Causality::Output)
         .map(|v| v.name.clone())
         .collect();
     for o in &outputs {
-        b.table
+        b.table_mut()
             .declare_output_dependencies(o, &input_refs)
             .expect("outputs and inputs exist");
     }
@@ -521,9 +499,5 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         step_size: step,
         tolerance: None,
     });
-    ControllerModel {
-        info,
-        table: b.table,
-        bindings: b.bindings,
-    }
+    ControllerModel { info, vars: b }
 }

@@ -33,7 +33,7 @@ fn the_fmi_crate_runs_the_controller_and_restores_its_state_bit_identically() {
     std::fs::create_dir_all(&dir).unwrap();
     let (path, cfg) = packaged(&dir);
     let d = describe(&cfg);
-    let vr = |name: &str| d.model.table.vr(name).unwrap();
+    let vr = |name: &str| d.model.vars.table().vr(name).unwrap();
     let import: Fmi2Import = fmi::import::from_path(&path).unwrap();
     let mut inst = import.instantiate_cs("ctrl", false, false).unwrap();
     inst.setup_experiment(None, 0.0, None).unwrap();

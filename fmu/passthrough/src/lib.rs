@@ -18,61 +18,70 @@
 use std::sync::OnceLock;
 
 use fmi2_slave::model_description::{
-    guid_for, write_documentation_html, write_model_description, Causality, DefaultExperiment,
-    DocSection, Initial, ModelInfo, ScalarType, Start, Variability, Variable, VariableTable,
+    guid_for, write_documentation_html, write_model_description, Causality, Declared,
+    DefaultExperiment, DocSection, Initial, ModelInfo, ScalarType, Start, Variability, Variable,
+    VariableTable,
 };
 use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult};
+use serde::{Deserialize, Serialize};
 
 /// modelIdentifier; the shared library is `binaries/linux64/passthrough.so`.
 pub const MODEL_IDENTIFIER: &str = "passthrough";
 
-pub mod vr {
-    // Real
-    pub const Y: u32 = 0;
-    pub const U: u32 = 1;
-    pub const GAIN: u32 = 2;
-    pub const BIAS: u32 = 3;
-    pub const GAIN_AT_INIT: u32 = 4;
-    // Integer
-    pub const STEPS: u32 = 0;
-    pub const DISCARD_AT_STEP: u32 = 1;
-    pub const PANIC_AT_STEP: u32 = 2;
-    // Boolean
-    pub const ENABLED: u32 = 0;
-    // String
-    pub const LABEL: u32 = 0;
+/// What a value reference stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Var {
+    /// Real input `y`.
+    Y,
+    /// Real output `u`.
+    U,
+    /// Tunable `gain`.
+    Gain,
+    /// Fixed `bias`.
+    Bias,
+    /// Calculated parameter `gain_at_init`.
+    GainAtInit,
+    /// Boolean `enabled`.
+    Enabled,
+    /// String `label`.
+    Label,
+    /// Integer output `steps`.
+    Steps,
+    /// Integer test hook `discard_at_step`.
+    DiscardAtStep,
+    /// Integer test hook `panic_at_step`.
+    PanicAtStep,
 }
 
-fn build_variables() -> VariableTable {
-    let add = |t: &mut VariableTable, v: Variable| {
-        t.add(v)
-            .expect("static pass-through variable table is valid");
-    };
-    let mut t = VariableTable::new();
-    add(
-        &mut t,
-        Variable::real_input("y", vr::Y, 0.0).with_description("Input signal"),
+fn integer(name: &str, c: Causality, v: Variability) -> Variable {
+    Variable::new(name, 0, ScalarType::Integer, c, v)
+}
+
+fn declare() -> Declared<Var> {
+    let mut d = Declared::new();
+    d.add(
+        Var::Y,
+        Variable::real_input("y", 0, 0.0).with_description("Input signal"),
     );
-    add(
-        &mut t,
-        Variable::real_output("u", vr::U)
-            .with_description("Output: gain * y + bias (0 when disabled)"),
+    d.add(
+        Var::U,
+        Variable::real_output("u", 0).with_description("Output: gain * y + bias (0 when disabled)"),
     );
-    add(
-        &mut t,
-        Variable::real_parameter("gain", vr::GAIN, Variability::Tunable, 1.0)
+    d.add(
+        Var::Gain,
+        Variable::real_parameter("gain", 0, Variability::Tunable, 1.0)
             .with_description("Gain applied to y"),
     );
-    add(
-        &mut t,
-        Variable::real_parameter("bias", vr::BIAS, Variability::Fixed, 0.0)
+    d.add(
+        Var::Bias,
+        Variable::real_parameter("bias", 0, Variability::Fixed, 0.0)
             .with_description("Offset added to gain * y"),
     );
-    add(
-        &mut t,
+    d.add(
+        Var::GainAtInit,
         Variable::new(
             "gain_at_init",
-            vr::GAIN_AT_INIT,
+            0,
             ScalarType::Real,
             Causality::CalculatedParameter,
             Variability::Fixed,
@@ -80,11 +89,11 @@ fn build_variables() -> VariableTable {
         .with_initial(Initial::Calculated)
         .with_description("Value of gain when initialization ended"),
     );
-    add(
-        &mut t,
+    d.add(
+        Var::Enabled,
         Variable::new(
             "enabled",
-            vr::ENABLED,
+            0,
             ScalarType::Boolean,
             Causality::Parameter,
             Variability::Tunable,
@@ -92,11 +101,11 @@ fn build_variables() -> VariableTable {
         .with_start(Start::Boolean(true))
         .with_description("When false, u = 0"),
     );
-    add(
-        &mut t,
+    d.add(
+        Var::Label,
         Variable::new(
             "label",
-            vr::LABEL,
+            0,
             ScalarType::String,
             Causality::Parameter,
             Variability::Fixed,
@@ -104,54 +113,47 @@ fn build_variables() -> VariableTable {
         .with_start(Start::String("passthrough".into()))
         .with_description("Free text"),
     );
-    add(
-        &mut t,
-        Variable::new(
-            "steps",
-            vr::STEPS,
-            ScalarType::Integer,
-            Causality::Output,
-            Variability::Discrete,
-        )
-        .with_description("Number of completed communication steps"),
+    d.add(
+        Var::Steps,
+        integer("steps", Causality::Output, Variability::Discrete)
+            .with_description("Number of completed communication steps"),
     );
-    add(
-        &mut t,
-        Variable::new(
-            "discard_at_step",
-            vr::DISCARD_AT_STEP,
-            ScalarType::Integer,
-            Causality::Parameter,
-            Variability::Fixed,
-        )
-        .with_start(Start::Integer(0))
-        .with_min(0.0)
-        .with_description("Test hook: this step (1-based) returns fmi2Discard and requests termination; 0 = never"),
+    d.add(
+        Var::DiscardAtStep,
+        integer("discard_at_step", Causality::Parameter, Variability::Fixed)
+            .with_start(Start::Integer(0))
+            .with_min(0.0)
+            .with_description("Test hook: this step (1-based) returns fmi2Discard and requests termination; 0 = never"),
     );
-    add(
-        &mut t,
-        Variable::new(
-            "panic_at_step",
-            vr::PANIC_AT_STEP,
-            ScalarType::Integer,
-            Causality::Parameter,
-            Variability::Fixed,
-        )
-        .with_start(Start::Integer(0))
-        .with_min(0.0)
-        .with_description("Test hook: this step (1-based) panics inside the model; 0 = never"),
+    d.add(
+        Var::PanicAtStep,
+        integer("panic_at_step", Causality::Parameter, Variability::Fixed)
+            .with_start(Start::Integer(0))
+            .with_min(0.0)
+            .with_description("Test hook: this step (1-based) panics inside the model; 0 = never"),
     );
+    let t = d.table_mut();
     t.declare_output_dependencies("u", &["y"])
         .expect("u depends on y");
     t.declare_output_dependencies("steps", &[])
         .expect("steps has no direct feedthrough");
-    t
+    d
 }
 
-/// The variable table (built once per process).
+/// The variables with their bindings (built once per process).
+pub fn declared() -> &'static Declared<Var> {
+    static D: OnceLock<Declared<Var>> = OnceLock::new();
+    D.get_or_init(declare)
+}
+
+/// The value reference of `v`.
+pub fn vr(v: Var) -> u32 {
+    declared().vr(v).expect("every Var is declared")
+}
+
+/// The variable table.
 pub fn variables() -> &'static VariableTable {
-    static T: OnceLock<VariableTable> = OnceLock::new();
-    T.get_or_init(build_variables)
+    declared().table()
 }
 
 /// Model-level information for modelDescription.xml.
@@ -194,9 +196,10 @@ pub fn documentation_html() -> String {
     )
 }
 
-/// The model state (everything the outputs depend on).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Values {
+/// The model state: everything a step or a setter changes, the FMU state's content (serde +
+/// postcard inside the layer's versioned, checksummed blob).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct State {
     y: f64,
     gain: f64,
     bias: f64,
@@ -205,15 +208,12 @@ struct Values {
     steps: i32,
     discard_at_step: i32,
     panic_at_step: i32,
+    label: String,
 }
-
-const STATE_VERSION: u8 = 1;
-const STATE_LEN: usize = 1 + 8 * 4 + 1 + 4 * 3;
 
 /// The pass-through model.
 pub struct PassThrough {
-    v: Values,
-    label: String,
+    v: State,
 }
 
 impl PassThrough {
@@ -236,7 +236,7 @@ impl Model for PassThrough {
             )));
         }
         Ok(PassThrough {
-            v: Values {
+            v: State {
                 y: 0.0,
                 gain: 1.0,
                 bias: 0.0,
@@ -245,8 +245,8 @@ impl Model for PassThrough {
                 steps: 0,
                 discard_at_step: 0,
                 panic_at_step: 0,
+                label: "passthrough".into(),
             },
-            label: "passthrough".into(),
         })
     }
 
@@ -260,75 +260,75 @@ impl Model for PassThrough {
     }
 
     fn get_real(&mut self, vr: u32) -> f64 {
-        match vr {
-            vr::Y => self.v.y,
-            vr::U => self.u(),
-            vr::GAIN => self.v.gain,
-            vr::BIAS => self.v.bias,
-            vr::GAIN_AT_INIT => self.v.gain_at_init,
+        match declared().binding(vr) {
+            Some(Var::Y) => self.v.y,
+            Some(Var::U) => self.u(),
+            Some(Var::Gain) => self.v.gain,
+            Some(Var::Bias) => self.v.bias,
+            Some(Var::GainAtInit) => self.v.gain_at_init,
             _ => f64::NAN, // unreachable: the layer validates value references
         }
     }
 
     fn set_real_cannot_fail(&self, vr: u32) -> bool {
-        matches!(vr, vr::Y | vr::GAIN | vr::BIAS)
+        matches!(declared().binding(vr), Some(Var::Y | Var::Gain | Var::Bias))
     }
 
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
-        match vr {
-            vr::Y => self.v.y = value,
-            vr::GAIN => self.v.gain = value,
-            vr::BIAS => self.v.bias = value,
+        match declared().binding(vr) {
+            Some(Var::Y) => self.v.y = value,
+            Some(Var::Gain) => self.v.gain = value,
+            Some(Var::Bias) => self.v.bias = value,
             _ => return Err(ModelError::Error(format!("Real {vr} is not settable"))),
         }
         Ok(())
     }
 
     fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
-        match vr {
-            vr::STEPS => Ok(self.v.steps),
-            vr::DISCARD_AT_STEP => Ok(self.v.discard_at_step),
-            vr::PANIC_AT_STEP => Ok(self.v.panic_at_step),
+        match declared().binding(vr) {
+            Some(Var::Steps) => Ok(self.v.steps),
+            Some(Var::DiscardAtStep) => Ok(self.v.discard_at_step),
+            Some(Var::PanicAtStep) => Ok(self.v.panic_at_step),
             _ => Err(ModelError::Error(format!("no Integer {vr}"))),
         }
     }
 
     fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
-        match vr {
-            vr::DISCARD_AT_STEP => self.v.discard_at_step = value,
-            vr::PANIC_AT_STEP => self.v.panic_at_step = value,
+        match declared().binding(vr) {
+            Some(Var::DiscardAtStep) => self.v.discard_at_step = value,
+            Some(Var::PanicAtStep) => self.v.panic_at_step = value,
             _ => return Err(ModelError::Error(format!("Integer {vr} is not settable"))),
         }
         Ok(())
     }
 
     fn get_boolean(&mut self, vr: u32) -> ModelResult<bool> {
-        match vr {
-            vr::ENABLED => Ok(self.v.enabled),
+        match declared().binding(vr) {
+            Some(Var::Enabled) => Ok(self.v.enabled),
             _ => Err(ModelError::Error(format!("no Boolean {vr}"))),
         }
     }
 
     fn set_boolean(&mut self, vr: u32, value: bool) -> ModelResult<()> {
-        match vr {
-            vr::ENABLED => self.v.enabled = value,
+        match declared().binding(vr) {
+            Some(Var::Enabled) => self.v.enabled = value,
             _ => return Err(ModelError::Error(format!("no Boolean {vr}"))),
         }
         Ok(())
     }
 
     fn get_string(&mut self, vr: u32) -> ModelResult<&str> {
-        match vr {
-            vr::LABEL => Ok(&self.label),
+        match declared().binding(vr) {
+            Some(Var::Label) => Ok(&self.v.label),
             _ => Err(ModelError::Error(format!("no String {vr}"))),
         }
     }
 
     fn set_string(&mut self, vr: u32, value: &str) -> ModelResult<()> {
-        match vr {
-            vr::LABEL => {
-                self.label.clear();
-                self.label.push_str(value);
+        match declared().binding(vr) {
+            Some(Var::Label) => {
+                self.v.label.clear();
+                self.v.label.push_str(value);
                 Ok(())
             }
             _ => Err(ModelError::Error(format!("no String {vr}"))),
@@ -350,54 +350,16 @@ impl Model for PassThrough {
     }
 
     fn save_state(&self, out: &mut Vec<u8>) {
-        out.reserve(STATE_LEN + self.label.len());
-        out.push(STATE_VERSION);
-        for x in [self.v.y, self.v.gain, self.v.bias, self.v.gain_at_init] {
-            out.extend_from_slice(&x.to_bits().to_le_bytes());
-        }
-        out.push(self.v.enabled as u8);
-        for i in [self.v.steps, self.v.discard_at_step, self.v.panic_at_step] {
-            out.extend_from_slice(&i.to_le_bytes());
-        }
-        out.extend_from_slice(self.label.as_bytes());
+        *out = postcard::to_extend(&self.v, std::mem::take(out)).expect("serialising to a Vec");
     }
 
     fn restore_state(&mut self, b: &[u8]) -> ModelResult<()> {
-        if b.len() < STATE_LEN || b[0] != STATE_VERSION {
-            return Err(ModelError::Error(
-                "pass-through state: wrong version or length".into(),
-            ));
-        }
-        let f = |i: usize| {
-            let at = 1 + 8 * i;
-            f64::from_bits(u64::from_le_bytes(
-                b[at..at + 8].try_into().unwrap_or([0; 8]),
+        // Decoded whole before anything changes: a restore is atomic.
+        self.v = postcard::from_bytes(b).map_err(|e| {
+            ModelError::Error(format!(
+                "pass-through state: not a state of this model ({e})"
             ))
-        };
-        let n = |i: usize| {
-            let at = 1 + 32 + 1 + 4 * i;
-            i32::from_le_bytes(b[at..at + 4].try_into().unwrap_or([0; 4]))
-        };
-        let enabled = match b[33] {
-            0 => false,
-            1 => true,
-            _ => return Err(ModelError::Error("pass-through state: bad flag".into())),
-        };
-        let label = std::str::from_utf8(&b[STATE_LEN..])
-            .map_err(|_| ModelError::Error("pass-through state: label not UTF-8".into()))?;
-        // All checks passed: apply at once (restore is atomic).
-        self.v = Values {
-            y: f(0),
-            gain: f(1),
-            bias: f(2),
-            gain_at_init: f(3),
-            enabled,
-            steps: n(0),
-            discard_at_step: n(1),
-            panic_at_step: n(2),
-        };
-        self.label.clear();
-        self.label.push_str(label);
+        })?;
         Ok(())
     }
 }

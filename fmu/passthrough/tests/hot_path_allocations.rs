@@ -8,6 +8,7 @@ use std::ffi::CString;
 
 use fmi2_slave::sys;
 use passthrough::__fmi2_exports as fmi;
+use passthrough::Var;
 
 struct Counting;
 
@@ -70,8 +71,8 @@ fn set_step_get_do_not_allocate() {
         assert_eq!(fmi::fmi2EnterInitializationMode(c), 0);
         assert_eq!(fmi::fmi2ExitInitializationMode(c), 0);
 
-        let vr_in = [passthrough::vr::Y, passthrough::vr::GAIN];
-        let vr_out = [passthrough::vr::U];
+        let vr_in = [passthrough::vr(Var::Y), passthrough::vr(Var::Gain)];
+        let vr_out = [passthrough::vr(Var::U)];
         let mut out = [0.0f64; 1];
         let mut t = 0.0;
         let h = 1e-3;

@@ -1,38 +1,35 @@
 //! The FMI variables of the plant FMUs and their model description, derived from a
 //! [`PlantConfig`] (its values are the start values, so the XML, its GUID and the instance agree).
 //!
-//! Value references (Real unless noted):
-//!
-//! | vr | name | causality | meaning |
-//! |---:|------|-----------|---------|
-//! | 1, 2 | `u[1]`, `u[2]` | input | plant inputs (tanks: pump flows, m³/s) |
-//! | 11.. | `y[i]` | output | measured outputs (with noise) |
-//! | 21.. | `y_true[i]` | output | noise-free outputs |
-//! | 31, 32 | `u_applied[i]` | output | inputs as applied (tanks: clamped to [0, q_max]) |
-//! | 100 | `noise_std` | parameter | noise standard deviation |
-//! | Integer 1 | `noise_seed` | parameter | noise seed |
-//! | 200.. | plant parameters | parameter | see [`LINEAR_PARAMS`], [`TANK_PARAMS`] |
+//! Every variable is declared with what it stands for ([`PlantVar`]); value references are
+//! handed out by [`Declared`] in declaration order: `u[i]`, `y[i]`, `y_true[i]`,
+//! `u_applied[i]`, `noise_std`, `noise_seed` (Integer), then the plant's parameters
+//! ([`LINEAR_PARAMS`], [`TANK_PARAMS`]).
 
 use model_description::{
-    write_documentation_html, DefaultExperiment, DocSection, ModelInfo, ScalarType, Start, Unit,
-    Variability, Variable, VariableTable,
+    write_documentation_html, Causality, Declared, DefaultExperiment, DocSection, ModelInfo,
+    ScalarType, Start, Unit, Variability, Variable,
 };
 use modelfree_plants::{PlantConfig, PlantKind, ThreeTanksParams};
 
-/// Value reference of `u[1]` (`u[2]` is the next one).
-pub const VR_U: u32 = 1;
-/// Value reference of `y[1]`.
-pub const VR_Y: u32 = 11;
-/// Value reference of `y_true[1]`.
-pub const VR_Y_TRUE: u32 = 21;
-/// Value reference of `u_applied[1]`.
-pub const VR_U_APPLIED: u32 = 31;
-/// Value reference of `noise_std`.
-pub const VR_NOISE_STD: u32 = 100;
-/// Integer value reference of `noise_seed`.
-pub const VR_NOISE_SEED: u32 = 1;
-/// First value reference of the plant parameters.
-pub const VR_PARAM: u32 = 200;
+/// What a value reference of a plant FMU stands for (indices 0-based, 1-based in names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlantVar {
+    /// Input `u[i]` (tanks: pump flow, m³/s).
+    U(usize),
+    /// Output `y[i]`: measured, with noise.
+    Y(usize),
+    /// Output `y_true[i]`: noise-free.
+    YTrue(usize),
+    /// Output `u_applied[i]`: the input as applied (tanks: clamped to [0, q_max]).
+    UApplied(usize),
+    /// Parameter `noise_std`.
+    NoiseStd,
+    /// Integer parameter `noise_seed`.
+    NoiseSeed,
+    /// Plant parameter `i` of [`LINEAR_PARAMS`] or [`TANK_PARAMS`].
+    Param(usize),
+}
 
 /// A Real plant parameter: name, unit, description.
 pub struct ParamSpec {
@@ -64,7 +61,7 @@ const fn p(
     }
 }
 
-/// Parameters of the three tanks, value references `VR_PARAM + index`.
+/// Parameters of the three tanks ([`PlantVar::Param`] index = position).
 pub const TANK_PARAMS: &[ParamSpec] = &[
     p("S", "m2", Some(0.0), "Cross-section of each tank"),
     p(
@@ -128,7 +125,7 @@ pub const TANK_PARAMS: &[ParamSpec] = &[
     p("h_init", "s", Some(0.0), "First internal integration step"),
 ];
 
-/// Names of the linear plant's parameters (initial state), value references `VR_PARAM + i`.
+/// Names of the linear plant's parameters (initial state; [`PlantVar::Param`] index = position).
 pub const LINEAR_PARAMS: [&str; 11] = [
     "x0[1]", "x0[2]", "x0[3]", "x0[4]", "x0[5]", "x0[6]", "x0[7]", "x0[8]", "x0[9]", "x0[10]",
     "x0[11]",
@@ -211,8 +208,8 @@ pub fn log_categories() -> Vec<(String, String)> {
         .collect()
 }
 
-/// Model info and variable table of the FMU for `config` (start values from the config).
-pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), String> {
+/// Model info and variables of the FMU for `config` (start values from the config).
+pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar>), String> {
     let kind = config.plant;
     let n = n_outputs(kind);
     let tanks = kind == PlantKind::ThreeTanks;
@@ -265,24 +262,26 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
     };
 
     let e = |e: model_description::TableError| e.to_string();
-    let mut t = VariableTable::new();
+    let mut t = Declared::new();
     let (u_unit, y_unit) = if tanks { ("m3/s", "m") } else { ("1", "1") };
-    for i in 0..2u32 {
+    for i in 0..2 {
         let desc = if tanks {
             format!("Pump flow {} (clamped to [0, q_max])", i + 1)
         } else {
             format!("Input u{}", i + 1)
         };
-        t.add(
-            Variable::real_input(format!("u[{}]", i + 1), VR_U + i, 0.0)
+        t.declare(
+            PlantVar::U(i),
+            Variable::real_input(format!("u[{}]", i + 1), 0, 0.0)
                 .with_unit(u_unit)
                 .with_description(desc),
         )
         .map_err(e)?;
     }
-    for i in 0..n as u32 {
-        t.add(
-            Variable::real_output(format!("y[{}]", i + 1), VR_Y + i)
+    for i in 0..n {
+        t.declare(
+            PlantVar::Y(i),
+            Variable::real_output(format!("y[{}]", i + 1), 0)
                 .with_unit(y_unit)
                 .with_description(format!(
                     "Measured output {} (true value + noise, drawn once per communication point)",
@@ -291,17 +290,19 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
         )
         .map_err(e)?;
     }
-    for i in 0..n as u32 {
-        t.add(
-            Variable::real_output(format!("y_true[{}]", i + 1), VR_Y_TRUE + i)
+    for i in 0..n {
+        t.declare(
+            PlantVar::YTrue(i),
+            Variable::real_output(format!("y_true[{}]", i + 1), 0)
                 .with_unit(y_unit)
                 .with_description(format!("Noise-free output {}", i + 1)),
         )
         .map_err(e)?;
     }
-    for i in 0..2u32 {
-        t.add(
-            Variable::real_output(format!("u_applied[{}]", i + 1), VR_U_APPLIED + i)
+    for i in 0..2 {
+        t.declare(
+            PlantVar::UApplied(i),
+            Variable::real_output(format!("u_applied[{}]", i + 1), 0)
                 .with_unit(u_unit)
                 .with_description(format!(
                     "Input {} as applied to the plant (after the pump limits)",
@@ -310,24 +311,21 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
         )
         .map_err(e)?;
     }
-    t.add(
-        Variable::real_parameter(
-            "noise_std",
-            VR_NOISE_STD,
-            Variability::Fixed,
-            config.noise.std,
-        )
-        .with_unit(y_unit)
-        .with_min(0.0)
-        .with_description("Standard deviation of the additive Gaussian output noise"),
+    t.declare(
+        PlantVar::NoiseStd,
+        Variable::real_parameter("noise_std", 0, Variability::Fixed, config.noise.std)
+            .with_unit(y_unit)
+            .with_min(0.0)
+            .with_description("Standard deviation of the additive Gaussian output noise"),
     )
     .map_err(e)?;
-    t.add(
+    t.declare(
+        PlantVar::NoiseSeed,
         Variable::new(
             "noise_seed",
-            VR_NOISE_SEED,
+            0,
             ScalarType::Integer,
-            model_description::Causality::Parameter,
+            Causality::Parameter,
             Variability::Fixed,
         )
         .with_start(Start::Integer(seed_to_i32(config.noise.seed)?))
@@ -344,8 +342,9 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
                 ));
             }
             for (i, name) in LINEAR_PARAMS.iter().enumerate() {
-                t.add(
-                    Variable::real_parameter(*name, VR_PARAM + i as u32, Variability::Fixed, x0[i])
+                t.declare(
+                    PlantVar::Param(i),
+                    Variable::real_parameter(*name, 0, Variability::Fixed, x0[i])
                         .with_unit("1")
                         .with_description(format!(
                             "Initial state {} of the minimal realisation (controller canonical \
@@ -361,7 +360,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
             for (i, spec) in TANK_PARAMS.iter().enumerate() {
                 let mut v = Variable::real_parameter(
                     spec.name,
-                    VR_PARAM + i as u32,
+                    0,
                     Variability::Fixed,
                     tank_param(&tp, i).expect("index in table"),
                 )
@@ -373,21 +372,22 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
                 if let Some(m) = spec.max {
                     v = v.with_max(m);
                 }
-                t.add(v).map_err(e)?;
+                t.declare(PlantVar::Param(i), v).map_err(e)?;
             }
         }
     }
     // No direct feedthrough to y and y_true (strictly proper / states); u_applied = limits(u).
+    let deps = t.table_mut();
     for i in 0..n {
-        t.declare_output_dependencies(&format!("y[{}]", i + 1), &[])
+        deps.declare_output_dependencies(&format!("y[{}]", i + 1), &[])
             .map_err(e)?;
-        t.declare_output_dependencies(&format!("y_true[{}]", i + 1), &[])
+        deps.declare_output_dependencies(&format!("y_true[{}]", i + 1), &[])
             .map_err(e)?;
     }
     for i in 0..2 {
         let name = format!("u_applied[{}]", i + 1);
         let input = format!("u[{}]", i + 1);
-        t.declare_output_dependencies(&name, &[input.as_str()])
+        deps.declare_output_dependencies(&name, &[input.as_str()])
             .map_err(e)?;
     }
     Ok((info, t))
@@ -395,7 +395,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, VariableTable), S
 
 /// The FMU's `documentation/index.html` for `config`.
 pub fn documentation(config: &PlantConfig) -> Result<String, String> {
-    let (info, table) = description(config)?;
+    let (info, vars) = description(config)?;
     let model_text = match config.plant {
         PlantKind::Linear2x2 => {
             "y1 = s^3/((s+0.01)(s+0.1)(s-1)s) u1; y2 = (s+1)/((s+0.003)(s-0.03)(s+0.3)(s+3)) u1 \
@@ -426,5 +426,5 @@ pub fn documentation(config: &PlantConfig) -> Result<String, String> {
         ),
         DocSection::preformatted("resources/plant.toml", &config.to_toml_string()),
     ];
-    Ok(write_documentation_html(&info, &table, &sections))
+    Ok(write_documentation_html(&info, vars.table(), &sections))
 }

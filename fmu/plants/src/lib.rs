@@ -21,11 +21,11 @@ pub mod description;
 pub mod package;
 
 use description::{
-    n_outputs, seed_from_i32, seed_to_i32, set_tank_param, tank_param, LINEAR_PARAMS, TANK_PARAMS,
-    VR_NOISE_SEED, VR_NOISE_STD, VR_PARAM, VR_U, VR_U_APPLIED, VR_Y, VR_Y_TRUE,
+    seed_from_i32, seed_to_i32, set_tank_param, tank_param, PlantVar, LINEAR_PARAMS, TANK_PARAMS,
 };
 use fmi2_slave::model::VariableTable;
 use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult};
+use model_description::Declared;
 use modelfree_plants::{AnyPlant, Plant, PlantConfig, PlantKind};
 
 /// Name of the configuration file in the FMU's `resources/`.
@@ -37,7 +37,7 @@ const STATE_VERSION: u8 = 1;
 /// One plant FMU instance.
 pub struct PlantFmu {
     /// The FMI variables (fixed for the instance's lifetime).
-    table: VariableTable,
+    vars: Declared<PlantVar>,
     /// Current parameter values (start values, then what the host set).
     config: PlantConfig,
     /// The plant built from `config`, or why it could not be built.
@@ -50,8 +50,8 @@ pub struct PlantFmu {
 
 /// The GUID of the model description of `config`.
 pub fn guid_of(config: &PlantConfig) -> Result<String, String> {
-    let (info, table) = description::description(config)?;
-    Ok(model_description::guid_for(&info, &table))
+    let (info, vars) = description::description(config)?;
+    Ok(model_description::guid_for(&info, vars.table()))
 }
 
 /// The configuration an instance must use: `resources/plant.toml`, or else the default
@@ -85,8 +85,8 @@ fn find_config(ctx: &InstantiateContext<'_>) -> ModelResult<PlantConfig> {
 impl PlantFmu {
     /// An instance for `config`, refusing a `guid` that is not the GUID of its description.
     pub fn from_config(config: PlantConfig, guid: &str) -> ModelResult<Self> {
-        let (info, table) = description::description(&config).map_err(ModelError::Error)?;
-        let own = model_description::guid_for(&info, &table);
+        let (info, vars) = description::description(&config).map_err(ModelError::Error)?;
+        let own = model_description::guid_for(&info, vars.table());
         if own != guid {
             return Err(ModelError::Error(format!(
                 "GUID mismatch: the host passed {guid}, resources/{CONFIG_FILE} describes {own}"
@@ -94,7 +94,7 @@ impl PlantFmu {
         }
         let plant = config.build().map_err(|e| e.to_string());
         Ok(PlantFmu {
-            table,
+            vars,
             config,
             plant,
             dirty: false,
@@ -135,12 +135,13 @@ impl PlantFmu {
         }
     }
 
-    /// Parameter value by Real value reference.
-    fn param(&self, vr: u32) -> Option<f64> {
-        if vr == VR_NOISE_STD {
-            return Some(self.config.noise.std);
-        }
-        let i = vr.checked_sub(VR_PARAM)? as usize;
+    /// The value reference of `v` in this instance's table.
+    pub fn vr(&self, v: PlantVar) -> Option<u32> {
+        self.vars.vr(v)
+    }
+
+    /// Value of parameter `i`.
+    fn param(&self, i: usize) -> Option<f64> {
         match self.config.plant {
             PlantKind::Linear2x2 => self.config.linear2x2_params().x0.get(i).copied(),
             PlantKind::ThreeTanks => tank_param(&self.config.three_tanks_params(), i),
@@ -154,7 +155,7 @@ impl Model for PlantFmu {
     }
 
     fn variables(&self) -> &VariableTable {
-        &self.table
+        self.vars.table()
     }
 
     fn exit_initialization(&mut self) -> ModelResult<()> {
@@ -162,54 +163,51 @@ impl Model for PlantFmu {
     }
 
     fn get_real(&mut self, vr: u32) -> f64 {
-        let n = n_outputs(self.config.plant) as u32;
-        if (VR_U..VR_U + 2).contains(&vr) {
-            return self.u[(vr - VR_U) as usize];
+        let Some(v) = self.vars.binding(vr) else {
+            return f64::NAN; // unreachable: the layer validates value references
+        };
+        match v {
+            PlantVar::U(i) => self.u[i],
+            PlantVar::UApplied(i) => self.applied(i),
+            PlantVar::Y(_) | PlantVar::YTrue(_) => {
+                self.ensure_built();
+                match (&self.plant, v) {
+                    (Ok(p), PlantVar::Y(i)) => p.outputs()[i],
+                    (Ok(p), PlantVar::YTrue(i)) => p.true_outputs()[i],
+                    // Parameters currently invalid (reported at fmi2ExitInitializationMode).
+                    _ => f64::NAN,
+                }
+            }
+            PlantVar::NoiseStd => self.config.noise.std,
+            PlantVar::Param(i) => self.param(i).unwrap_or(f64::NAN),
+            PlantVar::NoiseSeed => f64::NAN,
         }
-        if (VR_U_APPLIED..VR_U_APPLIED + 2).contains(&vr) {
-            return self.applied((vr - VR_U_APPLIED) as usize);
-        }
-        if (VR_Y..VR_Y + n).contains(&vr) || (VR_Y_TRUE..VR_Y_TRUE + n).contains(&vr) {
-            self.ensure_built();
-            return match &self.plant {
-                Ok(p) if vr < VR_Y_TRUE => p.outputs()[(vr - VR_Y) as usize],
-                Ok(p) => p.true_outputs()[(vr - VR_Y_TRUE) as usize],
-                // Parameters currently invalid (reported at fmi2ExitInitializationMode).
-                Err(_) => f64::NAN,
-            };
-        }
-        self.param(vr).unwrap_or(f64::NAN)
     }
 
     fn set_real_cannot_fail(&self, vr: u32) -> bool {
-        (VR_U..VR_U + 2).contains(&vr)
+        matches!(self.vars.binding(vr), Some(PlantVar::U(_)))
     }
 
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
-        if (VR_U..VR_U + 2).contains(&vr) {
-            self.u[(vr - VR_U) as usize] = value;
-            return Ok(());
-        }
-        if vr == VR_NOISE_STD {
-            self.config.noise.std = value;
-            self.dirty = true;
-            return Ok(());
-        }
-        let i = vr
-            .checked_sub(VR_PARAM)
-            .map(|i| i as usize)
-            .ok_or_else(|| ModelError::Error(format!("Real {vr} cannot be set")))?;
-        match self.config.plant {
-            PlantKind::Linear2x2 if i < LINEAR_PARAMS.len() => {
-                let mut p = self.config.linear2x2_params();
-                p.x0[i] = value;
-                self.config.linear2x2 = Some(p);
+        match self.vars.binding(vr) {
+            Some(PlantVar::U(i)) => {
+                self.u[i] = value;
+                return Ok(());
             }
-            PlantKind::ThreeTanks if i < TANK_PARAMS.len() => {
-                let mut p = self.config.three_tanks_params();
-                set_tank_param(&mut p, i, value);
-                self.config.three_tanks = Some(p);
-            }
+            Some(PlantVar::NoiseStd) => self.config.noise.std = value,
+            Some(PlantVar::Param(i)) => match self.config.plant {
+                PlantKind::Linear2x2 if i < LINEAR_PARAMS.len() => {
+                    let mut p = self.config.linear2x2_params();
+                    p.x0[i] = value;
+                    self.config.linear2x2 = Some(p);
+                }
+                PlantKind::ThreeTanks if i < TANK_PARAMS.len() => {
+                    let mut p = self.config.three_tanks_params();
+                    set_tank_param(&mut p, i, value);
+                    self.config.three_tanks = Some(p);
+                }
+                _ => return Err(ModelError::Error(format!("Real {vr} cannot be set"))),
+            },
             _ => return Err(ModelError::Error(format!("Real {vr} cannot be set"))),
         }
         self.dirty = true;
@@ -217,19 +215,23 @@ impl Model for PlantFmu {
     }
 
     fn get_integer(&mut self, vr: u32) -> ModelResult<i32> {
-        if vr == VR_NOISE_SEED {
-            return seed_to_i32(self.config.noise.seed).map_err(ModelError::Error);
+        match self.vars.binding(vr) {
+            Some(PlantVar::NoiseSeed) => {
+                seed_to_i32(self.config.noise.seed).map_err(ModelError::Error)
+            }
+            _ => Err(ModelError::Error(format!("no Integer variable {vr}"))),
         }
-        Err(ModelError::Error(format!("no Integer variable {vr}")))
     }
 
     fn set_integer(&mut self, vr: u32, value: i32) -> ModelResult<()> {
-        if vr == VR_NOISE_SEED {
-            self.config.noise.seed = seed_from_i32(value);
-            self.dirty = true;
-            return Ok(());
+        match self.vars.binding(vr) {
+            Some(PlantVar::NoiseSeed) => {
+                self.config.noise.seed = seed_from_i32(value);
+                self.dirty = true;
+                Ok(())
+            }
+            _ => Err(ModelError::Error(format!("no Integer variable {vr}"))),
         }
-        Err(ModelError::Error(format!("no Integer variable {vr}")))
     }
 
     fn do_step(&mut self, _current_time: f64, step: f64) -> ModelResult<()> {

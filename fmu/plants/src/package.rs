@@ -16,8 +16,8 @@ pub fn package(config: &PlantConfig, so_path: &Path, out: &Path) -> io::Result<(
     let err = |e: String| io::Error::new(io::ErrorKind::InvalidInput, e);
     // Refuse configurations that would not instantiate.
     config.build().map_err(|e| err(e.to_string()))?;
-    let (info, table) = description(config).map_err(err)?;
-    let (xml, _guid) = model_description::write_model_description_with_guid(&info, &table);
+    let (info, vars) = description(config).map_err(err)?;
+    let (xml, _guid) = model_description::write_model_description_with_guid(&info, vars.table());
     let html = documentation(config).map_err(err)?;
     let toml = config.to_toml_string();
     let bytes = model_description::read_binary(so_path)?;

@@ -3,6 +3,11 @@
 use super::*;
 use fmi2_slave::Model;
 
+/// The value reference of `v` in `m`'s table.
+fn vr(m: &PlantFmu, v: PlantVar) -> u32 {
+    m.vr(v).expect("declared")
+}
+
 fn instance(kind: PlantKind) -> PlantFmu {
     let c = PlantConfig::new(kind);
     let guid = guid_of(&c).unwrap();
@@ -32,7 +37,7 @@ fn variable_tables() {
     let lin = instance(PlantKind::Linear2x2);
     let t = lin.variables();
     assert!(t.by_name("y[3]").is_none());
-    assert_eq!(t.vr("x0[11]"), Some(VR_PARAM + 10));
+    assert_eq!(t.vr("x0[11]"), lin.vr(PlantVar::Param(10)));
     let tanks = instance(PlantKind::ThreeTanks);
     let t = tanks.variables();
     for name in [
@@ -49,16 +54,16 @@ fn variable_tables() {
     for spec in TANK_PARAMS {
         assert!(t.by_name(spec.name).is_some(), "{}", spec.name);
     }
-    assert_eq!(t.vr("mu2"), Some(VR_PARAM + 4));
+    assert_eq!(t.vr("mu2"), tanks.vr(PlantVar::Param(4)));
 }
 
 #[test]
 fn parameters_set_get_and_validated() {
     let mut m = instance(PlantKind::ThreeTanks);
-    let vr = m.variables().vr("mu2").unwrap();
-    assert_eq!(m.get_real(vr), 0.675);
-    m.set_real(vr, 0.3).unwrap();
-    assert_eq!(m.get_real(vr), 0.3);
+    let mu2 = m.variables().vr("mu2").unwrap();
+    assert_eq!(m.get_real(mu2), 0.675);
+    m.set_real(mu2, 0.3).unwrap();
+    assert_eq!(m.get_real(mu2), 0.3);
     assert_eq!(m.config().three_tanks_params().mu2, 0.3);
     let x0 = m.variables().vr("x0[2]").unwrap();
     m.set_real(x0, 0.2).unwrap();
@@ -72,10 +77,14 @@ fn parameters_set_get_and_validated() {
     m.set_real(h, 0.62).unwrap();
     assert!(m.exit_initialization().is_ok());
     // Seed round trip through the Integer parameter, including negative values.
-    m.set_integer(VR_NOISE_SEED, -5).unwrap();
-    assert_eq!(m.get_integer(VR_NOISE_SEED).unwrap(), -5);
+    let seed = vr(&m, PlantVar::NoiseSeed);
+    m.set_integer(seed, -5).unwrap();
+    assert_eq!(m.get_integer(seed).unwrap(), -5);
     assert_eq!(m.config().noise.seed, (-5i64) as u64);
-    assert!(m.set_real(VR_Y, 1.0).is_err(), "outputs are not settable");
+    assert!(
+        m.set_real(vr(&m, PlantVar::Y(0)), 1.0).is_err(),
+        "outputs are not settable"
+    );
 }
 
 #[test]
@@ -83,16 +92,18 @@ fn step_matches_library_plant() {
     let mut m = instance(PlantKind::ThreeTanks);
     let mut p = PlantConfig::new(PlantKind::ThreeTanks).build().unwrap();
     m.exit_initialization().unwrap();
+    let u_vr = vr(&m, PlantVar::U(0));
+    let applied = vr(&m, PlantVar::UApplied(1));
     for k in 0..50 {
         let u = [1e-4 * (k % 3) as f64 / 2.0, 2e-4];
-        m.set_real(VR_U, u[0]).unwrap();
-        m.set_real(VR_U + 1, u[1]).unwrap();
+        m.set_real(u_vr, u[0]).unwrap();
+        m.set_real(vr(&m, PlantVar::U(1)), u[1]).unwrap();
         m.do_step(k as f64 * 0.1, 0.1).unwrap();
         p.step(&u, 0.1);
         for i in 0..3 {
-            assert_eq!(m.get_real(VR_Y + i), p.outputs()[i as usize]);
+            assert_eq!(m.get_real(vr(&m, PlantVar::Y(i))), p.outputs()[i]);
         }
-        assert_eq!(m.get_real(VR_U_APPLIED + 1), 1e-4, "clamped to q_max");
+        assert_eq!(m.get_real(applied), 1e-4, "clamped to q_max");
     }
 }
 
@@ -100,16 +111,18 @@ fn step_matches_library_plant() {
 fn save_restore_bit_identical() {
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
         let mut m = instance(kind);
-        m.set_real(VR_NOISE_STD, 0.01).unwrap();
+        let (std_vr, u_vr) = (vr(&m, PlantVar::NoiseStd), vr(&m, PlantVar::U(0)));
+        let y_vr = vr(&m, PlantVar::Y(0));
+        m.set_real(std_vr, 0.01).unwrap();
         m.exit_initialization().unwrap();
         let u = [3e-5, 1e-5];
         let run = |m: &mut PlantFmu, n: usize| -> Vec<f64> {
             let mut out = Vec::new();
             for _ in 0..n {
-                m.set_real(VR_U, u[0]).unwrap();
-                m.set_real(VR_U + 1, u[1]).unwrap();
+                m.set_real(u_vr, u[0]).unwrap();
+                m.set_real(vr(m, PlantVar::U(1)), u[1]).unwrap();
                 m.do_step(0.0, 0.05).unwrap();
-                out.extend((0..2).map(|i| m.get_real(VR_Y + i)));
+                out.extend((0..2).map(|i| m.get_real(vr(m, PlantVar::Y(i)))));
             }
             out
         };
@@ -122,12 +135,12 @@ fn save_restore_bit_identical() {
         // Into a fresh instance too.
         let mut fresh = instance(kind);
         fresh.restore_state(&saved).unwrap();
-        assert_eq!(fresh.get_real(VR_NOISE_STD), 0.01);
+        assert_eq!(fresh.get_real(std_vr), 0.01);
         assert_eq!(run(&mut fresh, 20), reference);
         // Corrupt payloads are refused and change nothing.
-        let before = fresh.get_real(VR_Y);
+        let before = fresh.get_real(y_vr);
         assert!(fresh.restore_state(&saved[..saved.len() - 3]).is_err());
-        assert_eq!(fresh.get_real(VR_Y), before);
+        assert_eq!(fresh.get_real(y_vr), before);
     }
 }
 

@@ -61,7 +61,7 @@ impl Fixture {
             source: Source::InProcess,
             resources_uri: CString::new(file_uri(&res)).expect("no NUL"),
             guid: CString::new(d.guid).expect("no NUL"),
-            table: d.model.table,
+            table: d.model.vars.table().clone(),
             config: cfg,
             dir,
             cleanup: true,
@@ -92,7 +92,7 @@ impl Fixture {
             guid: CString::new(loaded.guid.as_str()).expect("no NUL"),
             dir: loaded.dir.clone(),
             source: Source::Packaged(Box::new(loaded)),
-            table: d.model.table,
+            table: d.model.vars.table().clone(),
             config: cfg,
             // The host removes what it extracted.
             cleanup: false,
