@@ -8,7 +8,7 @@
 //! * [`fmu_state`]: a serialized FMU state through `fmi2DeSerializeFMUstate` and
 //!   `fmi2SetFMUstate` on a live instance of the paper's 2×2 controller;
 //! * [`fmi_calls`]: FMI call sequences with arbitrary arguments: the operations of the
-//!   property-based fuzzer (tools/reliability/src/fuzz.rs), every decision drawn from libFuzzer's bytes.
+//!   property-based fuzzer (tools/reliability/src/fuzz/), every decision drawn from libFuzzer's bytes.
 //!
 //! Beyond "no crash, no hang, no leak" (libFuzzer with AddressSanitizer and its leak checker),
 //! each harness checks that a refused input leaves nothing behind: the instance (its serialized

@@ -2,7 +2,7 @@
 //! the release profile's fat LTO instead of four).
 //!
 //! ```text
-//! reliability fuzz [OPTIONS]      the C-API fuzzer (long runs; see fuzz.rs for the options)
+//! reliability fuzz [OPTIONS]      the C-API fuzzer (long runs; see fuzz.rs and reliability::fuzz::Options)
 //! reliability soak [CYCLES] [N]   the soak run (default 10 million cycles, 20 checkpoints)
 //! reliability probe CASE          one hostile sequence, for tests/suite/hostile_probes.rs
 //! reliability costs               cost of fmi2Instantiate, fmi2SetFMUstate, fmi2DoStep
