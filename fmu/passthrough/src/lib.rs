@@ -355,11 +355,12 @@ impl Model for PassThrough {
 
     fn restore_state(&mut self, b: &[u8]) -> ModelResult<()> {
         // Decoded whole before anything changes: a restore is atomic.
-        self.v = postcard::from_bytes(b).map_err(|e| {
-            ModelError::Error(format!(
-                "pass-through state: not a state of this model ({e})"
-            ))
-        })?;
+        let bad = |why: String| ModelError::Error(format!("pass-through state: {why}"));
+        let (v, rest) = postcard::take_from_bytes(b).map_err(|e| bad(e.to_string()))?;
+        if !rest.is_empty() {
+            return Err(bad(format!("{} bytes after the end", rest.len())));
+        }
+        self.v = v;
         Ok(())
     }
 }

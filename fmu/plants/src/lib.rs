@@ -31,8 +31,19 @@ use modelfree_plants::{AnyPlant, Plant, PlantConfig, PlantKind};
 /// Name of the configuration file in the FMU's `resources/`.
 pub const CONFIG_FILE: &str = "plant.toml";
 
-/// Version byte of the model part of an FMU state.
-const STATE_VERSION: u8 = 1;
+/// The model's part of an FMU state (serde + postcard, inside the layer's versioned,
+/// checksummed blob).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct FmuState {
+    /// The parameters as `resources/plant.toml` would hold them.
+    config: String,
+    /// Whether the parameters changed since the plant was built.
+    dirty: bool,
+    /// Current inputs.
+    u: [f64; 2],
+    /// The plant's snapshot, if it was built.
+    plant: Option<Vec<u8>>,
+}
 
 /// One plant FMU instance.
 pub struct PlantFmu {
@@ -242,68 +253,42 @@ impl Model for PlantFmu {
     }
 
     fn save_state(&self, out: &mut Vec<u8>) {
-        // version, config TOML (u64 length + UTF-8), dirty flag, u (2 x f64), plant flag +
-        // plant snapshot.
-        out.push(STATE_VERSION);
-        let toml = self.config.to_toml_string();
-        out.extend_from_slice(&(toml.len() as u64).to_le_bytes());
-        out.extend_from_slice(toml.as_bytes());
-        out.push(u8::from(self.dirty));
-        for v in self.u {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-        match &self.plant {
-            Ok(p) => {
-                out.push(1);
-                p.save_state(out);
-            }
-            Err(_) => out.push(0),
-        }
+        let state = FmuState {
+            config: self.config.to_toml_string(),
+            dirty: self.dirty,
+            u: self.u,
+            plant: self.plant.as_ref().ok().map(|p| {
+                let mut snap = Vec::new();
+                p.save_state(&mut snap);
+                snap
+            }),
+        };
+        *out = postcard::to_extend(&state, std::mem::take(out)).expect("serialising to a Vec");
     }
 
     fn restore_state(&mut self, bytes: &[u8]) -> ModelResult<()> {
         let bad = |m: &str| ModelError::Error(format!("plant FMU state: {m}"));
-        let take = |b: &mut &[u8], n: usize| -> ModelResult<Vec<u8>> {
-            if b.len() < n {
-                return Err(bad("truncated"));
-            }
-            let (h, t) = b.split_at(n);
-            *b = t;
-            Ok(h.to_vec())
-        };
-        let mut b = bytes;
-        if take(&mut b, 1)?[0] != STATE_VERSION {
-            return Err(bad("unknown version"));
+        let (s, rest): (FmuState, _) =
+            postcard::take_from_bytes(bytes).map_err(|e| bad(&e.to_string()))?;
+        if !rest.is_empty() {
+            return Err(bad("trailing bytes"));
         }
-        let len = u64::from_le_bytes(take(&mut b, 8)?.try_into().expect("8 bytes"));
-        let len = usize::try_from(len).map_err(|_| bad("bad length"))?;
-        let toml = String::from_utf8(take(&mut b, len)?).map_err(|_| bad("config not UTF-8"))?;
-        let config = PlantConfig::from_toml_str(&toml).map_err(|e| bad(&e.to_string()))?;
+        let config = PlantConfig::from_toml_str(&s.config).map_err(|e| bad(&e.to_string()))?;
         if config.plant != self.config.plant {
             return Err(bad("state of the other plant"));
         }
-        let dirty = match take(&mut b, 1)?[0] {
-            0 => false,
-            1 => true,
-            _ => return Err(bad("bad flag")),
-        };
-        let mut u = [0.0; 2];
-        for v in &mut u {
-            *v = f64::from_le_bytes(take(&mut b, 8)?.try_into().expect("8 bytes"));
-        }
-        let (plant, dirty) = match take(&mut b, 1)?[0] {
-            1 => {
+        let (plant, dirty) = match s.plant {
+            Some(snap) => {
                 let mut p = config.build().map_err(|e| bad(&e.to_string()))?;
-                p.restore_state(b).map_err(|e| bad(&e.to_string()))?;
-                (Ok(p), dirty)
+                p.restore_state(&snap).map_err(|e| bad(&e.to_string()))?;
+                (Ok(p), s.dirty)
             }
-            // No plant at save time (invalid parameters): rebuild from the config when needed.
-            0 if b.is_empty() => (Err("not built".to_string()), true),
-            _ => return Err(bad("bad plant flag or trailing bytes")),
+            // No plant at save time (invalid parameters): rebuilt from the config when needed.
+            None => (Err("not built".to_string()), true),
         };
         self.config = config;
         self.dirty = dirty;
-        self.u = u;
+        self.u = s.u;
         self.plant = plant;
         Ok(())
     }

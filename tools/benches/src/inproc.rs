@@ -165,7 +165,8 @@ pub fn cycle_vrs(cfg: &ControllerConfig) -> ([u32; 4], [u32; 2]) {
     let d = modelfree_fmu::describe(cfg);
     let vr = |n: &str| {
         d.model
-            .table
+            .vars
+            .table()
             .by_name(n)
             .unwrap_or_else(|| panic!("no variable {n}"))
             .value_reference

@@ -217,7 +217,8 @@ fn drive(f: &Fns, c: sys::fmi2Component, reals: &[u32], h: f64, steps: usize) ->
 fn real_vrs(cfg: &ControllerConfig) -> Vec<u32> {
     modelfree_fmu::describe(cfg)
         .model
-        .table
+        .vars
+        .table()
         .iter()
         .filter(|v| v.scalar_type == ScalarType::Real)
         .map(|v| v.value_reference)

@@ -42,7 +42,7 @@ pub mod tanks;
 
 pub use config::{AnyPlant, PlantConfig, PlantKind};
 pub use linear::{Linear2x2, Linear2x2Params};
-pub use noise::{Gaussian, NoiseParams, Noisy, SplitMix64, Xoshiro256pp};
+pub use noise::{next_f64, Gaussian, NoiseParams, Noisy, Uniform};
 pub use tanks::{ThreeTanks, ThreeTanksParams};
 
 /// A sampled plant: inputs held constant over each step (zero-order hold), outputs at the

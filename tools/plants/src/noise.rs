@@ -17,71 +17,25 @@
 //! Only IEEE-754 `+ - * /`, `sqrt` (correctly rounded) and the C library's `log` are used.
 
 use crate::Plant;
+use rand_core::{RngCore, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
-/// SplitMix64 generator: used only to expand a seed into a xoshiro256++ state.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SplitMix64 {
-    /// The 64-bit counter state.
-    pub state: u64,
-}
+/// The uniform generator: rand_xoshiro's xoshiro256++, seeded by SplitMix64 from the 64-bit
+/// seed (`seed_from_u64`), as steps 1 and 2 of the module docs specify.
+pub type Uniform = Xoshiro256PlusPlus;
 
-impl SplitMix64 {
-    /// A generator whose counter starts at `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self { state: seed }
-    }
-
-    /// The next 64-bit output.
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-}
-
-/// xoshiro256++ 1.0 pseudo-random generator (Blackman & Vigna).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Xoshiro256pp {
-    /// The four 64-bit state words.
-    pub s: [u64; 4],
-}
-
-impl Xoshiro256pp {
-    /// A generator seeded by expanding `seed` with SplitMix64.
-    pub fn new(seed: u64) -> Self {
-        let mut sm = SplitMix64::new(seed);
-        let s = [sm.next_u64(), sm.next_u64(), sm.next_u64(), sm.next_u64()];
-        Self { s }
-    }
-
-    /// The next 64-bit output.
-    pub fn next_u64(&mut self) -> u64 {
-        let s = &mut self.s;
-        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
-        let t = s[1] << 17;
-        s[2] ^= s[0];
-        s[3] ^= s[1];
-        s[1] ^= s[2];
-        s[0] ^= s[3];
-        s[2] ^= t;
-        s[3] = s[3].rotate_left(45);
-        result
-    }
-
-    /// A uniform double in \[0, 1): the top 53 bits of the next output times 2^-53.
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
+/// A uniform double in \[0, 1): the top 53 bits of the next output times 2^-53 (step 2; written
+/// out because the Python twin must reproduce it bit for bit).
+pub fn next_f64(rng: &mut Uniform) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// Standard normal generator (Marsaglia polar method on xoshiro256++), see the module docs.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Gaussian {
     /// The uniform generator.
-    pub rng: Xoshiro256pp,
+    pub rng: Uniform,
     /// The second value of the last polar pair, returned by the next call.
     pub spare: Option<f64>,
 }
@@ -90,7 +44,7 @@ impl Gaussian {
     /// A standard normal generator seeded with `seed`.
     pub fn new(seed: u64) -> Self {
         Self {
-            rng: Xoshiro256pp::new(seed),
+            rng: Uniform::seed_from_u64(seed),
             spare: None,
         }
     }
@@ -101,8 +55,8 @@ impl Gaussian {
             return z;
         }
         loop {
-            let a = 2.0 * self.rng.next_f64() - 1.0;
-            let b = 2.0 * self.rng.next_f64() - 1.0;
+            let a = 2.0 * next_f64(&mut self.rng) - 1.0;
+            let b = 2.0 * next_f64(&mut self.rng) - 1.0;
             let q = a * a + b * b;
             if q > 0.0 && q < 1.0 {
                 let m = (-2.0 * q.ln() / q).sqrt();
@@ -224,53 +178,34 @@ impl<P: Plant> Plant for Noisy<P> {
 mod tests {
     use super::*;
 
-    use rand_core::{RngCore, SeedableRng};
-
     #[test]
-    fn splitmix64_matches_rand_xoshiro() {
-        // rand_xoshiro's SplitMix64 is an independent implementation of the same algorithm.
-        for seed in [0u64, 1, 1_234_567, u64::MAX] {
-            let mut ours = SplitMix64::new(seed);
-            let mut theirs = rand_xoshiro::SplitMix64::seed_from_u64(seed);
-            for _ in 0..100 {
-                assert_eq!(ours.next_u64(), theirs.next_u64());
-            }
-        }
-    }
-
-    #[test]
-    fn xoshiro_matches_rand_xoshiro() {
-        // Explicit state [1, 2, 3, 4], then SplitMix64 seeding (rand_xoshiro seeds the same way).
-        let mut bytes = [0u8; 32];
-        for (i, w) in [1u64, 2, 3, 4].iter().enumerate() {
-            bytes[8 * i..8 * i + 8].copy_from_slice(&w.to_le_bytes());
-        }
-        let mut ours = Xoshiro256pp { s: [1, 2, 3, 4] };
-        let mut theirs = rand_xoshiro::Xoshiro256PlusPlus::from_seed(bytes);
-        for _ in 0..1000 {
-            assert_eq!(ours.next_u64(), theirs.next_u64());
+    fn seeding_is_splitmix64_into_the_four_state_words() {
+        // Steps 1-2 of the module docs, which the Python twin implements: SplitMix64 from the
+        // seed gives s[0..3]; xoshiro256++'s first output is rotl(s0 + s3, 23) + s0.
+        fn splitmix(state: &mut u64) -> u64 {
+            *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = *state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
         }
         for seed in [0u64, 42, u64::MAX] {
-            let mut ours = Xoshiro256pp::new(seed);
-            let mut theirs = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
-            for _ in 0..1000 {
-                assert_eq!(ours.next_u64(), theirs.next_u64());
-            }
+            let mut st = seed;
+            let s: Vec<u64> = (0..4).map(|_| splitmix(&mut st)).collect();
+            let first = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+            assert_eq!(
+                Uniform::seed_from_u64(seed).next_u64(),
+                first,
+                "seed {seed}"
+            );
         }
-    }
-
-    #[test]
-    fn xoshiro_first_output_by_hand() {
-        // result = rotl(s0 + s3, 23) + s0 = rotl(5, 23) + 1 = 5 * 2^23 + 1.
-        let mut x = Xoshiro256pp { s: [1, 2, 3, 4] };
-        assert_eq!(x.next_u64(), 5 * (1 << 23) + 1);
     }
 
     #[test]
     fn uniform_in_unit_interval() {
-        let mut x = Xoshiro256pp::new(7);
+        let mut x = Uniform::seed_from_u64(7);
         for _ in 0..10_000 {
-            let v = x.next_f64();
+            let v = next_f64(&mut x);
             assert!((0.0..1.0).contains(&v));
         }
     }

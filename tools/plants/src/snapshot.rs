@@ -7,226 +7,131 @@
 //! continuing from the saved plant (the linear plant's cached discretisation is not stored; it
 //! is recomputed deterministically from the same step length).
 //!
-//! Format (little-endian): `b"MFPS"`, version byte 1, plant kind byte (0 linear2x2,
-//! 1 three_tanks), the noise block (4 x u64 generator words, 1 byte spare flag, f64 spare,
-//! u32 count + f64 measured outputs), then the plant block (linear: u32 count + f64 states, f64
-//! time; tanks: 3 f64 levels, f64 time, f64 step proposal, 2 f64 applied flows, 4 u64 stats).
+//! The snapshot is plain data ([`Snapshot`], derived serde) encoded with postcard; the FMU
+//! wraps it in the FMI layer's versioned, checksummed blob.
+
+use serde::{Deserialize, Serialize};
 
 use crate::config::AnyPlant;
 use crate::linear::{Linear2x2, N_STATES};
-use crate::noise::Noisy;
+use crate::noise::{Gaussian, Noisy};
 use crate::tanks::{ThreeTanks, ThreeTanksStats};
 use crate::{ParamError, Plant};
 
-const MAGIC: &[u8; 4] = b"MFPS";
-const VERSION: u8 = 1;
-
-/// Little-endian reader over a byte slice with bounds checks.
-struct Reader<'a> {
-    /// Remaining bytes.
-    bytes: &'a [u8],
+/// What evolves in the output noise: the generator and the current measurement.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct NoiseState {
+    gen: Gaussian,
+    measured: Vec<f64>,
 }
 
-impl<'a> Reader<'a> {
-    /// Takes `n` bytes.
-    fn take(&mut self, n: usize) -> Result<&'a [u8], ParamError> {
-        if self.bytes.len() < n {
-            return Err(ParamError("plant snapshot: truncated".into()));
-        }
-        let (head, tail) = self.bytes.split_at(n);
-        self.bytes = tail;
-        Ok(head)
-    }
-    /// Reads one byte.
-    fn u8(&mut self) -> Result<u8, ParamError> {
-        Ok(self.take(1)?[0])
-    }
-    /// Reads a u32.
-    fn u32(&mut self) -> Result<u32, ParamError> {
-        Ok(u32::from_le_bytes(
-            self.take(4)?.try_into().expect("4 bytes"),
-        ))
-    }
-    /// Reads a u64.
-    fn u64(&mut self) -> Result<u64, ParamError> {
-        Ok(u64::from_le_bytes(
-            self.take(8)?.try_into().expect("8 bytes"),
-        ))
-    }
-    /// Reads an f64.
-    fn f64(&mut self) -> Result<f64, ParamError> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    /// Reads a u32 count then that many f64, checking the count.
-    fn f64s(&mut self, expected: usize) -> Result<Vec<f64>, ParamError> {
-        let n = self.u32()? as usize;
-        if n != expected {
-            return Err(ParamError(format!(
-                "plant snapshot: expected {expected} values, found {n}"
-            )));
-        }
-        (0..n).map(|_| self.f64()).collect()
-    }
+/// The dynamic state of either plant.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+enum Snapshot {
+    Linear2x2 {
+        noise: NoiseState,
+        x: Vec<f64>,
+        t: f64,
+    },
+    ThreeTanks {
+        noise: NoiseState,
+        x: [f64; 3],
+        t: f64,
+        /// The integrator's next step proposal (s).
+        h_next: f64,
+        applied: [f64; 2],
+        stats: ThreeTanksStats,
+    },
 }
 
-/// Appends a u32 count and the values.
-fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
-    out.extend_from_slice(&(v.len() as u32).to_le_bytes());
-    for x in v {
-        out.extend_from_slice(&x.to_le_bytes());
-    }
-}
-
-/// Appends an f64.
-fn put_f64(out: &mut Vec<u8>, x: f64) {
-    out.extend_from_slice(&x.to_le_bytes());
-}
-
-/// Appends a u64.
-fn put_u64(out: &mut Vec<u8>, x: u64) {
-    out.extend_from_slice(&x.to_le_bytes());
+fn bad(what: &str) -> ParamError {
+    ParamError(format!("plant snapshot: {what}"))
 }
 
 impl<P: Plant> Noisy<P> {
-    /// Appends the noise block.
-    fn save_noise(&self, out: &mut Vec<u8>) {
-        for w in self.gen.rng.s {
-            put_u64(out, w);
-        }
-        out.push(u8::from(self.gen.spare.is_some()));
-        put_f64(out, self.gen.spare.unwrap_or(0.0));
-        put_f64s(out, &self.measured);
-    }
-
-    /// Reads the noise block into `self`.
-    fn restore_noise(&mut self, r: &mut Reader<'_>) -> Result<(), ParamError> {
-        let mut s = [0u64; 4];
-        for w in &mut s {
-            *w = r.u64()?;
-        }
-        let has_spare = r.u8()?;
-        let spare = r.f64()?;
-        let measured = r.f64s(self.measured.len())?;
-        self.gen.rng.s = s;
-        self.gen.spare = match has_spare {
-            0 => None,
-            1 => Some(spare),
-            _ => return Err(ParamError("plant snapshot: bad spare flag".into())),
-        };
-        self.measured = measured;
-        Ok(())
-    }
-}
-
-impl Linear2x2 {
-    /// Appends the plant block.
-    fn save_block(&self, out: &mut Vec<u8>) {
-        put_f64s(out, self.state());
-        put_f64(out, self.time());
-    }
-
-    /// Reads the plant block into `self`.
-    fn restore_block(&mut self, r: &mut Reader<'_>) -> Result<(), ParamError> {
-        let x = r.f64s(N_STATES)?;
-        let t = r.f64()?;
-        self.set_state(&x);
-        self.set_time(t);
-        Ok(())
-    }
-}
-
-impl ThreeTanks {
-    /// Appends the plant block.
-    fn save_block(&self, out: &mut Vec<u8>) {
-        for v in self.x {
-            put_f64(out, v);
-        }
-        put_f64(out, self.t);
-        put_f64(out, self.h_next);
-        for v in self.applied {
-            put_f64(out, v);
-        }
-        for v in [
-            self.stats.accepted,
-            self.stats.rejected,
-            self.stats.forced,
-            self.stats.evaluations,
-        ] {
-            put_u64(out, v);
+    fn noise_state(&self) -> NoiseState {
+        NoiseState {
+            gen: self.gen.clone(),
+            measured: self.measured.clone(),
         }
     }
 
-    /// Reads the plant block into `self`.
-    fn restore_block(&mut self, r: &mut Reader<'_>) -> Result<(), ParamError> {
-        let x = [r.f64()?, r.f64()?, r.f64()?];
-        let t = r.f64()?;
-        let h_next = r.f64()?;
-        let applied = [r.f64()?, r.f64()?];
-        let stats = ThreeTanksStats {
-            accepted: r.u64()?,
-            rejected: r.u64()?,
-            forced: r.u64()?,
-            evaluations: r.u64()?,
-        };
-        if !(h_next.is_finite() && h_next > 0.0) {
-            return Err(ParamError("plant snapshot: bad step proposal".into()));
+    fn set_noise_state(&mut self, n: NoiseState) -> Result<(), ParamError> {
+        if n.measured.len() != self.measured.len() {
+            return Err(bad("wrong number of outputs"));
         }
-        self.x = x;
-        self.t = t;
-        self.h_next = h_next;
-        self.applied = applied;
-        self.stats = stats;
+        self.gen = n.gen;
+        self.measured = n.measured;
         Ok(())
     }
 }
 
 impl AnyPlant {
-    /// Appends a snapshot of the dynamic state to `out` (format in the module docs).
-    pub fn save_state(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(MAGIC);
-        out.push(VERSION);
+    fn snapshot(&self) -> Snapshot {
         match self {
-            AnyPlant::Linear2x2(p) => {
-                out.push(0);
-                p.save_noise(out);
-                p.inner().save_block(out);
-            }
+            AnyPlant::Linear2x2(p) => Snapshot::Linear2x2 {
+                noise: p.noise_state(),
+                x: p.inner().state().to_vec(),
+                t: p.inner().time(),
+            },
             AnyPlant::ThreeTanks(p) => {
-                out.push(1);
-                p.save_noise(out);
-                p.inner().save_block(out);
+                let q: &ThreeTanks = p.inner();
+                Snapshot::ThreeTanks {
+                    noise: p.noise_state(),
+                    x: q.x,
+                    t: q.t,
+                    h_next: q.h_next,
+                    applied: q.applied,
+                    stats: q.stats,
+                }
             }
         }
+    }
+
+    /// Appends a snapshot of the dynamic state to `out`.
+    pub fn save_state(&self, out: &mut Vec<u8>) {
+        *out = postcard::to_extend(&self.snapshot(), std::mem::take(out))
+            .expect("serialising to a Vec");
     }
 
     /// Restores a snapshot written by [`save_state`](Self::save_state) of a plant of the same
     /// kind and configuration. Atomic: on error `self` is unchanged.
     pub fn restore_state(&mut self, bytes: &[u8]) -> Result<(), ParamError> {
-        let mut r = Reader { bytes };
-        if r.take(4)? != MAGIC {
-            return Err(ParamError("plant snapshot: bad magic".into()));
+        let (snap, rest): (Snapshot, _) =
+            postcard::take_from_bytes(bytes).map_err(|e| bad(&format!("not a snapshot ({e})")))?;
+        if !rest.is_empty() {
+            return Err(bad("trailing bytes"));
         }
-        let v = r.u8()?;
-        if v != VERSION {
-            return Err(ParamError(format!(
-                "plant snapshot: version {v}, expected {VERSION}"
-            )));
-        }
-        let kind = r.u8()?;
         let mut next = self.clone();
-        match (&mut next, kind) {
-            (AnyPlant::Linear2x2(p), 0) => {
-                p.restore_noise(&mut r)?;
-                p.inner_mut().restore_block(&mut r)?;
+        match (&mut next, snap) {
+            (AnyPlant::Linear2x2(p), Snapshot::Linear2x2 { noise, x, t }) => {
+                if x.len() != N_STATES {
+                    return Err(bad("wrong number of states"));
+                }
+                p.set_noise_state(noise)?;
+                let q: &mut Linear2x2 = p.inner_mut();
+                q.set_state(&x);
+                q.set_time(t);
             }
-            (AnyPlant::ThreeTanks(p), 1) => {
-                p.restore_noise(&mut r)?;
-                p.inner_mut().restore_block(&mut r)?;
+            (
+                AnyPlant::ThreeTanks(p),
+                Snapshot::ThreeTanks {
+                    noise,
+                    x,
+                    t,
+                    h_next,
+                    applied,
+                    stats,
+                },
+            ) => {
+                if !(h_next.is_finite() && h_next > 0.0) {
+                    return Err(bad("bad step proposal"));
+                }
+                p.set_noise_state(noise)?;
+                let q = p.inner_mut();
+                (q.x, q.t, q.h_next, q.applied, q.stats) = (x, t, h_next, applied, stats);
             }
-            _ => return Err(ParamError("plant snapshot: other plant kind".into())),
-        }
-        if !r.bytes.is_empty() {
-            return Err(ParamError("plant snapshot: trailing bytes".into()));
+            _ => return Err(bad("other plant kind")),
         }
         *self = next;
         Ok(())
@@ -289,9 +194,7 @@ mod tests {
         let mut longer = snap.clone();
         longer.push(0);
         assert!(p.restore_state(&longer).is_err(), "trailing");
-        let mut bad = snap.clone();
-        bad[0] = b'X';
-        assert!(p.restore_state(&bad).is_err(), "magic");
+        assert!(p.restore_state(&[0xff; 40]).is_err(), "garbage");
         assert_eq!(p.outputs(), &before[..], "unchanged after failures");
     }
 }

@@ -148,7 +148,7 @@ impl ThreeTanksParams {
 }
 
 /// Integration statistics since construction or the last reset.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ThreeTanksStats {
     /// Accepted steps.
     pub accepted: u64,
@@ -476,14 +476,16 @@ mod tests {
         // Sum of dx/dt = (q1 + q2)/S - C2 sg(x2) wherever no limit is active.
         let p = ThreeTanks::default();
         let [_, c2, _] = p.params().coefficients();
-        let mut rng = crate::noise::Xoshiro256pp::new(3);
+        use rand_core::SeedableRng;
+        let mut rng = crate::noise::Uniform::seed_from_u64(3);
+        let mut next = || crate::noise::next_f64(&mut rng);
         for _ in 0..1000 {
             let x = [
-                0.01 + 0.6 * rng.next_f64(),
-                0.01 + 0.6 * rng.next_f64(),
-                0.01 + 0.6 * rng.next_f64(),
+                0.01 + 0.6 * next(),
+                0.01 + 0.6 * next(),
+                0.01 + 0.6 * next(),
             ];
-            let q = [1e-4 * rng.next_f64(), 1e-4 * rng.next_f64()];
+            let q = [1e-4 * next(), 1e-4 * next()];
             let d = p.derivatives(&x, &q);
             let total = d[0] + d[1] + d[2];
             let expected = (q[0] + q[1]) / 0.0154 - c2 * sg(x[1], 1e-6);
