@@ -23,43 +23,9 @@ const ID: &str = "linear2x2_ipid";
 /// Closed-loop steps (6 s at the example's 10 ms sample period).
 const STEPS: usize = 600;
 
-/// The FMI 2.0 common and co-simulation functions (FMI 2.0.4 §2.1.2, §4.2).
-const FMI2_CS_FUNCTIONS: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
+/// The FMI 2.0 common and co-simulation functions (FMI 2.0.4 §2.1.2, §4.2), as the host
+/// crate loads them.
+const FMI2_CS_FUNCTIONS: [&str; 34] = fmi_host::Fns::NAMES;
 
 /// How to build and run a host program for one platform.
 struct Toolchain {

@@ -57,6 +57,9 @@ macro_rules! define_fns {
         }
 
         impl Fns {
+            /// The names of the functions, in the standard's order.
+            pub const NAMES: [&'static str; 34] = [$(stringify!($sym)),*];
+
             /// The functions a library exports, `None` for each one it lacks (a minimal FMU may
             /// export only what a master calls; [`call!`] names a missing one when called).
             ///
@@ -105,4 +108,12 @@ macro_rules! call {
     ($f:expr) => {
         $f.unwrap_or_else(|| panic!("{} is not exported by this FMU", stringify!($f)))
     };
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_host_loads_exactly_the_functions_the_exporter_exports() {
+        assert_eq!(super::Fns::NAMES, fmi2_slave::FMI2_CS_FUNCTIONS);
+    }
 }

@@ -21,14 +21,7 @@ pub mod setup;
 
 use std::path::PathBuf;
 
-/// The workspace root (two levels above this crate: tools/<crate>).
-pub fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .ancestors()
-        .nth(2)
-        .expect("the crate lives in tools/<crate>")
-        .to_path_buf()
-}
+pub use reliability::workspace_root;
 
 /// Directory holding the benchmark FMUs (`MODELFREE_BENCH_FMUS`, default `target/bench-fmus`).
 pub fn fmu_dir() -> PathBuf {

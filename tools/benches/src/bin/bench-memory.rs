@@ -13,20 +13,11 @@ use modelfree_bench::counting::{self, Counting, Counts};
 use modelfree_bench::inproc::{cycle_vrs, Controller, Resources};
 use modelfree_bench::setup::{config_with_taps, paper_config, Inputs};
 use modelfree_core::controller::ControllerConfig;
+use reliability::mem::rss_bytes;
 use serde_json::{json, Value};
 
 #[global_allocator]
 static A: Counting = Counting;
-
-fn rss_bytes() -> u64 {
-    let statm = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    let pages: u64 = statm
-        .split_whitespace()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    pages * 4096
-}
 
 fn counts(c: &Counts) -> Value {
     json!({
