@@ -64,6 +64,11 @@ pub struct SimulateArgs {
     /// defaults.
     #[arg(long, value_name = "RUNS.jsonl", conflicts_with_all = ["output_file"])]
     pub batch: Option<PathBuf>,
+    /// With --batch: instantiate both FMUs for every run, instead of restoring an FMU that
+    /// can save its state to its state after instantiation (the default, much faster for
+    /// short runs).
+    #[arg(long, requires = "batch")]
+    pub fresh_instances: bool,
     /// Print nothing but errors on standard error (no connection list, no FMU warnings).
     #[arg(long, short)]
     pub quiet: bool,
@@ -201,7 +206,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
         let stdout = std::io::stdout();
         let mut out = stdout.lock();
         let mut failed = None;
-        run_batch(&coupling, &run, &runs, |r| {
+        run_batch(&coupling, &run, &runs, !args.fresh_instances, |r| {
             let line = serde_json::to_string(&r).expect("a result serialises");
             if failed.is_none() {
                 if let Err(e) = writeln!(out, "{line}") {

@@ -427,3 +427,82 @@ fn bad_option_values_and_missing_files_are_usage_and_io_errors() {
     assert_eq!(code, 1);
     assert!(e.starts_with("error: bad.toml: "), "{e}");
 }
+
+#[test]
+fn a_batch_gives_one_result_per_run_and_reusing_instances_changes_nothing() {
+    let d = temp_dir("batch");
+    let run = |id: u32, extra: &str| {
+        format!(
+            r#"{{"id": {id}, "stop_time": 0.5, "metrics": {{"rms": {{"rms": ["controller.u[1]"]}}, "max": {{"max_abs": ["controller.u[1]", "plant.u[1]"]}}}}{extra}}}"#
+        )
+    };
+    let lines = [
+        run(
+            0,
+            r#", "inputs": {"time": [0, 0.2], "controller.setpoint[1]": [0, 1]}"#,
+        ),
+        run(1, r#", "start_values": {"controller.window[1]": 0}"#),
+        run(
+            2,
+            r#", "inputs": {"time": [0, 0.1], "controller.setpoint[1]": [0, 2]}, "start_values": {"controller.Kp[1]": 3}"#,
+        ),
+        run(
+            3,
+            r#", "inputs": {"time": [0], "controller.setpoint[1]": [1]}, "diverged_if": {"limit": 0.001, "abs_above": ["controller.y_ref_used[1]"]}"#,
+        ),
+        run(
+            4,
+            r#", "inputs": {"time": [0, 0.2], "controller.setpoint[1]": [0, 1]}, "output_file": "four.csv""#,
+        ),
+    ];
+    std::fs::write(d.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
+    let reused = two_controllers(&d, &["-q", "--batch", "runs.jsonl"]);
+    assert!(reused.status.success(), "{}", text(&reused.stderr));
+    let fresh = two_controllers(&d, &["-q", "--batch", "runs.jsonl", "--fresh-instances"]);
+    assert!(fresh.status.success(), "{}", text(&fresh.stderr));
+    assert_eq!(text(&reused.stdout), text(&fresh.stdout));
+    let results: Vec<serde_json::Value> = text(&reused.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let status: Vec<&str> = results
+        .iter()
+        .map(|r| r["status"].as_str().unwrap())
+        .collect();
+    assert_eq!(status, ["ok", "error", "ok", "diverged", "ok"]);
+    assert_eq!(
+        results[0]["points"], 50,
+        "the stop time's point is not counted"
+    );
+    assert!(results[0]["metrics"]["rms"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        results[0],
+        {
+            let mut r = results[4].clone();
+            r["id"] = 0.into();
+            r
+        },
+        "run 4 is run 0 with a file"
+    );
+    assert_eq!(results[1]["exit_code"], 9);
+    assert!(results[1]["error"]
+        .as_str()
+        .unwrap()
+        .contains("window[1] = 0"));
+    assert_ne!(results[0]["metrics"], results[2]["metrics"]);
+    // The reference leaves 0 for 1 smoothly: it passes 0.001 within the 0.5 s.
+    let p = results[3]["points"].as_u64().unwrap();
+    assert!(p > 0 && p < 50, "{p}");
+    let (head, rows) = read_csv(&d.join("four.csv"));
+    assert_eq!(head[0], "time");
+    assert_eq!(rows.len(), 51);
+    // A malformed line refuses the batch, naming the line.
+    std::fs::write(
+        d.join("bad.jsonl"),
+        format!("{}\n{{\"stop\": 1}}\n", lines[0]),
+    )
+    .unwrap();
+    let (code, e) = failure(&two_controllers(&d, &["-q", "--batch", "bad.jsonl"]));
+    assert_eq!(code, 7);
+    assert!(e.contains("bad.jsonl line 2: unknown field `stop`"), "{e}");
+}

@@ -41,6 +41,8 @@ pub struct ModelDescription {
     pub co_simulation: Option<String>,
     /// Whether the co-simulation interface declares variable communication steps.
     pub variable_steps: bool,
+    /// Whether the co-simulation interface declares `canGetAndSetFMUstate`.
+    pub can_get_and_set_state: bool,
     /// `DefaultExperiment`'s `stopTime` (s), when given.
     pub default_stop_time: Option<f64>,
     /// `DefaultExperiment`'s `stepSize` (s): the preferred communication step, when given.
@@ -95,6 +97,9 @@ impl ModelDescription {
             variable_steps: cs
                 .and_then(|c| c.can_handle_variable_communication_step_size)
                 .unwrap_or(false),
+            can_get_and_set_state: cs
+                .and_then(|c| c.can_get_and_set_fmu_state)
+                .unwrap_or(false),
             default_stop_time: md.default_experiment.as_ref().and_then(|d| d.stop_time),
             default_step: md.default_experiment.as_ref().and_then(|d| d.step_size),
             variables,
@@ -131,7 +136,7 @@ mod tests {
 
     const XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="m" guid="{abc}">
-  <CoSimulation modelIdentifier="lib_m" canHandleVariableCommunicationStepSize="true"/>
+  <CoSimulation modelIdentifier="lib_m" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"/>
   <DefaultExperiment stopTime="3.5" stepSize="0.25"/>
   <ModelVariables>
     <ScalarVariable name="y[1]" valueReference="0" causality="input"><Real start="0.5"/></ScalarVariable>
@@ -146,7 +151,7 @@ mod tests {
         let md = ModelDescription::parse(XML).unwrap();
         assert_eq!(md.guid, "{abc}");
         assert_eq!(md.co_simulation_id().unwrap(), "lib_m");
-        assert!(md.variable_steps);
+        assert!(md.variable_steps && md.can_get_and_set_state);
         assert_eq!(
             (md.default_stop_time, md.default_step),
             (Some(3.5), Some(0.25))
@@ -168,7 +173,7 @@ mod tests {
     #[test]
     fn a_model_exchange_fmu_is_named_as_such() {
         let me = XML.replace(
-            r#"<CoSimulation modelIdentifier="lib_m" canHandleVariableCommunicationStepSize="true"/>"#,
+            r#"<CoSimulation modelIdentifier="lib_m" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true"/>"#,
             r#"<ModelExchange modelIdentifier="lib_m"/>"#,
         );
         let md = ModelDescription::parse(&me).unwrap();

@@ -425,6 +425,26 @@ impl<'a> Instance<'a> {
         unsafe { call!(self.fmu.fns.do_step)(self.c, t, h, 1) }
     }
 
+    /// fmi2GetFMUstate into the instance's one saved state (see [`Instance::save_state`]),
+    /// returning the status (fmi2OK or the failure).
+    pub fn try_save_state(&mut self) -> sys::fmi2Status {
+        if self.fmu.fns.get_fmu_state.is_none() {
+            return crate::ERROR;
+        }
+        // SAFETY: live instance; `saved` is null or a state this instance returned.
+        unsafe { call!(self.fmu.fns.get_fmu_state)(self.c, &mut self.saved) }
+    }
+
+    /// fmi2SetFMUstate of the state saved by [`Instance::try_save_state`] (fmi2Error if none
+    /// was saved), returning the status.
+    pub fn try_restore_state(&mut self) -> sys::fmi2Status {
+        if self.saved.is_null() || self.fmu.fns.set_fmu_state.is_none() {
+            return crate::ERROR;
+        }
+        // SAFETY: live instance and a state it returned, not yet freed.
+        unsafe { call!(self.fmu.fns.set_fmu_state)(self.c, self.saved) }
+    }
+
     /// fmi2GetFMUstate into the instance's one saved state (allocated by the first call,
     /// overwritten by the next ones, freed with the instance), panicking unless fmi2OK.
     pub fn save_state(&mut self) {

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::inputs::InputTable;
-use crate::master::{Coupling, Flow, Observer, Run};
+use crate::master::{Coupling, Flow, Observer, Run, Session};
 use crate::trace::CsvWriter;
 
 /// One run of a batch, one JSON object per line. Every field is optional; the command line's
@@ -403,8 +403,10 @@ impl BatchRun {
         ))
     }
 
-    /// Simulates this run on `c`; never fails: a failure is a result with status `error`.
-    pub fn simulate(&self, c: &Coupling, defaults: &Run) -> BatchResult {
+    /// Simulates this run in `session`; never fails: a failure is a result with status
+    /// `error`.
+    pub fn simulate(&self, session: &mut Session<'_>, defaults: &Run) -> BatchResult {
+        let c = session.coupling();
         let mut result = BatchResult {
             id: self.id.clone(),
             status: Status::Error,
@@ -425,7 +427,7 @@ impl BatchRun {
             }
         };
         result.step = c.step(&run).ok();
-        let outcome = c.run(&run, &mut obs);
+        let outcome = session.run(&run, &mut obs);
         if let Some((w, _)) = &mut obs.csv {
             if let Err(e) = w.finish() {
                 result.error = e.to_string();
@@ -470,15 +472,19 @@ impl BatchRun {
     }
 }
 
-/// Simulates every run of `runs` on `c`, calling `each` with each result in order.
+/// Simulates every run of `runs` on `c`, calling `each` with each result in order; `reuse`:
+/// instances are reused through their saved state ([`Session`]).
 pub fn run_batch(
     c: &Coupling,
     defaults: &Run,
     runs: &[BatchRun],
+    reuse: bool,
     mut each: impl FnMut(BatchResult),
 ) {
+    let mut session = c.session();
+    session.reuse = reuse;
     for r in runs {
-        each(r.simulate(c, defaults));
+        each(r.simulate(&mut session, defaults));
     }
 }
 

@@ -24,7 +24,7 @@ use std::path::PathBuf;
 
 pub use error::SimError;
 pub use inputs::InputTable;
-pub use master::{parse_connection, Connection, Coupling, Flow, Observer, Outcome, Run};
+pub use master::{parse_connection, Connection, Coupling, Flow, Observer, Outcome, Run, Session};
 pub use names::{Side, Var};
 pub use trace::{CsvWriter, Trace};
 

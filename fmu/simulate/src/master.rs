@@ -17,7 +17,7 @@ use std::fmt;
 use std::path::Path;
 
 use fmi_host::description::{Causality, VariableKind};
-use fmi_host::{Fmu, Record};
+use fmi_host::{Fmu, Instance, Record};
 
 use crate::error::SimError;
 use crate::inputs::InputTable;
@@ -329,9 +329,61 @@ impl Coupling {
     /// Simulates one run on fresh instances, handing each point to `observer`. A refused
     /// step ends it with [`SimError::StepRefused`] after the points before it were delivered.
     pub fn run(&self, run: &Run, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
-        let plan = crate::plan::Plan::new(self, run)?;
+        self.session().run(run, observer)
+    }
+
+    /// A session for many runs that reuses instances ([`Session`]).
+    pub fn session(&self) -> Session<'_> {
+        Session {
+            coupling: self,
+            cache: [None, None],
+            reuse: true,
+        }
+    }
+}
+
+/// An instance kept between the runs of a [`Session`]: its state right after instantiation
+/// is saved in it, and what it logged then.
+pub(crate) struct Cached<'c> {
+    pub(crate) inst: Instance<'c>,
+    pub(crate) init_log: Vec<Record>,
+}
+
+/// Runs on one coupling that reuse the instances: an FMU that declares
+/// `canGetAndSetFMUstate` is instantiated once, its state saved right after
+/// fmi2Instantiate, and each later run starts by restoring that state (fmi2SetFMUstate) in
+/// place of a new instantiation, which for the controller FMU costs far more than a short run
+/// (it reads and checks its configuration). What an instance logged when instantiated is
+/// reported again with every run, as a fresh instance would log it. A run that fails frees its
+/// instances; the next run instantiates again. Other FMUs get fresh instances every run.
+pub struct Session<'c> {
+    coupling: &'c Coupling,
+    cache: [Option<Cached<'c>>; 2],
+    /// Reuse instances through their saved state (true by default); false: a fresh
+    /// instantiation for every run.
+    pub reuse: bool,
+}
+
+impl<'c> Session<'c> {
+    /// The coupling the session runs on.
+    pub fn coupling(&self) -> &'c Coupling {
+        self.coupling
+    }
+
+    /// As [`Coupling::run`], on the session's instances.
+    pub fn run(&mut self, run: &Run, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
+        let plan = crate::plan::Plan::new(self.coupling, run)?;
         let mut log = Vec::new();
-        let result = plan.simulate(self, observer, &mut log);
+        if !self.reuse {
+            self.cache = [None, None];
+        }
+        let result = plan.simulate(
+            self.coupling,
+            observer,
+            &mut log,
+            &mut self.cache,
+            self.reuse,
+        );
         result.map(|(points, stopped)| Outcome {
             points,
             stopped,

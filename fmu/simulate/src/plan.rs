@@ -6,7 +6,7 @@ use fmi_host::{Instance, Record};
 
 use crate::error::{status_name, SimError};
 use crate::inputs::InputTable;
-use crate::master::{Coupling, Flow, Observer, Run};
+use crate::master::{Cached, Coupling, Flow, Observer, Run};
 use crate::names::{causality_name, kind_name, Side, Var};
 
 /// Where an input's value comes from.
@@ -226,15 +226,39 @@ impl<'r> Plan<'r> {
         })
     }
 
+    /// An initialised instance of `side`: the cached one restored to its state after
+    /// instantiation, or a new one (its state saved when `reuse` and the FMU can); and, when
+    /// it may be kept for the next run, what it logged when instantiated.
+    #[allow(clippy::type_complexity)]
     fn instance<'f>(
         &self,
         c: &'f Coupling,
         side: Side,
         log: &mut Vec<(Side, Record)>,
-    ) -> Result<Instance<'f>, SimError> {
+        cached: Option<Cached<'f>>,
+        reuse: bool,
+    ) -> Result<(Instance<'f>, Option<Vec<Record>>), SimError> {
         let fmu = c.fmu(side);
-        let mut inst = Instance::instantiate(fmu, side.prefix())
-            .map_err(|e| SimError::FmuCall(format!("the {side}: {e}")))?;
+        let restored = cached.and_then(|mut k| {
+            (k.inst.try_restore_state() == fmi_host::OK).then(|| {
+                k.inst.log.clear();
+                (k.inst, k.init_log)
+            })
+        });
+        let (mut inst, init_log, keep) = match restored {
+            Some((inst, init_log)) => (inst, init_log, true),
+            None => {
+                let mut inst = Instance::instantiate(fmu, side.prefix())
+                    .map_err(|e| SimError::FmuCall(format!("the {side}: {e}")))?;
+                let init_log = inst.log.all();
+                let keep = reuse
+                    && fmu.description.can_get_and_set_state
+                    && inst.try_save_state() == fmi_host::OK;
+                inst.log.clear();
+                (inst, init_log, keep)
+            }
+        };
+        log.extend(init_log.iter().cloned().map(|r| (side, r)));
         let fail = |inst: &Instance<'_>, what: String, s: u32| {
             SimError::FmuCall(format!(
                 "the {side} ({}): {what} returned {}{}",
@@ -269,17 +293,19 @@ impl<'r> Plan<'r> {
         }
         log.extend(inst.log.all().into_iter().map(|r| (side, r)));
         inst.log.clear();
-        Ok(inst)
+        Ok((inst, keep.then_some(init_log)))
     }
 
-    pub(crate) fn simulate(
+    pub(crate) fn simulate<'f>(
         &self,
-        c: &Coupling,
+        c: &'f Coupling,
         observer: &mut dyn Observer,
         log: &mut Vec<(Side, Record)>,
+        cache: &mut [Option<Cached<'f>>; 2],
+        reuse: bool,
     ) -> Result<(usize, bool), SimError> {
-        let mut ctrl = self.instance(c, Side::Controller, log)?;
-        let mut plant = match self.instance(c, Side::Plant, log) {
+        let (mut ctrl, c_init) = self.instance(c, Side::Controller, log, cache[0].take(), reuse)?;
+        let (mut plant, p_init) = match self.instance(c, Side::Plant, log, cache[1].take(), reuse) {
             Ok(p) => p,
             Err(e) => {
                 log.extend(ctrl.log.all().into_iter().map(|r| (Side::Controller, r)));
@@ -289,6 +315,14 @@ impl<'r> Plan<'r> {
         let result = self.exchange_loop(&mut ctrl, &mut plant, observer);
         log.extend(ctrl.log.all().into_iter().map(|r| (Side::Controller, r)));
         log.extend(plant.log.all().into_iter().map(|r| (Side::Plant, r)));
+        if result.is_ok() {
+            // Kept for the next run (restored then); a failed run's instances are freed.
+            for (slot, inst, init) in [(0, ctrl, c_init), (1, plant, p_init)] {
+                if let Some(init_log) = init {
+                    cache[slot] = Some(Cached { inst, init_log });
+                }
+            }
+        }
         result
     }
 
