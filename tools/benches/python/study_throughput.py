@@ -1,0 +1,103 @@
+"""Study throughput end to end through Dask: the linear example's full 20 s runs (2000 steps at
+h = 0.01 s, noise seeds 1..N) on one LocalCluster of W single-threaded worker processes,
+with the Rust master (modelfree simulate --batch) and with the fmpy master, in the same run.
+Each timing is a whole ``run_study`` call on the running cluster (FMUs scattered, tasks, table
+built); the cluster's start is not timed. Also the CPU seconds the workers and their
+subprocesses spent (the machine is shared), and a check that the fmpy rows equal the Rust
+master's rows of the same runs.
+
+    python study_throughput.py OUT_DIR FMU_DIR [RUST_RUNS] [FMPY_RUNS] [WORKERS] [TABLES_DIR]
+
+Writes OUT_DIR/study_throughput.json and, in TABLES_DIR (default OUT_DIR), the table
+study_throughput.md and .csv.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+from modelfree_py import study as S
+
+
+def cpu_seconds() -> float:
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+def measure(client, workers, fmus, runs, master, repeats):
+    study = S.Study.from_mapping({"example": "linear", "seeds": runs})
+    walls, cpus, table = [], [], None
+    for _ in range(repeats):
+        before = sum(client.run(cpu_seconds).values())
+        t0 = time.perf_counter()
+        table = S.run_study(study, fmus, client=client, progress=False, master=master)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(sum(client.run(cpu_seconds).values()) - before)
+    steps = sum(round(t / study.horizon[1]) for t in table.column("t_stop").to_pylist())
+    assert set(table.column("status").to_pylist()) == {"ok"}
+    best = min(walls)
+    return table, {"runs": runs, "steps": steps, "batch": master.batch, "wall_s": walls, "cpu_s": cpus,
+                   "steps_per_s_per_worker_best": steps / best / workers,
+                   "steps_per_s_per_worker_median": steps / sorted(walls)[len(walls) // 2] / workers,
+                   "steps_per_cpu_s_best": steps / min(cpus)}
+
+
+def main(argv: list[str]) -> int:
+    out, fmus = Path(argv[0]), Path(argv[1])
+    rust_runs = int(argv[2]) if len(argv) > 2 else 2000
+    fmpy_runs = int(argv[3]) if len(argv) > 3 else 20
+    workers = int(argv[4]) if len(argv) > 4 else 2
+    from dask.distributed import Client, LocalCluster
+
+    load_start = os.getloadavg()
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        cluster_s = time.perf_counter() - t0
+        # A first small study on each master, untimed: the workers import the package and
+        # write the FMUs once.
+        for master in (S.RustMaster(batch=1), S.FmpyMaster()):
+            S.run_study(S.Study.from_mapping({"example": "linear", "seeds": workers, "t_end": 0.1}), fmus, client=client,
+                        progress=False, master=master)
+        rust_table, rust = measure(client, workers, fmus, rust_runs, S.RustMaster.for_study(rust_runs, workers), 3)
+        fmpy_table, fmpy = measure(client, workers, fmus, fmpy_runs, S.FmpyMaster(), 1)
+    same = all(a == b for a, b in zip(fmpy_table.drop(["error"]).to_pylist(), rust_table.slice(0, fmpy_runs).drop(["error"]).to_pylist()))
+    doc = {"workers": workers, "steps_per_run": round(20.0 / 0.01), "cluster_start_s": cluster_s, "rust": rust, "fmpy": fmpy,
+           "fmpy_rows_equal_rust_rows": same, "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
+           "rust_vs_fmpy": rust["steps_per_s_per_worker_best"] / fmpy["steps_per_s_per_worker_best"]}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study_throughput.json").write_text(json.dumps(doc, indent=2) + "\n")
+    rows = [["master", "runs × steps", "runs per task", "wall, best (s)", "steps/s per worker, best (median)",
+             "steps per CPU-second", "vs fmpy"]]
+    for k, name in (("rust", "Rust (modelfree simulate --batch)"), ("fmpy", "fmpy (closed_loop.run)")):
+        r = doc[k]
+        rows.append([name, f"{r['runs']} × {doc['steps_per_run']}", str(r["batch"]), f"{min(r['wall_s']):.2f}",
+                     f"{r['steps_per_s_per_worker_best'] / 1e3:.1f} k ({r['steps_per_s_per_worker_median'] / 1e3:.1f} k)",
+                     f"{r['steps_per_cpu_s_best'] / 1e3:.1f} k",
+                     f"{r['steps_per_s_per_worker_best'] / fmpy['steps_per_s_per_worker_best']:.0f} ×"])
+    rows.append([f"{workers} workers; load average {load_start[0]:.1f} at the start, {doc['loadavg_end'][0]:.1f} at the end; "
+                 f"fmpy rows equal the Rust master's: {'yes' if same else 'NO'}", "", "", "", "", "", ""])
+    tables = Path(argv[5]) if len(argv) > 5 else out
+    tables.mkdir(parents=True, exist_ok=True)
+    md = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])] + ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    (tables / "study_throughput.md").write_text("\n".join(md) + "\n")
+    import csv
+
+    with open(tables / "study_throughput.csv", "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    for k in ("rust", "fmpy"):
+        r = doc[k]
+        print(f"{k}: {r['runs']} runs ({r['steps']} steps), {r['batch']} per task, best {min(r['wall_s']):.2f} s: "
+              f"{r['steps_per_s_per_worker_best'] / 1e6:.3f} M steps/s per worker, {r['steps_per_cpu_s_best'] / 1e6:.3f} M steps per CPU-s")
+    print(f"fmpy rows equal the Rust master's: {same}; load {load_start} -> {doc['loadavg_end']}")
+    return 0 if same and not math.isnan(doc["rust_vs_fmpy"]) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
