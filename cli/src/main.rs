@@ -16,6 +16,7 @@ use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
 mod simulate;
+mod tune;
 
 mod embedded {
     include!(concat!(env!("OUT_DIR"), "/embedded.rs"));
@@ -89,6 +90,25 @@ enum Command {
     /// input file, 8 a step refused (the CSV ends at the last good point), 9 another FMU
     /// call failed.
     Simulate(Box<simulate::SimulateArgs>),
+    /// Identify the plant from a recorded tune experiment and write a tuned configuration:
+    /// each channel's order, alpha at the F-loop margin, window, gains, and a comment block
+    /// with the evidence (measured alpha, noise, margin).
+    Tune {
+        /// The controller configuration (TOML) the experiment was run with.
+        config: PathBuf,
+        /// The record: columns t, u1..um, y1..ym (an optional header line), one row per
+        /// sample at the configuration's sample period; u on a row is what the plant
+        /// received from that t on, y the measurement at t.
+        #[arg(long, value_name = "DATA.csv")]
+        from_csv: PathBuf,
+        /// Where to write the tuned configuration.
+        #[arg(short, long, value_name = "TUNED.toml")]
+        output: PathBuf,
+        /// Keep the configured windows (the proposal's alpha is then the one the FMU's
+        /// mode = 3 gives); by default the windows the noise rule advises are written.
+        #[arg(long)]
+        keep_window: bool,
+    },
 }
 
 fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
@@ -98,7 +118,7 @@ fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
     Ok((p.parse()?, PathBuf::from(file)))
 }
 
-fn load(path: &Path) -> Result<(ControllerConfig, String), String> {
+pub(crate) fn load(path: &Path) -> Result<(ControllerConfig, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let cfg = ControllerConfig::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok((cfg, text))
@@ -178,6 +198,12 @@ fn main() -> ExitCode {
         Command::ModelDescription { config } => {
             load(&config).map(|(c, _)| print!("{}", model_description_xml(&c)))
         }
+        Command::Tune {
+            config,
+            from_csv,
+            output,
+            keep_window,
+        } => tune::from_csv(&config, &from_csv, &output, keep_window),
         Command::Platforms => {
             for (p, bytes) in embedded_binaries() {
                 println!("{p}\t{} bytes", bytes.len());

@@ -134,7 +134,7 @@ pub fn run_tune(c: &mut Controller, plant: &mut dyn Sim, u0: &[f64], rest: usize
     c.set_mode(Mode::Tune);
     let mut dev = vec![0.0f64; m];
     let start = k;
-    while c.tune_state().status == Status::Running && k < start + 10_000_000 {
+    while c.mode() == Mode::Tune && k < start + 10_000_000 {
         step(c, plant, &mut k);
         for (d, (y, y0)) in dev.iter_mut().zip(plant.truth().iter().zip(&y0)) {
             *d = d.max((y - y0).abs());
@@ -223,11 +223,15 @@ fn first_order_plant_identified_and_applied() {
     assert_eq!(c.mode(), Mode::Manual);
     assert_eq!(c.u(), &[0.0]);
     assert_eq!(c.alpha_requested(), &[0.2]);
-    // mode = 0 applies it.
+    // mode = 0 accepts it; the next sample applies it (a redone sample would too) and
+    // starts the integrators from zero.
     c.set_mode(Mode::Automatic);
     assert_eq!(c.mode(), Mode::Automatic);
+    sample_at(&mut c, 10.0, 0.0);
     assert_eq!(c.alpha_requested(), &p.alpha[..]);
+    assert_eq!(c.gains(0).kp, 2.0);
     assert_eq!(c.tune_state().status, Status::Applied);
+    assert_eq!(c.integrators(), &[0.0]);
 }
 
 #[test]
@@ -237,12 +241,11 @@ fn tune_apply_applies_at_the_end() {
     let mut c = Controller::new(&cfg).unwrap();
     c.set_tune_apply(true);
     run_tune(&mut c, &mut first_order(), &[0.0], 50);
-    assert_eq!(
-        c.tune_state().status,
-        Status::Applied,
-        "{}",
-        c.tune_state().failure
-    );
+    // Ended: automatic from now on; the next sample (or a host's commit) applies it.
+    assert_eq!(c.mode(), Mode::Automatic, "{}", c.tune_state().failure);
+    assert_eq!(c.alpha_requested(), &[0.2]);
+    sample_at(&mut c, 100.0, 0.0);
+    assert_eq!(c.tune_state().status, Status::Applied);
     assert_eq!(c.mode(), Mode::Automatic);
     assert_eq!(c.alpha_requested(), &c.tune_state().proposal.alpha[..]);
 }
@@ -320,21 +323,28 @@ fn non_minimum_phase_refused() {
     );
 }
 
-#[test]
-fn no_room_for_the_excitation_is_refused_at_once() {
-    let cfg = siso(1, 1.0, 0.1, 0.01);
-    let mut c = Controller::new(&cfg).unwrap();
-    c.set_mode(Mode::Manual);
-    c.set_manual(0, 10.0).unwrap();
+fn sample_at(c: &mut Controller, t: f64, y: f64) {
     c.step(&Sample {
-        t: 0.0,
-        y: &[0.0],
+        t,
+        y: &[y],
         reference: Reference::Setpoint(&[0.0]),
         u_applied: None,
     })
     .unwrap();
+}
+
+#[test]
+fn no_room_for_the_excitation_is_refused_at_the_first_sample() {
+    let cfg = siso(1, 1.0, 0.1, 0.01);
+    let mut c = Controller::new(&cfg).unwrap();
+    c.set_mode(Mode::Manual);
+    c.set_manual(0, 10.0).unwrap();
+    sample_at(&mut c, 0.0, 0.0);
     c.set_mode(Mode::Tune);
+    assert_eq!(c.mode(), Mode::Tune);
+    sample_at(&mut c, 0.01, 0.0);
     assert_eq!(c.mode(), Mode::Manual);
+    assert_eq!(c.u(), &[10.0]);
     let s = c.tune_state();
     assert!(
         matches!(s.failure, Failure::Saturated { input: 0, .. }),
@@ -342,6 +352,7 @@ fn no_room_for_the_excitation_is_refused_at_once() {
         s.failure
     );
     assert_eq!(s.status.code(&s.failure), -1);
+    assert!(s.failure.to_string().contains("tune_amplitude[1]"));
 }
 
 #[test]
@@ -363,10 +374,57 @@ fn leaving_the_mode_aborts() {
     let cfg = siso(1, 1.0, 0.1, 0.01);
     let mut c = Controller::new(&cfg).unwrap();
     c.set_mode(Mode::Tune);
+    sample_at(&mut c, 0.0, 0.0);
     assert_eq!(c.tune_state().status, Status::Running);
     c.set_mode(Mode::Automatic);
+    sample_at(&mut c, 0.01, 0.0);
     assert_eq!(c.tune_state().failure, Failure::Aborted);
     assert_eq!(c.alpha_requested(), &[1.0]);
+    assert_eq!(c.mode(), Mode::Automatic);
+}
+
+/// A sample redone with the state before it (as the FMU does when inputs or tunables change
+/// at the same instant) starts, ends and applies the experiment exactly as the first time.
+#[test]
+fn a_redone_sample_starts_and_ends_the_experiment_again() {
+    let mut cfg = siso(1, 0.2, 0.1, 0.01);
+    cfg.input[0].tune_amplitude = Some(1.0);
+    let mut c = Controller::new(&cfg).unwrap();
+    c.set_tune_apply(true);
+    let mut plant = first_order();
+    let ts = c.design_period();
+    let before = c.state().clone();
+    c.set_mode(Mode::Tune);
+    let y = plant.measure();
+    sample_at(&mut c, 0.0, y[0]);
+    c.set_state(&before).unwrap();
+    sample_at(&mut c, 0.0, y[0]);
+    assert_eq!(c.tune_state().status, Status::Running);
+    assert_eq!(c.tune_state().k, 1);
+    plant.step(c.u(), ts);
+    let mut k = 1;
+    while c.mode() == Mode::Tune {
+        let y = plant.measure();
+        let before = c.state().clone();
+        sample_at(&mut c, k as f64 * ts, y[0]);
+        let (u, tune) = (c.u().to_vec(), c.tune_state().clone());
+        c.set_state(&before).unwrap();
+        sample_at(&mut c, k as f64 * ts, y[0]);
+        assert_eq!((c.u(), c.tune_state()), (&u[..], &tune));
+        plant.step(c.u(), ts);
+        k += 1;
+    }
+    assert_eq!(c.tune_state().status, Status::Done);
+    // The next sample applies it; redone, it applies it the same way.
+    let before = c.state().clone();
+    sample_at(&mut c, k as f64 * ts, plant.measure()[0]);
+    let u = c.u().to_vec();
+    c.set_state(&before).unwrap();
+    sample_at(&mut c, k as f64 * ts, plant.measure()[0]);
+    assert_eq!(c.tune_state().status, Status::Applied);
+    assert_eq!(c.mode(), Mode::Automatic);
+    assert_eq!(c.alpha_requested(), &c.tune_state().proposal.alpha[..]);
+    assert!((c.u()[0] - u[0]).abs() < 1.0, "{:?} vs {u:?}", c.u());
 }
 
 #[test]
@@ -441,7 +499,7 @@ fn saved_mid_experiment_ends_the_same() {
         noise: plant.noise.clone(),
         ..first_order()
     };
-    while a.tune_state().status == Status::Running {
+    while a.mode() == Mode::Tune {
         for (c, p) in [(&mut a, &mut plant), (&mut b, &mut plant_b)] {
             let y = p.measure();
             c.step(&Sample {
@@ -470,7 +528,7 @@ fn offline_analysis_of_the_record_matches() {
     let ts = c.design_period();
     let (mut us, mut ys) = (vec![], vec![]);
     let mut t = 0.0;
-    while c.tune_state().status == Status::Running {
+    while c.mode() == Mode::Tune {
         let y = plant.measure();
         c.step(&Sample {
             t,

@@ -58,13 +58,20 @@ class FmuComponent:
     def set(self, values: dict) -> None:
         reals = {k: v for k, v in values.items() if self.vars[k].type == "Real"}
         ints = {k: v for k, v in values.items() if self.vars[k].type == "Integer"}
+        bools = {k: v for k, v in values.items() if self.vars[k].type == "Boolean"}
         if reals:
             self.slave.setReal(self.vr(list(reals)), [float(v) for v in reals.values()])
         if ints:
             self.slave.setInteger(self.vr(list(ints)), [int(v) for v in ints.values()])
+        if bools:
+            self.slave.setBoolean(self.vr(list(bools)), [bool(v) for v in bools.values()])
 
-    def get(self, names: Sequence[str]) -> list[float]:
-        return self.slave.getReal(self.vr(names))
+    def get(self, names: Sequence[str]) -> list:
+        """Values by name: Reals (one call when all are Real), Integers and Booleans."""
+        if all(self.vars[n].type == "Real" for n in names):
+            return self.slave.getReal(self.vr(names))
+        get = {"Real": self.slave.getReal, "Integer": self.slave.getInteger, "Boolean": self.slave.getBoolean}
+        return [get[self.vars[n].type](self.vr([n]))[0] for n in names]
 
     def do_step(self, t: float, h: float) -> None:
         self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)

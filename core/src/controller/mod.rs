@@ -272,6 +272,8 @@ struct Scratch {
     integ_try: Vec<f64>,
     v: Vec<f64>,
     u_unc: Vec<f64>,
+    /// The mode this sample acts in ([`Controller::mode`] at its start).
+    mode: Mode,
     e: Vec<f64>,
     de: Vec<f64>,
 }
@@ -389,6 +391,7 @@ impl Controller {
                 integ_try: vec![0.0; m],
                 v: vec![0.0; m],
                 u_unc: vec![0.0; m],
+                mode: cfg.mode,
                 e: vec![0.0; m],
                 de: vec![0.0; m],
             },
@@ -476,9 +479,10 @@ impl Controller {
     pub fn samples(&self) -> u64 {
         self.state.samples
     }
-    /// Current mode.
+    /// Current mode: an experiment that has ended counts as manual (or automatic, when its
+    /// proposal is about to be applied by `tune_apply`) until the next sample commits it.
     pub fn mode(&self) -> Mode {
-        self.tunables.mode
+        self.effective_mode()
     }
     /// The design (taps and engine) of channel j's estimator.
     pub fn estimator(&self, j: usize) -> &estimator::Design {
@@ -592,20 +596,16 @@ impl Controller {
     }
 
     /// Switch mode. Entering manual starts the manual values at the current u (bumpless);
-    /// entering tune starts an experiment from there ([`crate::tune`]); leaving a running
-    /// experiment aborts it; entering automatic after a successful one applies its proposal.
+    /// entering tune asks for an experiment from there, which starts at the next sample
+    /// ([`crate::tune`]); leaving a running one aborts it at the next sample; entering
+    /// automatic after a successful one applies its proposal.
     pub fn set_mode(&mut self, mode: Mode) {
-        let held = matches!(self.tunables.mode, Mode::Manual | Mode::Tune);
-        if matches!(mode, Mode::Manual | Mode::Tune) && !held {
+        let now = self.effective_mode();
+        if matches!(mode, Mode::Manual | Mode::Tune) && !matches!(now, Mode::Manual | Mode::Tune) {
             self.tunables.manual.copy_from_slice(&self.state.u);
         }
         self.switch_tune_mode(mode);
-        // A tune refused at once (no room for the excitation) stays in manual.
-        self.tunables.mode = if mode == Mode::Tune && self.tune_refused() {
-            Mode::Manual
-        } else {
-            mode
-        };
+        self.tunables.mode = mode;
     }
 
     /// Set the manual value of input i (used in manual mode; limits and rate still apply).
@@ -774,6 +774,8 @@ impl Controller {
     /// Process one sample; returns whether it was normal or held. On error nothing changes.
     pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
         self.check_sample(s)?;
+        self.tune_boundary();
+        self.scratch.mode = self.effective_mode();
         if self.applied.pending {
             self.apply_alpha()?;
         }
@@ -857,7 +859,7 @@ impl Controller {
             }
         }
         st.samples += 1;
-        if t.mode == Mode::Tune {
+        if self.scratch.mode == Mode::Tune {
             self.tune_sample(!bad);
         }
         let (d, t, st) = (&self.design, &self.tunables, &mut self.state);
@@ -865,7 +867,7 @@ impl Controller {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
         }
-        let classical = t.mode == Mode::ClassicalPid;
+        let classical = self.scratch.mode == Mode::ClassicalPid;
         let sc = &mut self.scratch;
         {
             let raw = d.cfg.error_from == ErrorFrom::Raw;
@@ -892,7 +894,7 @@ impl Controller {
         let clamped = self.compute_u(classical, dt);
         let (d, t, a) = (&self.design, &self.tunables, &self.applied);
         let (st, sc) = (&mut self.state, &self.scratch);
-        if !matches!(t.mode, Mode::Manual | Mode::Tune) {
+        if !matches!(sc.mode, Mode::Manual | Mode::Tune) {
             match d.cfg.anti_windup {
                 AntiWindup::None => {}
                 // Nothing clamped: no integrator pushes into a limit (u = u_unc everywhere).
@@ -935,7 +937,6 @@ impl Controller {
                 }
             }
         }
-        self.tune_finish();
         Ok(StepStatus::Ok)
     }
 
@@ -965,9 +966,9 @@ impl Controller {
                 };
             }
         }
-        if t.mode == Mode::Manual {
+        if sc.mode == Mode::Manual {
             sc.u_unc.copy_from_slice(&t.manual);
-        } else if t.mode == Mode::Tune {
+        } else if sc.mode == Mode::Tune {
             for ((u, man), off) in sc.u_unc.iter_mut().zip(&t.manual).zip(&st.tune.offset) {
                 *u = man + off;
             }

@@ -56,73 +56,123 @@ impl Controller {
         s.status = Status::Idle;
         s.failure = tune::Failure::None;
         s.k = 0;
+        s.started = 0;
         s.offset.iter_mut().for_each(|v| *v = 0.0);
         s.analysis.reset();
         let cfg = &self.design.cfg;
-        for (a, inp) in self.tunables.tune.amplitude.iter_mut().zip(&cfg.input) {
+        let t = &mut self.tunables.tune;
+        for (a, inp) in t.amplitude.iter_mut().zip(&cfg.input) {
             *a = inp.tune_amplitude_or_default();
         }
-        for (t, c) in self
-            .tunables
-            .tune
-            .time_constant
-            .iter_mut()
-            .zip(&cfg.channel)
-        {
-            *t = c
+        for (tau, c) in t.time_constant.iter_mut().zip(&cfg.channel) {
+            *tau = c
                 .tune_time_constant
                 .unwrap_or_else(|| tune::default_time_constant(c));
         }
-        self.tunables.tune.apply = false;
+        t.apply = false;
+        t.request = 0;
+        t.applied = 0;
+        t.accept = 0;
     }
 
-    /// The mode is about to change to `mode`: start, abort or apply the experiment.
+    /// The mode is about to change to `mode`. Tunables only: what this means for the state
+    /// happens at the next sample ([`Controller::step`]), so that a redone sample sees it too.
     pub(super) fn switch_tune_mode(&mut self, mode: Mode) {
-        let running = self.state.tune.status == Status::Running;
-        if mode == Mode::Tune && !running {
-            let (d, t, s) = (&self.design, &self.tunables, &mut self.state);
+        let now = self.effective_mode();
+        let t = &mut self.tunables.tune;
+        if mode == Mode::Tune && now != Mode::Tune {
+            t.request = t.request.wrapping_add(1);
+        } else if mode == Mode::Automatic {
+            // Accept the proposal of the latest experiment (applied when it is done).
+            t.accept = t.request;
+        }
+    }
+
+    /// Whether the running experiment is at its last sample and its proposal was accepted
+    /// (mode = 0 set at the instant it concludes): it is allowed to conclude.
+    fn finishing(&self) -> bool {
+        let (t, s) = (&self.tunables, &self.state.tune);
+        s.status == Status::Running
+            && t.mode == Mode::Automatic
+            && t.tune.accept == s.started
+            && s.k + 1 >= s.plan.samples()
+    }
+
+    /// At the start of a sample: start a requested experiment, abort one whose mode was left,
+    /// apply a done one's proposal when it was accepted (mode = 0) or `tune_apply` asks for
+    /// it (tunables: α, gains, automatic; state: applied, integrators from zero), else return
+    /// an ended one to manual. Idempotent.
+    pub(super) fn tune_boundary(&mut self) {
+        let (d, t, s) = (&self.design, &self.tunables, &mut self.state);
+        if t.mode == Mode::Tune && s.tune.started != t.tune.request {
             d.tune.start(&t.tune, &t.manual, &t.limits, &mut s.tune);
-        } else if mode != Mode::Tune && running {
+            s.tune.started = t.tune.request;
+        } else if t.mode != Mode::Tune && s.tune.status == Status::Running && !self.finishing() {
             let s = &mut self.state.tune;
             s.status = Status::Failed;
             s.failure = tune::Failure::Aborted;
             s.offset.iter_mut().for_each(|v| *v = 0.0);
-        } else if mode == Mode::Automatic && self.state.tune.status == Status::Done {
-            let _ = self.apply_proposal();
         }
-    }
-
-    /// Whether the experiment is not running (after a set_mode(Tune): refused at once).
-    pub(super) fn tune_refused(&self) -> bool {
-        self.state.tune.status != Status::Running
-    }
-
-    /// One sample of a running experiment, after the estimates of this sample; when it ends
-    /// the controller goes back to manual (u0 held).
-    pub(super) fn tune_sample(&mut self, y_ok: bool) {
-        let (d, t, s) = (&self.design, &self.tunables, &mut self.state);
-        d.tune
-            .step(&t.tune, &mut s.tune, &s.u_last, &s.u, &s.est, y_ok);
-        if s.tune.status != Status::Running {
+        let (t, s) = (&self.tunables, &self.state.tune);
+        let wanted = t.tune.apply || (t.tune.accept == s.started && t.mode == Mode::Automatic);
+        if wanted && self.applicable().is_ok() {
+            let _ = self.apply_proposal();
+        } else if self.tunables.mode == Mode::Tune && self.effective_mode() == Mode::Manual {
             self.tunables.mode = Mode::Manual;
         }
-    }
-
-    /// After a sample: apply a successful experiment's proposal if `tune_apply` asks for it.
-    pub(super) fn tune_finish(&mut self) {
-        if self.state.tune.status == Status::Done && self.tunables.tune.apply {
-            let _ = self.apply_proposal();
+        let (t, st) = (&self.tunables, &mut self.state);
+        if st.tune.status == Status::Done
+            && st.tune.started != 0
+            && t.tune.applied == st.tune.started
+        {
+            st.tune.status = Status::Applied;
+            st.integ.iter_mut().for_each(|v| *v = 0.0);
         }
     }
 
-    /// Apply the proposal of the last experiment (α, K_P, K_I, K_D) and switch to automatic.
-    /// Refused, and nothing changed, without a successful experiment, or when the proposal
-    /// needs another order than the configured one (a structural change: use `modelfree tune`
-    /// to write a configuration). Bumpless: integrators start at zero (the proposal has no
-    /// integral action; F, estimated with the new α from the next sample on, takes over).
-    pub fn apply_proposal(&mut self) -> Result<(), ControllerError> {
+    /// One sample of a running experiment, after the estimates of this sample. When it ends,
+    /// u goes back to u0 at once (offsets zero, manual law); the mode changes at the next
+    /// sample's start.
+    pub(super) fn tune_sample(&mut self, y_ok: bool) {
+        let (d, t, s) = (&self.design, &self.tunables, &mut self.state);
+        if s.tune.status == Status::Running {
+            d.tune
+                .step(&t.tune, &mut s.tune, &s.u_last, &s.u, &s.est, y_ok);
+        }
+    }
+
+    /// The mode the controller acts in: a requested experiment not yet started, or one
+    /// running (also at its last sample when mode = 0 accepted it), counts as tune; an ended
+    /// one as manual, or automatic when its proposal is about to be applied.
+    pub(super) fn effective_mode(&self) -> Mode {
+        let (t, s) = (&self.tunables, &self.state.tune);
+        if self.finishing() {
+            return Mode::Tune;
+        }
+        match t.mode {
+            Mode::Tune if s.started != t.tune.request || s.status == Status::Running => Mode::Tune,
+            Mode::Tune if t.tune.apply && self.applicable().is_ok() => Mode::Automatic,
+            Mode::Tune => Mode::Manual,
+            m => m,
+        }
+    }
+
+    /// Make an ended experiment's consequences part of the tunables and the state (what the
+    /// start of the next sample does). Idempotent.
+    pub fn commit_tune(&mut self) {
+        if self.state.tune.status != Status::Running {
+            self.tune_boundary();
+        }
+    }
+
+    /// Whether the last experiment's proposal can be applied to this controller (and why not).
+    pub fn proposal_applicable(&self) -> Result<(), ControllerError> {
+        self.applicable()
+    }
+
+    fn applicable(&self) -> Result<(), ControllerError> {
         let s = &self.state.tune;
-        if s.status != Status::Done {
+        if s.status != Status::Done || self.tunables.tune.applied == s.started {
             return Err(ControllerError::Parameter(String::from(
                 "no tune proposal to apply (run mode = 3 to completion first)",
             )));
@@ -136,6 +186,19 @@ impl Controller {
                 self.design.order[j]
             )));
         }
+        Ok(())
+    }
+
+    /// Apply the proposal of the last experiment (α, K_P, K_I, K_D) and switch to automatic.
+    /// Refused, and nothing changed, without a successful experiment, or when the proposal
+    /// needs another order than the configured one (a structural change: use `modelfree tune`
+    /// to write a configuration). Tunables only; at the next sample the status becomes
+    /// applied and, bumpless, the integrators restart from zero (the proposal has no integral
+    /// action; F, estimated with the new α from then on, takes over).
+    pub fn apply_proposal(&mut self) -> Result<(), ControllerError> {
+        self.applicable()?;
+        let s = &self.state.tune;
+        let p = &s.proposal;
         self.tunables.alpha.copy_from_slice(&p.alpha);
         self.applied.pending = self.tunables.alpha != self.applied.alpha;
         for j in 0..self.design.m {
@@ -143,9 +206,8 @@ impl Controller {
             g.kp = p.kp[j];
             g.ki = p.ki[j];
             g.kd = p.kd[j];
-            self.state.integ[j] = 0.0;
         }
-        self.state.tune.status = Status::Applied;
+        self.tunables.tune.applied = s.started;
         self.tunables.mode = Mode::Automatic;
         Ok(())
     }

@@ -122,7 +122,6 @@ crate::plain_data! {
         disp_input: usize,
         disp_kb: usize,
         disp_y0: Vec<f64>,
-        disp_slope: Vec<f64>,
         /// Smallest and largest displacement of y_j after input i's first jump ([j*m + i]).
         disp_min: Vec<f64>,
         disp_max: Vec<f64>,
@@ -174,7 +173,6 @@ impl Analysis {
             disp_input: 0,
             disp_kb: 0,
             disp_y0: vec![0.0; m],
-            disp_slope: vec![0.0; m],
             disp_min: vec![0.0; mm],
             disp_max: vec![0.0; mm],
             first_du: vec![0.0; m],
@@ -205,7 +203,6 @@ impl Analysis {
                 &self.ev_d1,
                 &self.ev_d2,
                 &self.disp_y0,
-                &self.disp_slope,
                 &self.first_du,
                 &self.uu,
             ]
@@ -370,10 +367,9 @@ impl Design {
                     a.disp_active = true;
                     a.disp_input = which;
                     a.disp_kb = k - 1;
-                    for j in 0..m {
-                        a.disp_y0[j] = a.prev_yf[j];
-                        a.disp_slope[j] = a.d(j, 1) * self.ts;
-                    }
+                    // No trend: extrapolating a noisy dy over a block would swamp the
+                    // displacement (the experiment starts from rest).
+                    a.disp_y0.copy_from_slice(&a.prev_yf);
                 }
             }
             a.run = 0;
@@ -383,8 +379,7 @@ impl Design {
         if a.disp_active {
             let i = a.disp_input;
             for j in 0..m {
-                let base = a.disp_y0[j] + a.disp_slope[j] * (k - a.disp_kb) as f64;
-                let dv = est[j][0] - base;
+                let dv = est[j][0] - a.disp_y0[j];
                 let c = j * m + i;
                 a.disp_min[c] = a.disp_min[c].min(dv);
                 a.disp_max[c] = a.disp_max[c].max(dv);

@@ -50,6 +50,13 @@ crate::plain_data! {
         pub time_constant: Vec<f64>,
         /// tune_apply: apply the proposal as soon as the experiment succeeds.
         pub apply: bool,
+        /// Experiments asked for (set_mode(Tune) counts them): the state starts the one it has
+        /// not started yet, so that a redone sample starts it too.
+        pub request: u32,
+        /// The experiment whose proposal was applied to these tunables (0: none).
+        pub applied: u32,
+        /// The experiment whose proposal mode = 0 accepted (applied once it is done).
+        pub accept: u32,
     }
 }
 
@@ -73,6 +80,9 @@ impl Settings {
                 })
                 .collect(),
             apply: false,
+            request: 0,
+            applied: 0,
+            accept: 0,
         }
     }
 
@@ -424,6 +434,7 @@ impl Design {
         State {
             status: Status::Idle,
             failure: Failure::None,
+            started: 0,
             k: 0,
             plan: Plan {
                 rest: 0,
@@ -640,6 +651,8 @@ crate::plain_data! {
         pub status: Status,
         /// Why it failed (when [`Status::Failed`]).
         pub failure: Failure,
+        /// The request ([`Settings::request`]) this experiment answers.
+        pub started: u32,
         /// Samples since the start.
         pub k: usize,
         /// The plan fixed at the start.
@@ -667,8 +680,8 @@ pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
             writeln!(
                 out,
                 "tune: experiment of {:.4} s ({} samples){}",
-                s.plan.samples() as f64 * ts,
-                s.plan.samples(),
+                s.k as f64 * ts,
+                s.k,
                 if s.status == Status::Applied {
                     ", proposal applied"
                 } else {

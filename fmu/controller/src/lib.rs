@@ -28,6 +28,7 @@ pub mod fmu_state;
 mod model;
 mod package;
 mod sampling;
+mod tuning;
 pub mod variables;
 
 pub use description::{
@@ -66,6 +67,10 @@ pub struct ControllerFmu {
     /// Room to decode an FMU state into, taken at the first fmi2SetFMUstate (an instance that
     /// is never rolled back does not carry it); later restores allocate nothing.
     decoded: Option<Box<fmu_state::Decoded>>,
+    /// Room for the plan a tune experiment would follow (read as tune_duration before it starts).
+    plan_scratch: modelfree_core::tune::Plan,
+    /// The experiment outcome last logged: (request, status).
+    tune_logged: (u32, modelfree_core::tune::Status),
 }
 
 fn err(e: impl std::fmt::Display) -> ModelError {
@@ -84,6 +89,7 @@ impl ControllerFmu {
         let ctrl = Controller::new(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
         let inputs = Inputs::start_values(&cfg);
         let tunables = postcard::to_allocvec(ctrl.tunables()).map_err(err)?;
+        let plan_scratch = ctrl.tune_state().plan.clone();
         Ok(ControllerFmu {
             model: describe(&cfg).model,
             r_max: margins.iter().map(|r| r.r_max).collect(),
@@ -103,6 +109,8 @@ impl ControllerFmu {
             rebuild: false,
             warned_step: false,
             decoded: None,
+            plan_scratch,
+            tune_logged: (0, modelfree_core::tune::Status::Idle),
             logger,
             cfg,
             config_text,

@@ -101,10 +101,23 @@ impl Model for ControllerFmu {
                 | Binding::Dy(_)
                 | Binding::Ddy(_)
                 | Binding::RefUsed(_)
+                | Binding::TuneDuration
+                | Binding::TuneDeviation(_)
+                | Binding::TuneDeviationMeasured(_)
+                | Binding::TuneAlphaMeasured(..)
+                | Binding::TuneAlpha(..)
+                | Binding::TuneWindow(_)
+                | Binding::TuneNoise(_)
+                | Binding::TuneKp(_)
+                | Binding::TuneKi(_)
+                | Binding::TuneKd(_)
         );
         if is_output {
             // A failed sample leaves the outputs holding; doStep reports the failure.
             let _ = self.ensure_sample();
+        }
+        if let Some(v) = self.tune_real(b) {
+            return v;
         }
         let c = &self.ctrl;
         let inp = self.inputs();
@@ -134,7 +147,13 @@ impl Model for ControllerFmu {
             Binding::RateMax(i) => limit_to_fmi(c.limits(i).rate_max),
             Binding::SamplePeriod => self.cfg.sample_period,
             Binding::RMax(j) => self.r_max[j],
-            Binding::BadSamples | Binding::Mode => f64::NAN, // Integer variables: the layer never asks
+            // Integer and Boolean variables: the layer never asks.
+            Binding::BadSamples
+            | Binding::Mode
+            | Binding::TuneApply
+            | Binding::TuneStatus
+            | Binding::TuneOrder(_) => f64::NAN,
+            _ => f64::NAN, // the tune variables, answered above
         }
     }
 
@@ -151,6 +170,8 @@ impl Model for ControllerFmu {
                 Ok(())
             }
             Binding::UManual(i) => self.tune(|c| c.set_manual(i, v)),
+            Binding::TuneAmplitude(i) => self.tune(|c| c.set_tune_amplitude(i, v)),
+            Binding::TuneTimeConstant(j) => self.tune(|c| c.set_tune_time_constant(j, v)),
             Binding::Alpha(j, i) => self.tune(|c| c.set_alpha(j, i, v)),
             Binding::Beta(j) => self.tune_gains(j, |g| g.beta = v),
             Binding::Kp(j) => self.tune_gains(j, |g| g.kp = v),
@@ -192,6 +213,10 @@ impl Model for ControllerFmu {
                 Ok(self.ctrl.bad_samples() as i32)
             }
             Binding::Mode => Ok(mode_code(self.ctrl.mode())),
+            b @ (Binding::TuneStatus | Binding::TuneOrder(_)) => {
+                let _ = self.ensure_sample();
+                Ok(self.tune_integer(b).unwrap_or(0))
+            }
             _ => Err(err(format!("no Integer variable {vr}"))),
         }
     }
@@ -201,15 +226,29 @@ impl Model for ControllerFmu {
             Binding::Mode => {
                 let mode = mode_from_code(v).ok_or_else(|| {
                     err(format!(
-                        "mode = {v}: allowed 0 (automatic), 1 (manual), 2 (classical PID)"
+                        "mode = {v}: allowed 0 (automatic), 1 (manual), 2 (classical PID), 3 (tune)"
                     ))
                 })?;
-                self.tune(|c| {
-                    c.set_mode(mode);
-                    Ok(())
-                })
+                self.set_mode(mode)
             }
             _ => Err(err(format!("Integer {vr} is not settable"))),
+        }
+    }
+
+    fn get_boolean(&mut self, vr: u32) -> ModelResult<bool> {
+        match self.binding(vr) {
+            Binding::TuneApply => Ok(self.ctrl.tune_settings().apply),
+            _ => Err(err(format!("no Boolean variable {vr}"))),
+        }
+    }
+
+    fn set_boolean(&mut self, vr: u32, v: bool) -> ModelResult<()> {
+        match self.binding(vr) {
+            Binding::TuneApply => self.tune(|c| {
+                c.set_tune_apply(v);
+                Ok(())
+            }),
+            _ => Err(err(format!("Boolean {vr} is not settable"))),
         }
     }
 
@@ -244,6 +283,7 @@ impl Model for ControllerFmu {
         let end = current_time + step;
         self.sample_inside(current_time, end)?;
         self.data.time = end;
+        self.tune_after_step();
         Ok(())
     }
 

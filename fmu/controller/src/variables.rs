@@ -63,10 +63,40 @@ pub enum Binding {
     RateMax(usize),
     /// Fixed `sample_period`.
     SamplePeriod,
-    /// Tunable Integer `mode`: 0 automatic, 1 manual, 2 classical PID.
+    /// Tunable Integer `mode`: 0 automatic, 1 manual, 2 classical PID, 3 tune.
     Mode,
     /// Calculated parameter `r_max[j]`: largest α_true/α the F loop tolerates.
     RMax(usize),
+    /// Tunable `tune_amplitude[i]`: size of the experiment's excitation of u_i.
+    TuneAmplitude(usize),
+    /// Tunable `tune_time_constant[j]`: closed-loop time constant the gains are placed at.
+    TuneTimeConstant(usize),
+    /// Tunable Boolean `tune_apply`: apply a successful experiment's proposal at once.
+    TuneApply,
+    /// Integer output `tune_status`.
+    TuneStatus,
+    /// Output `tune_duration`: the experiment's length (s), declared before it starts.
+    TuneDuration,
+    /// Output `tune_deviation[j]`: its predicted worst deviation of y_j.
+    TuneDeviation(usize),
+    /// Output `tune_deviation_measured[j]`: the worst deviation of y_f,j measured.
+    TuneDeviationMeasured(usize),
+    /// Integer output `tune_order[j]`: proposed n_j.
+    TuneOrder(usize),
+    /// Output `tune_alpha_measured[j,i]`: measured high-frequency gain.
+    TuneAlphaMeasured(usize, usize),
+    /// Output `tune_alpha[j,i]`: proposed α.
+    TuneAlpha(usize, usize),
+    /// Output `tune_window[j]`: the window the noise rule advises (s).
+    TuneWindow(usize),
+    /// Output `tune_noise[j]`: measured noise std of y_j.
+    TuneNoise(usize),
+    /// Output `tune_Kp[j]`: proposed K_P.
+    TuneKp(usize),
+    /// Output `tune_Ki[j]`: proposed K_I.
+    TuneKi(usize),
+    /// Output `tune_Kd[j]`: proposed K_D.
+    TuneKd(usize),
 }
 
 /// Model info, variable table and bindings of one controller configuration.
@@ -85,7 +115,12 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[(
 )];
 
 /// The codes of the Integer variable `mode`: code = index.
-const MODES: [Mode; 3] = [Mode::Automatic, Mode::Manual, Mode::ClassicalPid];
+const MODES: [Mode; 4] = [
+    Mode::Automatic,
+    Mode::Manual,
+    Mode::ClassicalPid,
+    Mode::Tune,
+];
 
 /// Integer code of a mode in the `mode` variable.
 pub fn mode_code(m: Mode) -> i32 {
@@ -445,8 +480,8 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         Variable::new("mode", 0, ScalarType::Integer, par, tun)
             .with_start(Start::Integer(mode_code(cfg.mode)))
             .with_min(0.0)
-            .with_max(2.0)
-            .with_description("0 = automatic (intelligent PID), 1 = manual (u = u_manual, bumpless), 2 = classical PID (F = 0)"),
+            .with_max(3.0)
+            .with_description("0 = automatic (intelligent PID), 1 = manual (u = u_manual, bumpless), 2 = classical PID (F = 0), 3 = tune (identification experiment from the held u, then back to 1; 0 afterwards applies its proposal)"),
     );
     for j in 0..m {
         b.add(
@@ -465,6 +500,7 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
             )),
         );
     }
+    tune_variables(cfg, &mut b);
     // Direct feedthrough: every output depends on every input.
     let inputs: Vec<String> = b
         .table()
@@ -500,4 +536,186 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         tolerance: None,
     });
     ControllerModel { info, vars: b }
+}
+
+/// The identification experiment's parameters and outputs (`tune_*`).
+fn tune_variables(cfg: &ControllerConfig, b: &mut Builder) {
+    let m = cfg.m();
+    let (out, par) = (Causality::Output, Causality::Parameter);
+    let (disc, tun) = (Variability::Discrete, Variability::Tunable);
+    let ch = |j: usize| channel_label(cfg, j);
+    let ip = |i: usize| input_label(cfg, i);
+    let settings = modelfree_core::tune::Settings::from_config(cfg);
+    for i in 0..m {
+        b.add(
+            Binding::TuneAmplitude(i),
+            real(
+                format!("tune_amplitude[{}]", i + 1),
+                par,
+                tun,
+                Some(settings.amplitude[i]),
+                format!(
+                    "Size of the tune experiment's excitation of {} (units of u)",
+                    ip(i)
+                ),
+            )
+            .with_min(0.0),
+        );
+    }
+    for j in 0..m {
+        b.add(
+            Binding::TuneTimeConstant(j),
+            real(
+                format!("tune_time_constant[{}]", j + 1),
+                par,
+                tun,
+                Some(settings.time_constant[j]),
+                format!(
+                    "Closed-loop time constant the tune proposal places the gains of {} at",
+                    ch(j)
+                ),
+            )
+            .with_unit("s")
+            .with_min(0.0),
+        );
+    }
+    b.add(
+        Binding::TuneApply,
+        Variable::new("tune_apply", 0, ScalarType::Boolean, par, tun)
+            .with_start(Start::Boolean(false))
+            .with_description(
+                "Apply a successful tune experiment's proposal at once (else mode = 0 applies it)",
+            ),
+    );
+    b.add(
+        Binding::TuneStatus,
+        Variable::new("tune_status", 0, ScalarType::Integer, out, disc).with_description(
+            "Tune experiment: 0 not run, 1 running, 2 done (proposal ready), 3 applied; negative: refused, nothing changed (-1 saturated, -2 no measurable response, -3 noise too large, -4 wrong direction / non-minimum phase, -5 relative degree > 2, -6 singular alpha, -7 bad sample, -8 aborted, -9 no rest, -10 settings)",
+        ),
+    );
+    b.add(
+        Binding::TuneDuration,
+        real(
+            "tune_duration".into(),
+            out,
+            disc,
+            None,
+            "Length of the tune experiment (the running one, else the one mode = 3 would start now)".into(),
+        )
+        .with_unit("s"),
+    );
+    for j in 0..m {
+        b.add(
+            Binding::TuneDeviation(j),
+            real(
+                format!("tune_deviation[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!("Predicted worst deviation of {} during the tune experiment (from expected_plant_gain, else alpha)", ch(j)),
+            ),
+        );
+        b.add(
+            Binding::TuneDeviationMeasured(j),
+            real(
+                format!("tune_deviation_measured[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!(
+                    "Worst deviation of the denoised {} measured during the last tune experiment",
+                    ch(j)
+                ),
+            ),
+        );
+        b.add(
+            Binding::TuneOrder(j),
+            Variable::new(
+                format!("tune_order[{}]", j + 1),
+                0,
+                ScalarType::Integer,
+                out,
+                disc,
+            )
+            .with_description(format!(
+                "Order n (relative degree) the tune experiment found for {}",
+                ch(j)
+            )),
+        );
+        for i in 0..m {
+            b.add(
+                Binding::TuneAlphaMeasured(j, i),
+                real(
+                    format!("tune_alpha_measured[{},{}]", j + 1, i + 1),
+                    out,
+                    disc,
+                    None,
+                    format!(
+                        "Measured high-frequency gain of {} on the n-th derivative of {}",
+                        ip(i),
+                        ch(j)
+                    ),
+                ),
+            );
+        }
+        for i in 0..m {
+            b.add(
+                Binding::TuneAlpha(j, i),
+                real(
+                    format!("tune_alpha[{},{}]", j + 1, i + 1),
+                    out,
+                    disc,
+                    None,
+                    format!(
+                        "Proposed alpha[{},{}] (F-loop margin margin_warning against r_max)",
+                        j + 1,
+                        i + 1
+                    ),
+                ),
+            );
+        }
+        b.add(
+            Binding::TuneWindow(j),
+            real(
+                format!("tune_window[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!("Estimation window the noise of {} advises (s; the proposed alpha is for window[{}])", ch(j), j + 1),
+            )
+            .with_unit("s"),
+        );
+        b.add(
+            Binding::TuneNoise(j),
+            real(
+                format!("tune_noise[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!(
+                    "Noise std of {} measured at rest by the tune experiment",
+                    ch(j)
+                ),
+            ),
+        );
+        for (bind, name, what) in [
+            (Binding::TuneKp(j), "tune_Kp", "K_P"),
+            (Binding::TuneKi(j), "tune_Ki", "K_I"),
+            (Binding::TuneKd(j), "tune_Kd", "K_D"),
+        ] {
+            b.add(
+                bind,
+                real(
+                    format!("{name}[{}]", j + 1),
+                    out,
+                    disc,
+                    None,
+                    format!(
+                        "Proposed {what} of {} (pole placement at tune_time_constant)",
+                        ch(j)
+                    ),
+                ),
+            );
+        }
+    }
 }
