@@ -539,7 +539,7 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
 }
 
 /// The identification experiment's parameters and outputs (`tune_*`).
-fn tune_variables(cfg: &ControllerConfig, b: &mut Builder) {
+fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
     let m = cfg.m();
     let (out, par) = (Causality::Output, Causality::Parameter);
     let (disc, tun) = (Variability::Discrete, Variability::Tunable);
