@@ -117,3 +117,80 @@ def test_a_step_the_plant_refuses_ends_the_csv_at_the_last_good_point(built, pas
     head, data = read_csv(out)
     assert head[0] == "time" and "plant.u" in head
     assert list(data[:, 0]) == [0.0, 0.01, 0.02, 0.03, 0.04]
+
+
+FIRST_ORDER = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class FirstOrder(Fmi2Slave):
+    """dy/dt = (K u - y) / tau, explicit Euler over each communication step."""
+
+    author = "modelfree tests"
+    description = "first-order lag"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.K, self.tau, self.u, self.y = 2.0, 0.5, 0.0, 0.0
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+        self.register_variable(Real("K", causality=Fmi2Causality.parameter))
+        self.register_variable(Real("tau", causality=Fmi2Causality.parameter))
+
+    def do_step(self, current_time, step_size):
+        self.y += step_size * (self.K * self.u - self.y) / self.tau
+        return True
+'''
+
+SISO = '''
+name = "siso_loop"
+sample_period = 0.01
+alpha = [[5.0]]
+reference = "generator"
+[[channel]]
+order = 1
+Kp = 2.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+u_min = -10.0
+u_max = 10.0
+'''
+
+
+def test_a_plant_exported_by_pythonfmu(built, tmp_path):
+    """A plant the project's exporter did not make: written in Python, exported in the test
+    with PyPI's pythonfmu. Its binary does not link libpython (fmpy, a Python host, has it
+    loaded already), so a native host preloads it."""
+    import sys
+    import sysconfig
+
+    _, modelfree = built
+    (tmp_path / "firstorder.py").write_text(FIRST_ORDER)
+    res = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", "firstorder.py", "-d", str(tmp_path)],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    fmu = tmp_path / "FirstOrder.fmu"
+    (tmp_path / "siso.toml").write_text(SISO)
+    write_inputs(tmp_path / "ref.csv", {"time": [0.0, 0.5], "setpoint[1]": [0.0, 1.0]})
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    env = dict(__import__("os").environ, LD_PRELOAD=str(libpython), PYTHONPATH=str(Path(sysconfig.get_paths()["purelib"])))
+    out = tmp_path / "out.csv"
+    res = subprocess.run([str(modelfree), "simulate", "siso.toml", "--plant", str(fmu), "--stop-time", "5",
+                          "--input-file", "ref.csv", "--connect", "plant.y=controller.y[1]",
+                          "--connect", "controller.u[1]=plant.u", "--start-value", "plant.tau", "0.4",
+                          "--output-file", str(out)], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert "connected: plant.y -> controller.y[1] (given), controller.u[1] -> plant.u (given)" in res.stderr
+    assert "note: controller.u[1]" not in res.stderr
+    head, data = read_csv(out)
+    col = {n: data[:, i] for i, n in enumerate(head)}
+    assert len(data) == 501 and col["time"][-1] == 5.0
+    # The plant integrated the u the master applied over each step (tau set to 0.4, K = 2):
+    # y(t_k+1) = y(t_k) + h (K u(t_k) - y(t_k)) / tau.
+    y, u, h = col["plant.y"], col["controller.u[1]"], 0.01
+    assert np.max(np.abs(y[1:] - (y[:-1] + h * (2.0 * u[:-1] - y[:-1]) / 0.4))) < 1e-12
+    # The loop moved the plant (the SISO settings are not tuned for this plant: the test is of
+    # the master, not of the control).
+    assert np.max(np.abs(u)) > 0.1 and np.max(np.abs(y)) > 0.1

@@ -199,7 +199,7 @@ impl Coupling {
         }
         for output in names.with_causality(Side::Controller, Causality::Output) {
             let n = &output.var.name;
-            if !n.starts_with("u[") {
+            if !n.starts_with("u[") || connections.iter().any(|k| k.from == output) {
                 continue;
             }
             match names.plant.variable(n) {
