@@ -129,7 +129,7 @@ impl<'a> Env<'a> {
                 Op::Terminate => call!(f.terminate)(c),
                 Op::Reset => call!(f.reset)(c),
                 Op::GetReal { vrs, n, out } => {
-                    let mut buf = vec![f64::from_bits(0x7ff4_dead_beef_0001); *n.min(&64)];
+                    let mut buf = vec![f64::from_bits(0x7ff4_dead_beef_0001); vrs.out_len(*n)];
                     let p = if *out {
                         buf.as_mut_ptr()
                     } else {
@@ -142,7 +142,7 @@ impl<'a> Env<'a> {
                     s
                 }
                 Op::GetInteger { vrs, n, out } | Op::GetBoolean { vrs, n, out } => {
-                    let mut buf = vec![-7_777_777i32; *n.min(&64)];
+                    let mut buf = vec![-7_777_777i32; vrs.out_len(*n)];
                     let p = if *out {
                         buf.as_mut_ptr()
                     } else {
@@ -159,7 +159,7 @@ impl<'a> Env<'a> {
                     s
                 }
                 Op::GetString { vrs, n, out } => {
-                    let mut buf = vec![std::ptr::null::<c_char>(); *n.min(&64)];
+                    let mut buf = vec![std::ptr::null::<c_char>(); vrs.out_len(*n)];
                     let p = if *out {
                         buf.as_mut_ptr()
                     } else {

@@ -592,7 +592,7 @@ impl Gen {
                 _ => Op::SetInteger {
                     vrs: Ptr::Arr(vec![v.mode?]),
                     n: 1,
-                    vals: Ptr::Arr(vec![self.rng.below(3) as i32]),
+                    vals: Ptr::Arr(vec![self.rng.below(4) as i32]),
                 },
             },
             St::StepFailed | St::Terminated | St::Error => match r {

@@ -16,6 +16,16 @@ impl<T> Ptr<T> {
             Ptr::Arr(v) => v.as_ptr(),
         }
     }
+
+    /// Room for the values of a call with `n` value references from this array: `n` when
+    /// there is an array (it is at least `n` long), else at most 64 (a NULL array of any length
+    /// is refused before anything is written).
+    pub(crate) fn out_len(&self, n: usize) -> usize {
+        match self {
+            Ptr::Null => n.min(64),
+            Ptr::Arr(_) => n,
+        }
+    }
 }
 
 /// What a state-handle argument points to.
