@@ -15,6 +15,7 @@ use model_description::{Binary, Platform};
 use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
+mod plot;
 mod simulate;
 mod tune;
 

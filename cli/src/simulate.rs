@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use model_description::{Binary, Platform};
 use modelfree_simulate::batch::{read_runs, run_batch};
-use modelfree_simulate::{parse_connection, Coupling, CsvWriter, InputTable, Run, SimError};
+use modelfree_simulate::{parse_connection, Coupling, CsvWriter, InputTable, Run, SimError, Trace};
+
+use crate::plot::{Plot, Recorder};
 
 /// The options of `modelfree simulate`.
 #[derive(Args, Debug)]
@@ -69,6 +71,10 @@ pub struct SimulateArgs {
     /// short runs).
     #[arg(long, requires = "batch")]
     pub fresh_instances: bool,
+    /// Draw y, y* and u of every channel into this PNG image (one panel per channel, u below
+    /// it).
+    #[arg(long, value_name = "OUT.png", conflicts_with_all = ["batch"])]
+    pub plot: Option<PathBuf>,
     /// Print nothing but errors on standard error (no connection list, no FMU warnings).
     #[arg(long, short)]
     pub quiet: bool,
@@ -221,17 +227,37 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
                 .map_err(|e| SimError::Io(format!("standard output: {e}"))),
         };
     }
-    let result = match &args.output_file {
-        Some(path) => {
-            let mut w = CsvWriter::create(path)?;
-            let r = coupling.run(&run, &mut w);
-            w.finish()?;
+    let plot = args
+        .plot
+        .as_deref()
+        .map(|p| Plot::new(p, &coupling))
+        .transpose()?;
+    let mut csv = match &args.output_file {
+        Some(path) => CsvWriter::create(path)?,
+        None => CsvWriter::stdout(),
+    };
+    let result = match &plot {
+        Some(plot) => {
+            let mut run = run;
+            let shown;
+            (run.outputs, shown) = plot.outputs(&coupling, &run)?;
+            let mut rec = Recorder {
+                csv: &mut csv,
+                shown,
+                trace: Trace::default(),
+            };
+            let r = coupling.run(&run, &mut rec);
+            let trace = rec.trace;
+            csv.finish()?;
+            // A refused step still shows the points before it.
+            if r.is_ok() || matches!(r, Err(SimError::StepRefused { .. })) {
+                plot.draw(&trace)?;
+            }
             r
         }
         None => {
-            let mut w = CsvWriter::stdout();
-            let r = coupling.run(&run, &mut w);
-            w.finish()?;
+            let r = coupling.run(&run, &mut csv);
+            csv.finish()?;
             r
         }
     };

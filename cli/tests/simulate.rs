@@ -10,46 +10,90 @@ use model_description::{package_fmu, Binary, FmuContents};
 
 const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
 
-fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("modelfree-sim-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn modelfree(dir: &Path, args: &[&str]) -> Output {
-    Command::new(MODELFREE)
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("running modelfree")
-}
-
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
-/// The linear example's controller packaged in `dir` (also standing in as a plant).
-fn controller(dir: &Path) -> PathBuf {
-    let out = dir.join("ctl.fmu");
-    if !out.exists() {
-        let cfg = examples().join("linear2x2.toml");
-        let o = modelfree(
+/// A fresh folder holding the linear example's controller, packaged (`ctl.fmu`): the
+/// controller of every run here, and the "plant" of most.
+struct Fixture {
+    dir: PathBuf,
+    controller: String,
+}
+
+impl Fixture {
+    fn new(tag: &str) -> Fixture {
+        let dir = std::env::temp_dir().join(format!("modelfree-sim-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = Fixture {
+            controller: dir.join("ctl.fmu").to_str().unwrap().to_string(),
             dir,
-            &[
-                "package",
-                cfg.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ],
-        );
+        };
+        let cfg = examples().join("linear2x2.toml");
+        let o = f.modelfree(&["package", cfg.to_str().unwrap(), "-o", &f.controller]);
         assert!(o.status.success(), "{}", text(&o.stderr));
+        f
     }
-    out
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    fn write(&self, name: &str, contents: &str) {
+        std::fs::write(self.path(name), contents).unwrap();
+    }
+
+    /// `modelfree ARGS`, run in the folder.
+    fn modelfree(&self, args: &[&str]) -> Output {
+        Command::new(MODELFREE)
+            .current_dir(&self.dir)
+            .args(args)
+            .output()
+            .expect("running modelfree")
+    }
+
+    /// `modelfree simulate CONTROLLER ARGS`.
+    fn simulate(&self, args: &[&str]) -> Output {
+        let mut all = vec!["simulate", &self.controller];
+        all.extend_from_slice(args);
+        self.modelfree(&all)
+    }
+
+    /// A run whose "plant" is a second controller: controller.u[1] -> plant.y[1] and back.
+    fn two_controllers(&self, extra: &[&str]) -> Output {
+        let mut args = vec![
+            "--plant",
+            &self.controller,
+            "--connect",
+            "controller.u[1]=plant.y[1]",
+            "--connect",
+            "plant.u[1]=controller.y[1]",
+        ];
+        args.extend_from_slice(extra);
+        self.simulate(&args)
+    }
+
+    /// The error line of a `--quiet` run of two controllers that fails with exit code `code`.
+    fn refused(&self, extra: &[&str], code: i32) -> String {
+        let mut args = vec!["-q"];
+        args.extend_from_slice(extra);
+        failure(&self.two_controllers(&args), code)
+    }
+}
+
+/// The error line (`error: ...`) of a failed `--quiet` run, which is all of its standard
+/// error, after checking the exit code.
+fn failure(o: &Output, code: i32) -> String {
+    let err = text(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert_eq!(o.status.code(), Some(code), "{err}");
+    err.trim_end().to_string()
+}
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
 }
 
 /// Reads a CSV written by simulate: header and rows of numbers.
@@ -63,74 +107,34 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (head, rows)
 }
 
-/// A run whose "plant" is a second controller: controller.u[1] -> plant.y[1] and back.
-fn two_controllers(dir: &Path, extra: &[&str]) -> Output {
-    let c = controller(dir);
-    let c = c.to_str().unwrap();
-    let mut args = vec![
-        "simulate",
-        c,
-        "--plant",
-        c,
-        "--connect",
-        "controller.u[1]=plant.y[1]",
-        "--connect",
-        "plant.u[1]=controller.y[1]",
-    ];
-    args.extend_from_slice(extra);
-    modelfree(dir, &args)
-}
-
 #[test]
 fn the_csv_holds_the_asked_variables_on_the_step_grid_with_inputs_held() {
-    let d = temp_dir("grid");
-    std::fs::write(
-        d.join("ref.csv"),
+    let f = Fixture::new("grid");
+    f.write(
+        "ref.csv",
         "time,controller.setpoint[1]\n0,0\n0.05,1\n0.08,-2\n",
-    )
-    .unwrap();
-    let o = two_controllers(
-        &d,
-        &[
-            "--stop-time",
-            "0.1",
-            "--input-file",
-            "ref.csv",
-            "--output-variable",
-            "controller.setpoint[1]",
-            "--output-variable",
-            "plant.y[1]",
-            "--output-variable",
-            "controller.u[1]",
-            "--output-variable",
-            "bad_samples",
-            "--output-file",
-            "out.csv",
-        ],
     );
+    fn recording(last: &str) -> Vec<&str> {
+        let mut args = vec!["--stop-time", "0.1", "--input-file", "ref.csv"];
+        for v in [
+            "controller.setpoint[1]",
+            "plant.y[1]",
+            "controller.u[1]",
+            last,
+        ] {
+            args.extend(["--output-variable", v]);
+        }
+        args.extend(["--output-file", "out.csv"]);
+        args
+    }
     // `bad_samples` is in both FMUs: ambiguous without a prefix.
-    assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("write controller.bad_samples or plant.bad_samples"));
-
-    let o = two_controllers(
-        &d,
-        &[
-            "--stop-time",
-            "0.1",
-            "--input-file",
-            "ref.csv",
-            "--output-variable",
-            "controller.setpoint[1]",
-            "--output-variable",
-            "plant.y[1]",
-            "--output-variable",
-            "controller.u[1]",
-            "--output-variable",
-            "plant.bad_samples",
-            "--output-file",
-            "out.csv",
-        ],
+    let e = f.refused(&recording("bad_samples"), 3);
+    assert!(
+        e.contains("write controller.bad_samples or plant.bad_samples"),
+        "{e}"
     );
+
+    let o = f.two_controllers(&recording("plant.bad_samples"));
     assert!(o.status.success(), "{}", text(&o.stderr));
     let err = text(&o.stderr);
     assert!(
@@ -140,7 +144,7 @@ fn the_csv_holds_the_asked_variables_on_the_step_grid_with_inputs_held() {
         "{err}"
     );
     assert!(err.contains("11 points, step 0.01 s"), "{err}");
-    let (head, rows) = read_csv(&d.join("out.csv"));
+    let (head, rows) = read_csv(&f.path("out.csv"));
     assert_eq!(
         head,
         [
@@ -171,107 +175,71 @@ fn the_csv_holds_the_asked_variables_on_the_step_grid_with_inputs_held() {
 
 #[test]
 fn the_step_defaults_to_the_sample_period_and_a_horizon_off_the_grid_ends_with_a_short_step() {
-    let d = temp_dir("step");
-    let o = two_controllers(
-        &d,
-        &[
-            "--stop-time",
-            "0.105",
-            "--step",
-            "0.02",
-            "-q",
-            "--output-file",
-            "a.csv",
-        ],
-    );
+    let f = Fixture::new("step");
+    let o = f.two_controllers(&[
+        "--stop-time",
+        "0.105",
+        "--step",
+        "0.02",
+        "-q",
+        "--output-file",
+        "a.csv",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(o.stderr.is_empty(), "--quiet: {}", text(&o.stderr));
-    let (_, rows) = read_csv(&d.join("a.csv"));
+    let (_, rows) = read_csv(&f.path("a.csv"));
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     assert_eq!(t, [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.105]);
     // The sample period of the controller (a start value overrides the declared 0.01).
-    let o = two_controllers(
-        &d,
-        &[
-            "--stop-time",
-            "0.1",
-            "--start-value",
-            "controller.sample_period",
-            "0.02",
-            "--output-file",
-            "b.csv",
-        ],
-    );
+    let o = f.two_controllers(&[
+        "--stop-time",
+        "0.1",
+        "--start-value",
+        "controller.sample_period",
+        "0.02",
+        "--output-file",
+        "b.csv",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    assert_eq!(read_csv(&d.join("b.csv")).1.len(), 6);
+    assert_eq!(read_csv(&f.path("b.csv")).1.len(), 6);
     // Standard output by default.
-    let o = two_controllers(&d, &["--stop-time", "0.02", "-q"]);
+    let o = f.two_controllers(&["--stop-time", "0.02", "-q"]);
     let out = text(&o.stdout);
     assert!(out.starts_with("time,controller.u[1],"), "{out}");
     assert_eq!(out.lines().count(), 4, "{out}");
 }
 
-/// The error line (`error: ...`) of a failed run and its exit code; the run is `--quiet`, so
-/// that line is all of standard error.
-fn failure(o: &Output) -> (i32, String) {
-    let err = text(&o.stderr);
-    assert_eq!(err.lines().count(), 1, "one line: {err}");
-    assert!(err.starts_with("error: "), "{err}");
-    (o.status.code().unwrap(), err.trim_end().to_string())
-}
-
 #[test]
 fn a_name_that_is_in_neither_fmu_is_named() {
-    let d = temp_dir("name");
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--start-value", "plant.Kq[1]", "2"],
-    ));
-    assert_eq!(code, 3);
+    let f = Fixture::new("name");
+    let e = f.refused(&["--start-value", "plant.Kq[1]", "2"], 3);
     assert!(
         e.ends_with("plant.Kq[1]: the plant FMU (linear2x2_ipid) has no variable Kq[1]"),
         "{e}"
     );
-    let (code, e) = failure(&two_controllers(&d, &["-q", "--output-variable", "nope"]));
-    assert_eq!(code, 3);
+    let e = f.refused(&["--output-variable", "nope"], 3);
     assert!(e.contains("nope: neither the controller (linear2x2_ipid) nor the plant (linear2x2_ipid) has a variable nope"), "{e}");
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--connect", "plant.u[9]=controller.y[2]"],
-    ));
-    assert_eq!(code, 3);
+    let e = f.refused(&["--connect", "plant.u[9]=controller.y[2]"], 3);
     assert!(e.contains("plant.u[9]"), "{e}");
 }
 
 #[test]
 fn a_causality_mismatch_is_named() {
-    let d = temp_dir("causality");
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--connect", "controller.y[2]=plant.y[2]"],
-    ));
-    assert_eq!(code, 4);
+    let f = Fixture::new("causality");
+    let e = f.refused(&["--connect", "controller.y[2]=plant.y[2]"], 4);
     assert_eq!(e, "error: controller.y[2]=plant.y[2]: controller.y[2] is an input, not an output (a connection reads an output and sets an input)");
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--start-value", "controller.u[1]", "1"],
-    ));
-    assert_eq!(code, 4);
+    let e = f.refused(&["--start-value", "controller.u[1]", "1"], 4);
     assert!(
         e.contains("controller.u[1]: an output of the controller"),
         "{e}"
     );
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--connect", "controller.u[2]=controller.y[2]"],
-    ));
-    assert_eq!(code, 4);
+    let e = f.refused(&["--connect", "controller.u[2]=controller.y[2]"], 4);
     assert!(e.contains("a connection joins the two FMUs"), "{e}");
 }
 
 #[test]
 fn a_model_exchange_only_plant_is_named() {
-    let d = temp_dir("me");
+    let f = Fixture::new("me");
     let md = r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="bouncer" guid="{1}">
   <ModelExchange modelIdentifier="bouncer"/>
@@ -279,7 +247,7 @@ fn a_model_exchange_only_plant_is_named() {
   <ModelStructure><Outputs><Unknown index="1"/></Outputs></ModelStructure>
 </fmiModelDescription>"#;
     package_fmu(
-        &d.join("me.fmu"),
+        &f.path("me.fmu"),
         &FmuContents {
             model_identifier: "bouncer",
             model_description_xml: md,
@@ -292,12 +260,7 @@ fn a_model_exchange_only_plant_is_named() {
         },
     )
     .unwrap();
-    let c = controller(&d);
-    let (code, e) = failure(&modelfree(
-        &d,
-        &["simulate", c.to_str().unwrap(), "--plant", "me.fmu", "-q"],
-    ));
-    assert_eq!(code, 5);
+    let e = failure(&f.simulate(&["--plant", "me.fmu", "-q"]), 5);
     assert_eq!(
         e,
         "error: me.fmu: bouncer: not a co-simulation FMU (model exchange only)"
@@ -306,29 +269,21 @@ fn a_model_exchange_only_plant_is_named() {
 
 #[test]
 fn a_plant_without_a_binary_for_this_platform_is_named() {
-    let d = temp_dir("nobin");
-    std::fs::write(d.join("fake.dll"), b"MZ").unwrap();
+    let f = Fixture::new("nobin");
+    f.write("fake.dll", "MZ");
     let cfg = examples().join("linear2x2.toml");
-    let o = modelfree(
-        &d,
-        &[
-            "package",
-            cfg.to_str().unwrap(),
-            "-o",
-            "win.fmu",
-            "--platforms",
-            "win64",
-            "--binary",
-            "win64=fake.dll",
-        ],
-    );
+    let o = f.modelfree(&[
+        "package",
+        cfg.to_str().unwrap(),
+        "-o",
+        "win.fmu",
+        "--platforms",
+        "win64",
+        "--binary",
+        "win64=fake.dll",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let c = controller(&d);
-    let (code, e) = failure(&modelfree(
-        &d,
-        &["simulate", c.to_str().unwrap(), "--plant", "win.fmu", "-q"],
-    ));
-    assert_eq!(code, 6);
+    let e = failure(&f.simulate(&["--plant", "win.fmu", "-q"]), 6);
     assert!(
         e.starts_with("error: win.fmu: no binary for this platform: binaries/linux64/ has no linear2x2_ipid library (the FMU carries: win64)"),
         "{e}"
@@ -337,30 +292,17 @@ fn a_plant_without_a_binary_for_this_platform_is_named() {
 
 #[test]
 fn an_input_file_column_that_is_not_a_variable_is_named() {
-    let d = temp_dir("csvcol");
-    std::fs::write(
-        d.join("ref.csv"),
-        "time,controller.setpoint[1],setpont[2]\n0,1,2\n",
-    )
-    .unwrap();
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--stop-time", "0.1", "--input-file", "ref.csv"],
-    ));
-    assert_eq!(code, 7);
+    let f = Fixture::new("csvcol");
+    let run = ["--stop-time", "0.1", "--input-file", "ref.csv"];
+    f.write("ref.csv", "time,controller.setpoint[1],setpont[2]\n0,1,2\n");
+    let e = f.refused(&run, 7);
     assert!(
         e.starts_with("error: ref.csv: column setpont[2] is not a variable: "),
         "{e}"
     );
-    std::fs::write(d.join("ref.csv"), "time,controller.u[1]\n0,1\n").unwrap();
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--stop-time", "0.1", "--input-file", "ref.csv"],
-    ));
-    assert_eq!(
-        code, 4,
-        "an output in the input file is a causality mismatch"
-    );
+    // An output in the input file is a causality mismatch.
+    f.write("ref.csv", "time,controller.u[1]\n0,1\n");
+    let e = f.refused(&run, 4);
     assert!(
         e.contains("ref.csv: column controller.u[1]: controller.u[1] is a Real output"),
         "{e}"
@@ -369,68 +311,117 @@ fn an_input_file_column_that_is_not_a_variable_is_named() {
 
 #[test]
 fn bad_option_values_and_missing_files_are_usage_and_io_errors() {
-    let d = temp_dir("usage");
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--step", "-1", "--stop-time", "-0.5"],
-    ));
-    assert_eq!(code, 2);
+    let f = Fixture::new("usage");
+    let e = f.refused(&["--step", "-1", "--stop-time", "-0.5"], 2);
     assert!(e.contains("step -1: must be positive"), "{e}");
-    let (code, e) = failure(&two_controllers(&d, &["-q", "--stop-time", "-0.5"]));
-    assert_eq!(code, 2);
+    let e = f.refused(&["--stop-time", "-0.5"], 2);
     assert!(
         e.contains("stop time -0.5: must be finite and not before the start time 0"),
         "{e}"
     );
     // A negative start value is a value, not an option.
-    let o = two_controllers(
-        &d,
-        &[
-            "-q",
-            "--stop-time",
-            "0.02",
-            "--start-value",
-            "controller.u_min[1]",
-            "-5",
-            "--output-file",
-            "neg.csv",
-        ],
-    );
+    let o = f.two_controllers(&[
+        "-q",
+        "--stop-time",
+        "0.02",
+        "--start-value",
+        "controller.u_min[1]",
+        "-5",
+        "--output-file",
+        "neg.csv",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let (code, e) = failure(&two_controllers(
-        &d,
-        &["-q", "--start-value", "Kp[1]", "fast"],
-    ));
-    assert_eq!(code, 2);
+    let e = f.refused(&["--start-value", "Kp[1]", "fast"], 2);
     assert!(e.contains("`fast` is not a number"), "{e}");
-    let c = controller(&d);
-    let (code, e) = failure(&modelfree(
-        &d,
-        &[
-            "simulate",
-            c.to_str().unwrap(),
-            "--plant",
-            "absent.fmu",
-            "-q",
-        ],
-    ));
-    assert_eq!(code, 1);
+    let e = failure(&f.simulate(&["--plant", "absent.fmu", "-q"]), 1);
     assert!(
         e.contains("absent.fmu: no such file (the plant FMU)"),
         "{e}"
     );
-    std::fs::write(d.join("bad.toml"), "name = 3\n").unwrap();
-    let (code, e) = failure(&modelfree(
-        &d,
-        &["simulate", "bad.toml", "--plant", c.to_str().unwrap(), "-q"],
-    ));
-    assert_eq!(code, 1);
+    f.write("bad.toml", "name = 3\n");
+    let e = failure(
+        &f.modelfree(&["simulate", "bad.toml", "--plant", &f.controller, "-q"]),
+        1,
+    );
     assert!(e.starts_with("error: bad.toml: "), "{e}");
+}
+
+/// The image of a PNG file: width, height and RGB pixels (decoding checks every chunk's CRC
+/// and the compressed stream).
+fn read_png(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{path:?}");
+    let pixels = buf[..info.buffer_size()]
+        .chunks(3)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, pixels)
+}
+
+#[test]
+fn the_plot_draws_y_the_reference_and_u_of_each_channel_and_a_bad_path_fails_before_the_run() {
+    let f = Fixture::new("plot");
+    f.write(
+        "ref.csv",
+        "time,controller.setpoint[1],controller.setpoint[2]\n0,0,0\n0.2,1,-1\n",
+    );
+    let o = f.two_controllers(&[
+        "-q",
+        "--stop-time",
+        "2",
+        "--input-file",
+        "ref.csv",
+        "--output-variable",
+        "controller.u[1]",
+        "--output-file",
+        "p.csv",
+        "--plot",
+        "p.png",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // The CSV holds what was asked for, not what the plot needed besides.
+    let (head, rows) = read_csv(&f.path("p.csv"));
+    assert_eq!(head, ["time", "controller.u[1]"]);
+    assert_eq!(rows.len(), 201);
+    // Two channels (linear2x2): a y / y* panel of 300 px and a u panel of 200 px each.
+    let (w, h, pixels) = read_png(&f.path("p.png"));
+    assert_eq!((w, h), (1200, 1000));
+    let size = std::fs::metadata(f.path("p.png")).unwrap().len();
+    assert!((10_000..5_000_000).contains(&size), "{size} bytes");
+    // The first line of a panel (y, u) and the second (y*) are drawn in their colours.
+    for colour in [[230, 25, 75], [60, 180, 75]] {
+        let n = pixels.iter().filter(|&&p| p == colour).count();
+        assert!(n > 1000, "{n} pixels of {colour:?}");
+    }
+
+    // A path that cannot be written fails at once, in one line, and runs nothing.
+    let bad = |png: &str, code: i32| {
+        let args = ["--stop-time", "2", "--output-file", "q.csv", "--plot", png];
+        let e = f.refused(&args, code);
+        assert!(!f.path("q.csv").exists(), "{png}: the run did not start");
+        e
+    };
+    assert_eq!(
+        bad("absent/p.png", 1),
+        "error: absent/p.png: cannot write the plot: the folder absent does not exist"
+    );
+    std::fs::create_dir(f.path("d.png")).unwrap();
+    assert_eq!(
+        bad("d.png", 1),
+        "error: d.png: cannot write the plot: it is a folder"
+    );
+    assert_eq!(
+        bad("p.svg", 2),
+        "error: --plot p.svg: the plot is a PNG image; give a file name ending in .png"
+    );
 }
 
 #[test]
 fn a_batch_gives_one_result_per_run_and_reusing_instances_changes_nothing() {
-    let d = temp_dir("batch");
+    let f = Fixture::new("batch");
     let run = |id: u32, extra: &str| {
         format!(
             r#"{{"id": {id}, "stop_time": 0.5, "metrics": {{"rms": {{"rms": ["controller.u[1]"]}}, "max": {{"max_abs": ["controller.u[1]", "plant.u[1]"]}}}}{extra}}}"#
@@ -455,10 +446,10 @@ fn a_batch_gives_one_result_per_run_and_reusing_instances_changes_nothing() {
             r#", "inputs": {"time": [0, 0.2], "controller.setpoint[1]": [0, 1]}, "output_file": "four.csv""#,
         ),
     ];
-    std::fs::write(d.join("runs.jsonl"), lines.join("\n") + "\n").unwrap();
-    let reused = two_controllers(&d, &["-q", "--batch", "runs.jsonl"]);
+    f.write("runs.jsonl", &(lines.join("\n") + "\n"));
+    let reused = f.two_controllers(&["-q", "--batch", "runs.jsonl"]);
     assert!(reused.status.success(), "{}", text(&reused.stderr));
-    let fresh = two_controllers(&d, &["-q", "--batch", "runs.jsonl", "--fresh-instances"]);
+    let fresh = f.two_controllers(&["-q", "--batch", "runs.jsonl", "--fresh-instances"]);
     assert!(fresh.status.success(), "{}", text(&fresh.stderr));
     assert_eq!(text(&reused.stdout), text(&fresh.stdout));
     let results: Vec<serde_json::Value> = text(&reused.stdout)
@@ -493,16 +484,11 @@ fn a_batch_gives_one_result_per_run_and_reusing_instances_changes_nothing() {
     // The reference leaves 0 for 1 smoothly: it passes 0.001 within the 0.5 s.
     let p = results[3]["points"].as_u64().unwrap();
     assert!(p > 0 && p < 50, "{p}");
-    let (head, rows) = read_csv(&d.join("four.csv"));
+    let (head, rows) = read_csv(&f.path("four.csv"));
     assert_eq!(head[0], "time");
     assert_eq!(rows.len(), 51);
     // A malformed line refuses the batch, naming the line.
-    std::fs::write(
-        d.join("bad.jsonl"),
-        format!("{}\n{{\"stop\": 1}}\n", lines[0]),
-    )
-    .unwrap();
-    let (code, e) = failure(&two_controllers(&d, &["-q", "--batch", "bad.jsonl"]));
-    assert_eq!(code, 7);
+    f.write("bad.jsonl", &format!("{}\n{{\"stop\": 1}}\n", lines[0]));
+    let e = f.refused(&["--batch", "bad.jsonl"], 7);
     assert!(e.contains("bad.jsonl line 2: unknown field `stop`"), "{e}");
 }
