@@ -91,25 +91,38 @@ enum Command {
     /// input file, 8 a step refused (the CSV ends at the last good point), 9 another FMU
     /// call failed.
     Simulate(Box<simulate::SimulateArgs>),
-    /// Identify the plant from a recorded tune experiment and write a tuned configuration:
-    /// each channel's order, alpha at the F-loop margin, window, gains, and a comment block
-    /// with the evidence (measured alpha, noise, margin).
-    Tune {
-        /// The controller configuration (TOML) the experiment was run with.
-        config: PathBuf,
-        /// The record: columns t, u1..um, y1..ym (an optional header line), one row per
-        /// sample at the configuration's sample period; u on a row is what the plant
-        /// received from that t on, y the measurement at t.
-        #[arg(long, value_name = "DATA.csv")]
-        from_csv: PathBuf,
-        /// Where to write the tuned configuration.
-        #[arg(short, long, value_name = "TUNED.toml")]
-        output: PathBuf,
-        /// Keep the configured windows (the proposal's alpha is then the one the FMU's
-        /// mode = 3 gives); by default the windows the noise rule advises are written.
-        #[arg(long)]
-        keep_window: bool,
-    },
+    /// Identify the plant by the controller's tune experiment (mode = 3), recorded or run in
+    /// simulation on a plant FMU, and write a tuned configuration: each channel's order,
+    /// alpha at the F-loop margin, window, gains, and a comment block with the evidence
+    /// (measured alpha, noise, margin; with --plant, predicted vs simulated tracking).
+    Tune(Box<TuneArgs>),
+}
+
+/// The options of `modelfree tune`.
+#[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["from_csv", "plant"])))]
+struct TuneArgs {
+    /// The controller configuration (TOML) the experiment runs (or ran) with.
+    config: PathBuf,
+    /// The record: columns t, u1..um, y1..ym (an optional header line), one row per
+    /// sample at the configuration's sample period; u on a row is what the plant
+    /// received from that t on, y the measurement at t.
+    #[arg(long, value_name = "DATA.csv")]
+    from_csv: Option<PathBuf>,
+    /// Run the experiment in simulation on this plant (any FMI 2.0 co-simulation FMU,
+    /// coupled as `modelfree simulate` couples it), then check the proposal in closed loop
+    /// on it.
+    #[arg(long, value_name = "PLANT.fmu")]
+    plant: Option<PathBuf>,
+    /// Where to write the tuned configuration.
+    #[arg(short, long, value_name = "TUNED.toml")]
+    output: PathBuf,
+    /// Keep the configured windows (the proposal's alpha is then the one the FMU's
+    /// mode = 3 gives); by default the windows the noise rule advises are written.
+    #[arg(long)]
+    keep_window: bool,
+    #[command(flatten)]
+    simulated: tune::plant::PlantArgs,
 }
 
 fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
@@ -199,12 +212,13 @@ fn main() -> ExitCode {
         Command::ModelDescription { config } => {
             load(&config).map(|(c, _)| print!("{}", model_description_xml(&c)))
         }
-        Command::Tune {
-            config,
-            from_csv,
-            output,
-            keep_window,
-        } => tune::from_csv(&config, &from_csv, &output, keep_window),
+        Command::Tune(a) => match (&a.from_csv, &a.plant) {
+            (Some(data), _) => tune::from_csv(&a.config, data, &a.output, a.keep_window),
+            (None, Some(plant)) => {
+                tune::plant::from_plant(&a.config, plant, &a.simulated, &a.output, a.keep_window)
+            }
+            (None, None) => unreachable!("clap requires --from-csv or --plant"),
+        },
         Command::Platforms => {
             for (p, bytes) in embedded_binaries() {
                 println!("{p}\t{} bytes", bytes.len());

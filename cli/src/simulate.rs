@@ -137,7 +137,7 @@ pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
     })
 }
 
-fn parse_value(name: &str, v: &str) -> Result<f64, SimError> {
+pub(crate) fn parse_value(name: &str, v: &str) -> Result<f64, SimError> {
     match v.trim() {
         "true" => Ok(1.0),
         "false" => Ok(0.0),

@@ -3,16 +3,13 @@
 //! controller FMU standing in as the plant, and every error a user will make, each one line
 //! with its own exit code.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
+use common::{examples, read_csv, text, MODELFREE};
 use model_description::{package_fmu, Binary, FmuContents};
-
-const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 /// A fresh folder holding the linear example's controller, packaged (`ctl.fmu`): the
 /// controller of every run here, and the "plant" of most.
@@ -90,21 +87,6 @@ fn failure(o: &Output, code: i32) -> String {
     assert!(err.starts_with("error: "), "{err}");
     assert_eq!(o.status.code(), Some(code), "{err}");
     err.trim_end().to_string()
-}
-
-fn examples() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
-}
-
-/// Reads a CSV written by simulate: header and rows of numbers.
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let head = r.headers().unwrap().iter().map(str::to_string).collect();
-    let rows = r
-        .records()
-        .map(|rec| rec.unwrap().iter().map(|c| c.parse().unwrap()).collect())
-        .collect();
-    (head, rows)
 }
 
 #[test]

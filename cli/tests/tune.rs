@@ -1,20 +1,17 @@
-//! `modelfree tune --from-csv`: a recorded experiment in, a tuned configuration with its
-//! evidence out; a refused experiment writes nothing.
+//! `modelfree tune`: a recorded experiment (`--from-csv`) or one run in simulation on a
+//! shipped plant FMU (`--plant`) in, a tuned configuration with its evidence out; a refused
+//! experiment writes nothing.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::{examples, modelfree, plant_fmu, read_csv, temp_dir, text, MODELFREE};
+use modelfree_plants::PlantKind;
+
 use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample};
 use modelfree_plants::Gaussian;
-
-const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("modelfree-tune-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 const CONFIG: &str =
     "name = \"t\"\nsample_period = 0.01\nalpha = [[0.2]]\nreference = \"generator\"\n\
@@ -156,4 +153,214 @@ fn a_badly_sampled_record_names_the_line() {
         err.contains("line 4") && err.contains("sampled every"),
         "{err}"
     );
+}
+
+/// A shipped example with alpha = factor × its own and the given tune settings per input.
+fn example(dir: &Path, name: &str, factor: f64, input_extra: &[&str]) -> PathBuf {
+    let mut cfg =
+        ControllerConfig::from_toml(&std::fs::read_to_string(examples().join(name)).unwrap())
+            .unwrap();
+    for row in &mut cfg.alpha {
+        row.iter_mut().for_each(|a| *a *= factor);
+    }
+    let mut text = cfg.to_toml();
+    for (i, extra) in input_extra.iter().enumerate() {
+        let at = text
+            .match_indices("[[input]]\n")
+            .nth(i)
+            .map(|(k, s)| k + s.len())
+            .unwrap();
+        text.insert_str(at, &format!("{extra}\n"));
+    }
+    let path = dir.join(format!("{factor}_{name}"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The numbers after `key` on the evidence line that contains `line`.
+fn numbers_after(text: &str, line: &str, key: &str) -> Vec<f64> {
+    let l = text
+        .lines()
+        .find(|l| l.contains(line))
+        .unwrap_or_else(|| panic!("no line with {line:?} in\n{text}"));
+    let rest = &l[l.find(key).unwrap_or_else(|| panic!("{key:?} not in {l}")) + key.len()..];
+    rest.split(|c: char| !(c.is_ascii_digit() || "+-.e".contains(c)))
+        .filter_map(|w| w.parse().ok())
+        .collect()
+}
+
+#[test]
+fn tune_plant_identifies_the_linear_plant_from_alpha_x10_and_checks_the_proposal_in_closed_loop() {
+    let dir = temp_dir("tune-linear");
+    let plant = plant_fmu(&dir, PlantKind::Linear2x2);
+    let cfg = example(
+        &dir,
+        "linear2x2.toml",
+        10.0,
+        &["tune_amplitude = 10.0", "tune_amplitude = 10.0"],
+    );
+    let o = modelfree(
+        &dir,
+        &[
+            "tune",
+            cfg.to_str().unwrap(),
+            "--plant",
+            plant.to_str().unwrap(),
+            "-o",
+            "tuned.toml",
+            "--start-value",
+            "plant.noise_std",
+            "0.01",
+            "--record-experiment",
+            "exp.csv",
+        ],
+    );
+    let out = text(&o.stdout);
+    assert!(o.status.success(), "{out}{}", text(&o.stderr));
+    let t = std::fs::read_to_string(dir.join("tuned.toml")).unwrap();
+    let tuned = ControllerConfig::from_toml(&t).unwrap();
+    // The true high-frequency gains are 1 (y1' and y2'' per unit of u1 and u2).
+    let g1 = tuned.channel[0].expected_plant_gain.unwrap();
+    let g2 = tuned.channel[1].expected_plant_gain.unwrap();
+    assert!((g1 - 1.0).abs() < 0.15, "measured alpha_11 {g1}");
+    assert!(0.5 < g2 && g2 < 1.2, "measured alpha_22 {g2}");
+    assert_eq!(
+        (tuned.channel[0].order, tuned.channel[1].order),
+        (1, 2),
+        "{t}"
+    );
+    // The FMU's own analysis and that of its record are one implementation.
+    assert!(
+        t.contains("mode = 3 concluded alike: tune_status 2, tune_alpha_measured within 0.0e0"),
+        "{t}"
+    );
+    // The declared duration is the measured one, sample for sample, and the record has it.
+    let declared = numbers_after(&t, "# Declared before", "experiment: ");
+    let lasted = numbers_after(&t, "# Declared before", "it lasted ");
+    assert_eq!(declared[0], lasted[0], "{t}");
+    let (_, rows) = read_csv(&dir.join("exp.csv"));
+    assert_eq!(rows.len() as f64 * 0.01, declared[0]);
+    // Predicted vs simulated tracking: the closed loop with the proposal follows the pole
+    // placement (error RMS within 25 %, time to 1/e within 20 %).
+    for ch in ["channel 1 (y1): step", "channel 2 (y2): step"] {
+        let ratio = numbers_after(&t, ch, "(ratio ")[0];
+        assert!(
+            (0.75..1.25).contains(&ratio),
+            "{ch}: RMS ratio {ratio}\n{t}"
+        );
+        let pred = numbers_after(&t, ch, "1/e in ")[0];
+        let sim = numbers_after(&t, ch, "predicted, ")[0];
+        assert!((sim / pred - 1.0).abs() < 0.2, "{ch}: {pred} vs {sim}");
+    }
+    assert!(out.contains("Closed-loop check"), "{out}");
+}
+
+#[test]
+fn tune_plant_on_the_tanks_at_equilibrium_keeps_the_declared_deviation() {
+    let dir = temp_dir("tune-tanks");
+    let plant = plant_fmu(&dir, PlantKind::ThreeTanks);
+    let cfg = example(
+        &dir,
+        "three_tanks.toml",
+        0.1,
+        &["tune_amplitude = 2e-5", "tune_amplitude = 2e-5"],
+    );
+    // The levels 0.2 / 0.1 / 0.15 m are the equilibrium of the flows 2.476e-5 / 2.251e-5 m³/s
+    // (q1 = mu1 Sp sqrt(2 g (x1 - x3)), q1 + q2 = mu2 Sp sqrt(2 g x2)); level noise 0.1 mm.
+    let o = modelfree(
+        &dir,
+        &[
+            "tune",
+            cfg.to_str().unwrap(),
+            "--plant",
+            plant.to_str().unwrap(),
+            "-o",
+            "tuned.toml",
+            "--start-value",
+            "plant.x0[1]",
+            "0.2",
+            "--start-value",
+            "plant.x0[2]",
+            "0.1",
+            "--start-value",
+            "plant.x0[3]",
+            "0.15",
+            "--start-value",
+            "plant.noise_std",
+            "1e-4",
+            "--start-value",
+            "controller.u_manual[1]",
+            "2.476e-5",
+            "--start-value",
+            "controller.u_manual[2]",
+            "2.251e-5",
+            "--no-check",
+        ],
+    );
+    assert!(o.status.success(), "{}{}", text(&o.stdout), text(&o.stderr));
+    let t = std::fs::read_to_string(dir.join("tuned.toml")).unwrap();
+    let tuned = ControllerConfig::from_toml(&t).unwrap();
+    for j in 0..2 {
+        // 1 / S = 64.94 m/m³.
+        let g = tuned.channel[j].expected_plant_gain.unwrap();
+        assert!((g / 64.94 - 1.0).abs() < 0.1, "channel {j}: {g}");
+        assert!(tuned.alpha[j][1 - j] == 0.0, "{t}");
+    }
+    assert_eq!(tuned.input[0].u0, 2.476e-5);
+    // A stable plant at its equilibrium: the worst deviation stays below the declared one.
+    let declared = numbers_after(&t, "# Declared before", "deviation of y [")[..2].to_vec();
+    let measured = numbers_after(&t, "The experiment's worst deviation", ": [");
+    assert_eq!((declared.len(), measured.len()), (2, 2), "{t}");
+    for j in 0..2 {
+        assert!(
+            measured[j] > 0.0 && measured[j] <= declared[j],
+            "{measured:?} > {declared:?}"
+        );
+    }
+    assert!(!t.contains("Closed-loop check"), "--no-check: {t}");
+}
+
+#[test]
+fn tune_plant_refusals_name_the_cause_and_write_nothing() {
+    let dir = temp_dir("tune-refused");
+    let plant = plant_fmu(&dir, PlantKind::ThreeTanks);
+    let cfg = example(&dir, "three_tanks.toml", 1.0, &["", ""]);
+    let cfg = cfg.to_str().unwrap();
+    let plant = plant.to_str().unwrap();
+    // u0 = 0: no room below it for the excitation.
+    let o = modelfree(&dir, &["tune", cfg, "--plant", plant, "-o", "t.toml"]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains(
+            "tune refused, nothing written: input 1: the experiment needs u0 ± tune_amplitude"
+        ),
+        "{e}"
+    );
+    assert!(!dir.join("t.toml").exists());
+    // The controller's settings belong in the configuration.
+    let o = modelfree(
+        &dir,
+        &[
+            "tune",
+            cfg,
+            "--plant",
+            plant,
+            "-o",
+            "t.toml",
+            "--start-value",
+            "Kp[1]",
+            "3",
+        ],
+    );
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("controller.Kp[1]: set it in the configuration"),
+        "{e}"
+    );
+    // One source of data.
+    let o = modelfree(&dir, &["tune", cfg, "-o", "t.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!dir.join("t.toml").exists());
 }

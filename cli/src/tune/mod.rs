@@ -8,6 +8,8 @@ use modelfree_core::controller::config::channel_label;
 use modelfree_core::controller::ControllerConfig;
 use modelfree_core::tune::{self, offline};
 
+pub mod plant;
+
 /// Rows of m values, one per sample.
 type Rows = Vec<Vec<f64>>;
 
@@ -122,17 +124,7 @@ pub fn from_csv(config: &Path, data: &Path, out: &Path, keep_window: bool) -> Re
     let settings = tune::Settings::from_config(&cfg);
     let outcome = offline::analyze(&cfg, &settings, &u, &y)
         .map_err(|e| format!("{}: {e}", config.display()))?;
-    let mut block = String::new();
-    let _ = tune::describe(&outcome.state, cfg.design_period(), &mut block);
-    if let Err(f) = outcome.result {
-        return Err(format!(
-            "{}: tune refused, nothing written: {f}",
-            data.display()
-        ));
-    }
-    println!("{block}");
-    let tuned = offline::tuned_config(&cfg, &outcome.state.proposal, !keep_window)
-        .map_err(|e| format!("tuned configuration: {e}"))?;
+    let tuned = proposal(&cfg, &outcome, &data.display().to_string(), keep_window)?;
     let text = format!(
         "{}{}",
         evidence(
@@ -144,7 +136,30 @@ pub fn from_csv(config: &Path, data: &Path, out: &Path, keep_window: bool) -> Re
         ),
         tuned.to_toml()
     );
-    ControllerConfig::from_toml(&text)
+    write_config(&text, out)
+}
+
+/// The outcome's readable block on standard output, then the tuned configuration, or the
+/// refusal (naming `source`) when the experiment did not conclude.
+pub fn proposal(
+    cfg: &ControllerConfig,
+    outcome: &offline::Outcome,
+    source: &str,
+    keep_window: bool,
+) -> Result<ControllerConfig, String> {
+    let mut block = String::new();
+    let _ = tune::describe(&outcome.state, cfg.design_period(), &mut block);
+    if let Err(f) = &outcome.result {
+        return Err(format!("{source}: tune refused, nothing written: {f}"));
+    }
+    println!("{block}");
+    offline::tuned_config(cfg, &outcome.state.proposal, !keep_window)
+        .map_err(|e| format!("tuned configuration: {e}"))
+}
+
+/// Writes a tuned configuration's text after checking that it reads back.
+pub fn write_config(text: &str, out: &Path) -> Result<(), String> {
+    ControllerConfig::from_toml(text)
         .map_err(|e| format!("tuned configuration does not read back: {e}"))?;
     std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {}", out.display());

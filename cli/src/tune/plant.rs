@@ -1,0 +1,576 @@
+//! `modelfree tune CONFIG --plant PLANT.fmu`: the controller FMU's own experiment (mode = 3)
+//! run in simulation on the `simulate` master, analysed from its record by the same code as
+//! `--from-csv`, and the proposal checked in closed loop on the same plant.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use modelfree_core::controller::config::{channel_label, ReferenceSource};
+use modelfree_core::controller::ControllerConfig;
+use modelfree_core::tune::{self, offline};
+use modelfree_simulate::{
+    parse_connection, Coupling, Flow, InputTable, Observer, Run, Side, SimError, Trace,
+};
+
+/// The options of `modelfree tune --plant`.
+#[derive(Args, Debug, Default)]
+pub struct PlantArgs {
+    /// Start value of a plant parameter or input, set in initialisation mode of both the
+    /// experiment and the check (repeatable): `--start-value plant.x0[1] 0.2`. The
+    /// controller's operating point and experiment (`u_manual[i]`, `tune_amplitude[i]`,
+    /// `tune_time_constant[j]`) are accepted too and written into the configuration (as u0,
+    /// tune_amplitude, tune_time_constant); everything else of the controller is CONFIG's.
+    #[arg(long, num_args = 2, value_names = ["NAME", "VALUE"], action = clap::ArgAction::Append,
+          allow_negative_numbers = true, requires = "plant")]
+    pub start_value: Vec<String>,
+    /// Connect an output of one FMU to an input of the other, as `modelfree simulate
+    /// --connect` does (repeatable).
+    #[arg(long, value_name = "OUTPUT=INPUT", requires = "plant")]
+    pub connect: Vec<String>,
+    /// Write the simulated experiment as CSV (time, then the recorded variables).
+    #[arg(long, value_name = "FILE.csv", requires = "plant")]
+    pub record_experiment: Option<PathBuf>,
+    /// Write the closed-loop check run as CSV.
+    #[arg(long, value_name = "FILE.csv", requires = "plant")]
+    pub record_check: Option<PathBuf>,
+    /// The reference step of each output in the closed-loop check (units of y, comma-separated)
+    /// [default: what the excitation moves y_j by in one time constant, |alpha_jj| a_j tau_j^n_j,
+    /// at least 10 noise std].
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "DY,...",
+        allow_negative_numbers = true,
+        requires = "plant"
+    )]
+    pub check_step: Option<Vec<f64>>,
+    /// Do not run the closed-loop check.
+    #[arg(long, requires = "plant")]
+    pub no_check: bool,
+}
+
+/// Records the experiment and ends the run once the controller's `tune_status` leaves
+/// 0 / 1 (idle / running), or at twice the declared duration.
+struct Experiment {
+    trace: Trace,
+    status: usize,
+    duration: usize,
+    ts: f64,
+    declared: f64,
+    concluded: bool,
+}
+
+impl Observer for Experiment {
+    fn start(&mut self, columns: &[String]) -> Result<(), SimError> {
+        self.trace.start(columns)
+    }
+
+    fn point(&mut self, t: f64, values: &[f64], last: bool) -> Result<Flow, SimError> {
+        self.trace.point(t, values, last)?;
+        let k = self.trace.len() - 1;
+        if k == 0 {
+            self.declared = values[self.duration];
+        }
+        let s = values[self.status];
+        if s != 0.0 && s != 1.0 {
+            self.concluded = true;
+            return Ok(Flow::Stop);
+        }
+        if k as f64 * self.ts > 2.0 * self.declared + 10.0 * self.ts {
+            return Ok(Flow::Stop);
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+/// A time (s) as a user reads it: rounded to the µs.
+fn secs(t: f64) -> String {
+    format!("{}", (t * 1e6).round() / 1e6)
+}
+
+/// Values in scientific notation, comma-separated.
+fn sci(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.4e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn sim(e: SimError) -> String {
+    e.to_string()
+}
+
+/// The start values given: the plant's, and the controller's operating point and experiment
+/// settings written into its configuration (so that u starts at the operating point and the
+/// tuned configuration keeps them). The rest of the controller is CONFIG's.
+fn start_values(
+    coupling: &Coupling,
+    given: &[String],
+    cfg: &mut ControllerConfig,
+) -> Result<Vec<(String, f64)>, String> {
+    let names = coupling.names();
+    let mut plant = Vec::new();
+    for p in given.chunks(2) {
+        let v = names.resolve(&p[0]).map_err(sim)?;
+        let x = crate::simulate::parse_value(&p[0], &p[1]).map_err(sim)?;
+        let q = v.qualified();
+        if v.side == Side::Plant {
+            plant.push((q, x));
+            continue;
+        }
+        let index = |prefix: &str| -> Option<usize> {
+            let k: usize = v
+                .var
+                .name
+                .strip_prefix(prefix)?
+                .strip_suffix(']')?
+                .parse()
+                .ok()?;
+            k.checked_sub(1)
+        };
+        if let Some(i) = index("u_manual[").filter(|&i| i < cfg.input.len()) {
+            cfg.input[i].u0 = x;
+        } else if let Some(i) = index("tune_amplitude[").filter(|&i| i < cfg.input.len()) {
+            cfg.input[i].tune_amplitude = Some(x);
+        } else if let Some(j) = index("tune_time_constant[").filter(|&j| j < cfg.channel.len()) {
+            cfg.channel[j].tune_time_constant = Some(x);
+        } else {
+            return Err(format!(
+                "--start-value {q}: set it in the configuration (the tuned one is written from it); \
+                 the controller takes only u_manual[i], tune_amplitude[i] and tune_time_constant[j] here"
+            ));
+        }
+    }
+    cfg.validate().map_err(|e| format!("--start-value: {e}"))?;
+    Ok(plant)
+}
+
+/// The configuration packaged as a controller FMU in a temporary directory (removed with the
+/// returned guard).
+fn package(
+    cfg: &ControllerConfig,
+) -> Result<(tempfile::TempDir, crate::simulate::ControllerFmu), String> {
+    let dir = tempfile::Builder::new()
+        .prefix("modelfree-tune-")
+        .tempdir()
+        .map_err(|e| format!("temporary directory: {e}"))?;
+    let path = dir.path().join(format!("{}.toml", cfg.name));
+    std::fs::write(&path, cfg.to_toml()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let fmu = crate::simulate::controller_fmu(&path).map_err(sim)?;
+    Ok((dir, fmu))
+}
+
+/// Why the experiment cannot start from the configuration's u0, if it cannot.
+fn refused_plan(cfg: &ControllerConfig) -> Option<tune::Failure> {
+    let ctrl = modelfree_core::controller::Controller::new(cfg).ok()?;
+    let t = ctrl.tunables();
+    let mut plan = ctrl.tune_state().plan.clone();
+    ctrl.tune_design()
+        .make_plan(&t.tune, ctrl.u(), &t.limits, &mut plan)
+        .err()
+}
+
+/// Whether the plant has a variable of that name.
+fn has(coupling: &Coupling, name: &str) -> bool {
+    coupling
+        .names()
+        .resolve(name)
+        .is_ok_and(|v| v.side == Side::Plant)
+}
+
+/// `modelfree tune CONFIG --plant PLANT -o TUNED`.
+pub fn from_plant(
+    config: &Path,
+    plant: &Path,
+    args: &PlantArgs,
+    out: &Path,
+    keep_window: bool,
+) -> Result<(), String> {
+    let (given, _) = crate::load(config)?;
+    let (m, ts) = (given.m(), given.design_period());
+    let connect = args
+        .connect
+        .iter()
+        .map(|s| parse_connection(s))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(sim)?;
+    let (_dir, controller) = package(&given)?;
+    let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
+    let mut cfg = given.clone();
+    let plant_start = start_values(&coupling, &args.start_value, &mut cfg)?;
+    let (_dir, controller) = if cfg == given {
+        (_dir, controller)
+    } else {
+        package(&cfg)?
+    };
+    let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
+
+    // The experiment: mode = 3 from the first sample, one communication point per sample.
+    let idx = |j: usize| j + 1;
+    let mut columns = vec![
+        "controller.tune_status".to_string(),
+        "controller.tune_duration".to_string(),
+    ];
+    columns.extend((0..m).map(|i| format!("controller.u[{}]", idx(i))));
+    columns.extend((0..m).map(|j| format!("controller.y[{}]", idx(j))));
+    columns.extend((0..m).map(|i| format!("controller.tune_amplitude[{}]", idx(i))));
+    columns.extend((0..m).map(|j| format!("controller.tune_time_constant[{}]", idx(j))));
+    columns.extend((0..m * m).map(|k| {
+        format!(
+            "controller.tune_alpha_measured[{},{}]",
+            k / m + 1,
+            k % m + 1
+        )
+    }));
+    columns.extend((0..m).map(|j| format!("controller.tune_deviation[{}]", idx(j))));
+    columns.extend((0..m).map(|j| format!("controller.y_f[{}]", idx(j))));
+    let truth = (0..m).all(|j| has(&coupling, &format!("plant.y_true[{}]", idx(j))));
+    if truth {
+        columns.extend((0..m).map(|j| format!("plant.y_true[{}]", idx(j))));
+    }
+    let mut start = vec![("controller.mode".to_string(), 3.0)];
+    start.extend(plant_start.iter().cloned());
+    let run = Run {
+        start_time: 0.0,
+        stop_time: Some(ts * 1e7),
+        step: Some(ts),
+        start_values: start,
+        inputs: None,
+        outputs: columns,
+    };
+    let mut exp = Experiment {
+        trace: Trace::default(),
+        status: 0,
+        duration: 1,
+        ts,
+        declared: 0.0,
+        concluded: false,
+    };
+    coupling.run(&run, &mut exp).map_err(sim)?;
+    if let Some(p) = &args.record_experiment {
+        exp.trace.write_csv(p).map_err(sim)?;
+    }
+    let tr = &exp.trace;
+    let n = tr.len();
+    if !exp.concluded {
+        return Err(format!(
+            "{}: the experiment did not conclude in {} s (twice its declared {} s)",
+            plant.display(),
+            n as f64 * ts,
+            exp.declared
+        ));
+    }
+    let base = 2;
+    let (u, y): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (0..n)
+        .map(|k| {
+            let r = tr.row(k);
+            (
+                r[base..base + m].to_vec(),
+                r[base + m..base + 2 * m].to_vec(),
+            )
+        })
+        .unzip();
+    let first = tr.row(0);
+    let mut settings = tune::Settings::from_config(&cfg);
+    settings.amplitude = first[base + 2 * m..base + 3 * m].to_vec();
+    settings.time_constant = first[base + 3 * m..base + 4 * m].to_vec();
+    let mut outcome = offline::analyze(&cfg, &settings, &u, &y)
+        .map_err(|e| format!("{}: {e}", config.display()))?;
+    // The plan the FMU declared when the experiment started (a record has none).
+    let dev = base + 4 * m + m * m;
+    outcome.state.plan.deviation = first[dev..dev + m].to_vec();
+    let source = format!("{} (simulated experiment)", plant.display());
+    let last = tr.row(n - 1);
+    let fmu_status = last[0] as i32;
+    if fmu_status < 0 {
+        // The FMU's verdict (it also knows the limits and what the actuator applied): the
+        // reason from the same code where a record shows it, else from the plan it refused.
+        let why = match &outcome.result {
+            Err(f) if f.code() == fmu_status => f.to_string(),
+            _ => refused_plan(&cfg)
+                .filter(|f| f.code() == fmu_status)
+                .map_or_else(|| format!("tune_status {fmu_status}"), |f| f.to_string()),
+        };
+        return Err(format!("{source}: tune refused, nothing written: {why}"));
+    }
+    let code = outcome.state.status.code(&outcome.state.failure);
+    if fmu_status != code {
+        return Err(format!(
+            "{source}: the controller FMU concluded tune_status {fmu_status}, the analysis of its record {code}: \
+             the two should agree (please report this)"
+        ));
+    }
+    let tuned = super::proposal(&cfg, &outcome, &source, keep_window)?;
+    let fmu_alpha = &last[base + 4 * m..base + 4 * m + m * m];
+    let p = &outcome.state.proposal;
+    let agree = fmu_alpha
+        .iter()
+        .zip(&p.alpha_measured)
+        .map(|(a, b)| (a - b).abs() / b.abs().max(1e-300))
+        .fold(0.0, f64::max);
+    let mut text = super::evidence(&cfg, &source, n, &outcome.state, &tuned);
+    let _ = writeln!(
+        text,
+        "# The controller FMU's own mode = 3 concluded alike: tune_status {fmu_status}, tune_alpha_measured within {agree:.1e} (relative) of these."
+    );
+    let _ = writeln!(
+        text,
+        "# Declared before the experiment: {} s, worst deviation of y [{}]; it lasted {} s ({n} samples).",
+        secs(exp.declared),
+        sci(&outcome.state.plan.deviation),
+        secs(n as f64 * ts),
+    );
+    if !args.no_check {
+        let y_op: Vec<f64> = (0..m).map(|j| outcome.state.analysis.y_start(j)).collect();
+        let steps: Vec<f64> = match &args.check_step {
+            Some(s) if s.len() == m => s.clone(),
+            Some(s) => return Err(format!("--check-step: {} values for {m} outputs", s.len())),
+            // What the excitation moves y_j by in one time constant: small, as the experiment.
+            None => (0..m)
+                .map(|j| {
+                    let tau = tune::default_time_constant(&tuned.channel[j]);
+                    let g = p.alpha_measured[j * m + j].abs() * settings.amplitude[j];
+                    (g * tau.powi(p.order[j] as i32)).max(10.0 * p.noise[j])
+                })
+                .collect(),
+        };
+        let lines = check(
+            &tuned,
+            plant,
+            &connect,
+            &plant_start,
+            &y_op,
+            &steps,
+            args.record_check.as_deref(),
+        );
+        text.push_str(&lines);
+        print!("{}", lines.replace("# ", ""));
+    }
+    text.push_str(&tuned.to_toml());
+    super::write_config(&text, out)
+}
+
+/// The closed-loop check of one channel: a reference step of `step` at `at` s.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepCheck {
+    /// The step (units of y).
+    pub step: f64,
+    /// When it happens (s).
+    pub at: f64,
+    /// The time the error takes to fall to 1/e of the step: predicted, simulated (s).
+    pub t_e: (f64, f64),
+    /// RMS of the error over the segment: predicted, simulated.
+    pub rms: (f64, f64),
+    /// Worst |e| of the other outputs during the segment.
+    pub cross: f64,
+    /// Length of the segment (s).
+    pub len: f64,
+}
+
+/// The error of the ultra-local model's closed loop `time` after a reference step `s`, with
+/// the pole placement of [`tune::gains_for`] at `tau`.
+fn ideal_error(n: usize, s: f64, tau: f64, time: f64) -> f64 {
+    let x = time / tau;
+    if n == 1 {
+        s * (-x).exp()
+    } else {
+        s * (1.0 + x) * (-x).exp()
+    }
+}
+
+/// The time at which the ideal error falls to 1/e: τ for n = 1; 2.146 τ for n = 2 (the root
+/// of (1 + x) e^-x = e^-1).
+fn ideal_t_e(n: usize, tau: f64) -> f64 {
+    if n == 1 {
+        return tau;
+    }
+    let mut x: f64 = 2.0;
+    for _ in 0..50 {
+        // Newton on f(x) = ln(1 + x) - x + 1.
+        let f = (1.0 + x).ln() - x + 1.0;
+        x -= f / (1.0 / (1.0 + x) - 1.0);
+    }
+    x * tau
+}
+
+/// Runs the tuned configuration in closed loop on the plant, its external reference stepped
+/// on one output at a time, and returns the evidence lines.
+#[allow(clippy::too_many_arguments)]
+fn check(
+    tuned: &ControllerConfig,
+    plant: &Path,
+    connect: &[(String, String)],
+    plant_start: &[(String, f64)],
+    y_op: &[f64],
+    steps: &[f64],
+    record: Option<&Path>,
+) -> String {
+    let mut s = String::new();
+    match check_run(tuned, plant, connect, plant_start, y_op, steps, record) {
+        Ok((checks, what)) => {
+            let _ = writeln!(
+                s,
+                "# Closed-loop check, simulated on {} with these settings (external reference: one output's step at a time, the others held at the operating point; e from {what}):",
+                plant.display()
+            );
+            for (j, c) in checks.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "#   {}: step {:+.4e} at t = {} s: error to 1/e in {:.4} s predicted, {} simulated; error RMS over {} s predicted {:.4e}, simulated {:.4e} (ratio {:.2}); other outputs' worst |e| {:.3e}",
+                    channel_label(tuned, j),
+                    c.step,
+                    secs(c.at),
+                    c.t_e.0,
+                    if c.t_e.1.is_nan() {
+                        "not reached".to_string()
+                    } else {
+                        format!("{:.4} s", c.t_e.1)
+                    },
+                    secs(c.len),
+                    c.rms.0,
+                    c.rms.1,
+                    c.rms.1 / c.rms.0,
+                    c.cross
+                );
+            }
+        }
+        Err(e) => {
+            eprintln!("warning: the closed-loop check failed: {e}");
+            let _ = writeln!(s, "# Closed-loop check FAILED: {e}");
+        }
+    }
+    s
+}
+
+#[allow(clippy::too_many_arguments)]
+fn check_run(
+    tuned: &ControllerConfig,
+    plant: &Path,
+    connect: &[(String, String)],
+    plant_start: &[(String, f64)],
+    y_op: &[f64],
+    steps: &[f64],
+    record: Option<&Path>,
+) -> Result<(Vec<StepCheck>, &'static str), String> {
+    let m = tuned.m();
+    let ts = tuned.design_period();
+    let mut cfg = tuned.clone();
+    cfg.reference = ReferenceSource::External;
+    let (_dir, controller) = package(&cfg)?;
+    let coupling = Coupling::load(&controller.path, plant, connect).map_err(sim)?;
+    let tau: Vec<f64> = cfg
+        .channel
+        .iter()
+        .map(tune::default_time_constant)
+        .collect();
+    let (tau_max, w_max) = (
+        tau.iter().copied().fold(0.0, f64::max),
+        cfg.channel
+            .iter()
+            .map(|c| c.estimator.window)
+            .fold(0.0, f64::max),
+    );
+    // On the master's grid t_k = k h, so that a step lands on a point.
+    let samples = |t: f64| (t / ts).ceil() as usize;
+    let (k0, kl) = (
+        samples(5.0 * tau_max + 10.0 * w_max),
+        samples(8.0 * tau_max + 4.0 * w_max),
+    );
+    let at: Vec<f64> = (0..m).map(|j| (k0 + j * kl) as f64 * ts).collect();
+    let len = kl as f64 * ts;
+    let mut time = vec![0.0];
+    time.extend(&at);
+    let columns = (0..m)
+        .map(|j| {
+            let v = time
+                .iter()
+                .map(|&t| y_op[j] + if t >= at[j] { steps[j] } else { 0.0 })
+                .collect();
+            (format!("controller.y_ref[{}]", j + 1), v)
+        })
+        .collect();
+    let inputs = InputTable::new("the check's reference steps", time, columns).map_err(sim)?;
+    let truth = (0..m).all(|j| has(&coupling, &format!("plant.y_true[{}]", j + 1)));
+    let (what, yname) = if truth {
+        ("the plant's noise-free y_true", "plant.y_true")
+    } else {
+        ("the measured y", "controller.y")
+    };
+    let mut outputs: Vec<String> = (0..m).map(|j| format!("{yname}[{}]", j + 1)).collect();
+    outputs.extend((0..m).map(|j| format!("controller.y_ref[{}]", j + 1)));
+    outputs.extend((0..m).map(|i| format!("controller.u[{}]", i + 1)));
+    let start: Vec<(String, f64)> = plant_start.to_vec();
+    let run = Run {
+        start_time: 0.0,
+        stop_time: Some((k0 + m * kl) as f64 * ts),
+        step: Some(ts),
+        start_values: start,
+        inputs: Some(inputs),
+        outputs,
+    };
+    let mut trace = Trace::default();
+    let result = coupling.run(&run, &mut trace);
+    if let Some(p) = record {
+        trace.write_csv(p).map_err(sim)?;
+    }
+    result.map_err(sim)?;
+    let mut checks = Vec::new();
+    for j in 0..m {
+        let (mut sum, mut sum_p, mut count) = (0.0, 0.0, 0usize);
+        let (mut t_e, mut cross) = (f64::NAN, 0.0f64);
+        let n = cfg.channel[j].order;
+        for k in 0..trace.len() {
+            let t = trace.time[k];
+            if t < at[j] - 1e-6 * ts || t >= at[j] + len - 1e-6 * ts {
+                continue;
+            }
+            let r = trace.row(k);
+            let e = r[m + j] - r[j];
+            if !e.is_finite() {
+                return Err(format!(
+                    "{} is not finite at t = {t} s: the closed loop diverged",
+                    trace.columns[j]
+                ));
+            }
+            let ep = ideal_error(n, steps[j], tau[j], t - at[j]);
+            sum += e * e;
+            sum_p += ep * ep;
+            count += 1;
+            if t_e.is_nan()
+                && t > at[j] + 0.5 * ts
+                && e.abs() <= steps[j].abs() / std::f64::consts::E
+            {
+                t_e = t - at[j];
+            }
+            for o in (0..m).filter(|&o| o != j) {
+                cross = cross.max((r[m + o] - r[o]).abs());
+            }
+        }
+        let c = count.max(1) as f64;
+        checks.push(StepCheck {
+            step: steps[j],
+            at: at[j],
+            t_e: (ideal_t_e(n, tau[j]), t_e),
+            rms: ((sum_p / c).sqrt(), (sum / c).sqrt()),
+            cross,
+            len,
+        });
+    }
+    Ok((checks, what))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ideal_error_falls_to_one_over_e_at_the_declared_time() {
+        for (n, tau) in [(1, 0.3), (2, 0.3), (2, 5.0)] {
+            let t = ideal_t_e(n, tau);
+            let e = ideal_error(n, 2.0, tau, t);
+            assert!((e - 2.0 / std::f64::consts::E).abs() < 1e-12, "n {n}: {e}");
+        }
+        assert!((ideal_t_e(2, 1.0) - 2.146).abs() < 1e-3);
+    }
+}
