@@ -14,11 +14,11 @@ use crate::plot::{Plot, Recorder};
 /// The options of `modelfree simulate`.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// The controller: a configuration (CONFIG.toml, packaged on the fly for this platform)
-    /// or a packaged FMU (.fmu).
+    /// The controller: a configuration (CONFIG.toml, packaged on the fly for this platform),
+    /// a packaged FMU (.fmu), or the folder of an extracted one.
     #[arg(value_name = "CONTROLLER")]
     pub controller: PathBuf,
-    /// The plant: any FMI 2.0 co-simulation FMU.
+    /// The plant: any FMI 2.0 co-simulation FMU (.fmu, or the folder of an extracted one).
     #[arg(long, value_name = "PLANT.fmu")]
     pub plant: PathBuf,
     /// Start time (s).
@@ -88,12 +88,13 @@ pub struct ControllerFmu {
     _dir: Option<tempfile::TempDir>,
 }
 
-/// The controller FMU for `path`: a `.fmu` as it is; a configuration packaged with this
-/// executable's binary for the platform it runs on.
+/// The controller FMU for `path`: a `.fmu` or an extracted FMU's folder as it is; a
+/// configuration packaged with this executable's binary for the platform it runs on.
 pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+    if path.is_dir()
+        || path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
     {
         return Ok(ControllerFmu {
             path: path.to_path_buf(),

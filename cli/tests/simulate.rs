@@ -192,6 +192,30 @@ fn the_step_defaults_to_the_sample_period_and_a_horizon_off_the_grid_ends_with_a
 }
 
 #[test]
+fn an_extracted_fmu_folder_runs_as_its_fmu_does() {
+    let f = Fixture::new("folder");
+    let dir = f.path("ctl.extracted");
+    fmi_host::archive::extract(Path::new(&f.controller), &dir).unwrap();
+    let run = |fmu: &str| {
+        let args = ["--plant", fmu, "--stop-time", "0.5", "-q"];
+        let o = f.modelfree(&[&["simulate", fmu][..], &args].concat());
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        text(&o.stdout)
+    };
+    let from_folder = run(dir.to_str().unwrap());
+    assert_eq!(from_folder.lines().count(), 52);
+    assert_eq!(from_folder, run(&f.controller));
+    // The folder is used in place, not removed.
+    assert!(dir.join("modelDescription.xml").is_file());
+    std::fs::remove_dir_all(dir.join("binaries")).unwrap();
+    let e = failure(&f.simulate(&["--plant", "ctl.extracted", "-q"]), 6);
+    assert!(
+        e.starts_with("error: ctl.extracted: no binary for this platform"),
+        "{e}"
+    );
+}
+
+#[test]
 fn a_name_that_is_in_neither_fmu_is_named() {
     let f = Fixture::new("name");
     let e = f.refused(&["--start-value", "plant.Kq[1]", "2"], 3);

@@ -106,13 +106,22 @@ pub struct Coupling {
     notes: Vec<String>,
 }
 
-/// A loaded FMU (kept for messages).
+/// A loaded FMU: an `.fmu` file (extracted into a temporary folder), or the folder of an
+/// extracted FMU, used in place (what a worker that runs many batches extracts once).
 fn load(side: Side, path: &Path) -> Result<Fmu, SimError> {
     if !path.exists() {
         return Err(SimError::Io(format!(
             "{}: no such file (the {side} FMU)",
             path.display()
         )));
+    }
+    if path.is_dir() {
+        return Fmu::load_dir(path).map_err(|e| {
+            SimError::Load(fmi_host::fmu::LoadError {
+                message: format!("{}: {}", path.display(), e.message),
+                kind: e.kind,
+            })
+        });
     }
     Fmu::load(path).map_err(SimError::Load)
 }
@@ -130,7 +139,8 @@ pub fn parse_connection(s: &str) -> Result<(String, String), SimError> {
 }
 
 impl Coupling {
-    /// Loads both FMUs and resolves the connections: the explicit ones (`(output, input)` as
+    /// Loads both FMUs (each an `.fmu` file or an extracted FMU's folder) and resolves the
+    /// connections: the explicit ones (`(output, input)` as
     /// written, e.g. `("plant.level", "controller.y[1]")`), then the default ones for every
     /// input not yet connected: plant `y[j]` -> controller `y[j]`, controller `u[i]` -> plant
     /// `u[i]`, plant `u_applied[i]` -> controller `u_applied[i]`.

@@ -50,7 +50,7 @@ A study file (TOML or JSON) has the same fields as the options::
 # table (the result table and its files), plots, and cli (whose --help shows the doc above).
 from .cli import build_study, main, parser
 from .execution import FMPY, MASTERS, FmpyMaster, Master, RustMaster, default_modelfree, default_workers, execute, result_row, run_study
-from .fmus import FmuBlob, StudyFmus, local_fmu
+from .fmus import FmuBlob, StudyFmus, local_fmu, local_fmu_dir
 from .language import (ALIASES, DISTRIBUTIONS, EXAMPLES, Distribution, Study, StudyError, Value, parse_grid_values,
                        parse_seeds, parse_value)
 from .table import METRICS, ROW_COLUMNS, STATUS_COLUMNS, failed_row, make_table, read_table, study_meta, summary, write_table
@@ -58,6 +58,6 @@ from .table import METRICS, ROW_COLUMNS, STATUS_COLUMNS, failed_row, make_table,
 __all__ = [
     "ALIASES", "DISTRIBUTIONS", "EXAMPLES", "FMPY", "MASTERS", "METRICS", "RustMaster", "default_modelfree", "result_row", "ROW_COLUMNS", "STATUS_COLUMNS", "Distribution", "FmpyMaster",
     "FmuBlob", "Master", "Study", "StudyError", "StudyFmus", "Value", "build_study", "default_workers", "execute",
-    "failed_row", "local_fmu", "main", "make_table", "parse_grid_values", "parse_seeds", "parse_value", "parser",
+    "failed_row", "local_fmu", "local_fmu_dir", "main", "make_table", "parse_grid_values", "parse_seeds", "parse_value", "parser",
     "read_table", "run_study", "study_meta", "summary", "write_table",
 ]

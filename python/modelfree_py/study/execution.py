@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Iterable, Protocol, Sequence
 
 from ..closed_loop import DIVERGENCE_LIMIT, ControllerFmu, PlantFmu, divergence_spec, mark_diverged, metric_specs, run
-from .fmus import FmuBlob, StudyFmus, local_fmu, scratch
+from .fmus import FmuBlob, StudyFmus, local_fmu, local_fmu_dir, scratch
 from .language import EXAMPLES, Study
 from .table import METRICS, failed_row, make_table
 
@@ -176,7 +176,7 @@ class RustMaster:
     def run(self, specs: Sequence[dict], controller: FmuBlob, plant: FmuBlob, example: str, t_end: float,
             h: float) -> list[dict]:
         try:
-            ctrl_path, plant_path = local_fmu(controller), local_fmu(plant)
+            ctrl_path, plant_path = local_fmu_dir(controller), local_fmu_dir(plant)
             with tempfile.TemporaryDirectory(prefix="mf_batch_") as d:
                 runs = Path(d) / "runs.jsonl"
                 runs.write_text("\n".join(self.job_lines(specs, example, t_end, h)) + "\n")

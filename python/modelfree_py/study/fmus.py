@@ -7,9 +7,11 @@ from __future__ import annotations
 import atexit
 import contextlib
 import hashlib
+import io
 import os
 import shutil
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,6 +69,30 @@ def local_fmu(blob: FmuBlob) -> Path:
     return path
 
 
+_EXTRACTED: dict[str, Path] = {}
+
+
+def local_fmu_dir(blob: FmuBlob) -> Path:
+    """The FMU extracted into this process's own directory (once per process and FMU), for a
+    master that loads an extracted FMU in place: ``modelfree simulate`` then neither unzips
+    nor deletes it for every batch (that was 25 of the 30 ms a batch cost besides its runs)."""
+    path = _EXTRACTED.get(blob.sha256)
+    if path is not None and path.is_dir():
+        return path
+    path = _own_directory() / blob.sha256[:16] / (Path(blob.name).stem + ".extracted")
+    if not path.is_dir():
+        tmp = path.with_name(path.name + f".{os.getpid()}.part")
+        shutil.rmtree(tmp, ignore_errors=True)
+        with zipfile.ZipFile(io.BytesIO(blob.data)) as z:
+            z.extractall(tmp)  # zipfile drops absolute and ".." parts of member names
+        try:
+            os.replace(tmp, path)
+        except OSError:  # another process of this directory got there first
+            shutil.rmtree(tmp, ignore_errors=True)
+    _EXTRACTED[blob.sha256] = path
+    return path
+
+
 @contextlib.contextmanager
 def scratch():
     """A temporary directory of the run's own as ``tempfile``'s default, removed afterwards:
@@ -79,6 +105,15 @@ def scratch():
     finally:
         tempfile.tempdir = saved
         shutil.rmtree(d, ignore_errors=True)
+
+
+def _start(v) -> float | None:
+    """A parameter's declared start as a number (fmpy gives a Boolean's as "true"/"false")."""
+    if v.start is None:
+        return None
+    if v.type == "Boolean":
+        return 1.0 if str(v.start).lower() in ("true", "1") else 0.0
+    return float(v.start)
 
 
 class StudyFmus:
@@ -97,8 +132,7 @@ class StudyFmus:
         self.params: dict[str, dict[str, tuple[str, float | None]]] = {}
         for k, p in self.paths.items():
             md = read_model_description(str(p))
-            self.params[k] = {v.name: (v.type, None if v.start is None else float(v.start))
-                              for v in md.modelVariables if v.causality == "parameter"}
+            self.params[k] = {v.name: (v.type, _start(v)) for v in md.modelVariables if v.causality == "parameter"}
 
     def resolve(self, name: str) -> tuple[str, str]:
         """(``controller`` | ``plant``, variable name) of a study parameter; ``controller.`` or

@@ -3,8 +3,8 @@ h = 0.01 s, noise seeds 1..N) on one LocalCluster of W single-threaded worker pr
 with the Rust master (modelfree simulate --batch) and with the fmpy master, in the same run.
 Each timing is a whole ``run_study`` call on the running cluster (FMUs scattered, tasks, table
 built); the cluster's start is not timed. Also the CPU seconds the workers and their
-subprocesses spent (the machine is shared), and a check that the fmpy rows equal the Rust
-master's rows of the same runs.
+subprocesses spent (the machine is shared), a check that the fmpy rows equal the Rust
+master's rows of the same runs, and the floor: one task's batch run alone, without Dask.
 
     python study_throughput.py OUT_DIR FMU_DIR [RUST_RUNS] [FMPY_RUNS] [WORKERS] [TABLES_DIR]
 
@@ -48,6 +48,35 @@ def measure(client, workers, fmus, runs, master, repeats):
                    "steps_per_cpu_s_best": steps / min(cpus)}
 
 
+def bare(fmus: Path, runs: int, repeats: int) -> dict:
+    """The same runs without Dask: one ``modelfree simulate --batch`` process of ``runs`` runs
+    on the FMUs extracted once (as a worker runs a task's batch), best of ``repeats``."""
+    import subprocess
+    import tempfile
+
+    study = S.Study.from_mapping({"example": "linear", "seeds": runs})
+    f = S.StudyFmus(study.ex, fmus)
+    master = S.RustMaster()
+    dirs = [str(S.local_fmu_dir(f.blobs[k])) for k in ("controller", "plant")]
+    walls, cpus = [], []
+    with tempfile.TemporaryDirectory() as d:
+        jobs = Path(d) / "runs.jsonl"
+        jobs.write_text("\n".join(master.job_lines(study.runs(f), study.example, *study.horizon)) + "\n")
+        for _ in range(repeats):
+            c0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+            out = subprocess.run([master.exe, "simulate", dirs[0], "--plant", dirs[1], "--batch", str(jobs), "--quiet"],
+                                 capture_output=True, text=True, check=True).stdout
+            walls.append(time.perf_counter() - t0)
+            c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
+    assert len(out.splitlines()) == runs and all(json.loads(x)["status"] == "ok" for x in out.splitlines())
+    steps = runs * round(study.horizon[0] / study.horizon[1])
+    return {"runs": runs, "steps": steps, "batch": runs, "wall_s": walls, "cpu_s": cpus,
+            "steps_per_s_per_worker_best": steps / min(walls),
+            "steps_per_s_per_worker_median": steps / sorted(walls)[len(walls) // 2],
+            "steps_per_cpu_s_best": steps / min(cpus)}
+
+
 def main(argv: list[str]) -> int:
     out, fmus = Path(argv[0]), Path(argv[1])
     rust_runs = int(argv[2]) if len(argv) > 2 else 2000
@@ -67,15 +96,19 @@ def main(argv: list[str]) -> int:
                         progress=False, master=master)
         rust_table, rust = measure(client, workers, fmus, rust_runs, S.RustMaster.for_study(rust_runs, workers), 3)
         fmpy_table, fmpy = measure(client, workers, fmus, fmpy_runs, S.FmpyMaster(), 1)
+    # After the cluster is closed, so that its processes take no CPU from it.
+    alone = bare(fmus, rust["batch"], 3)
     same = all(a == b for a, b in zip(fmpy_table.drop(["error"]).to_pylist(), rust_table.slice(0, fmpy_runs).drop(["error"]).to_pylist()))
     doc = {"workers": workers, "steps_per_run": round(20.0 / 0.01), "cluster_start_s": cluster_s, "rust": rust, "fmpy": fmpy,
+           "rust_alone": alone,
            "fmpy_rows_equal_rust_rows": same, "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
            "rust_vs_fmpy": rust["steps_per_s_per_worker_best"] / fmpy["steps_per_s_per_worker_best"]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "study_throughput.json").write_text(json.dumps(doc, indent=2) + "\n")
     rows = [["master", "runs × steps", "runs per task", "wall, best (s)", "steps/s per worker, best (median)",
              "steps per CPU-second", "vs fmpy"]]
-    for k, name in (("rust", "Rust (modelfree simulate --batch)"), ("fmpy", "fmpy (closed_loop.run)")):
+    for k, name in (("rust", "Rust (modelfree simulate --batch)"), ("fmpy", "fmpy (closed_loop.run)"),
+                    ("rust_alone", "Rust, one batch without Dask (1 process)")):
         r = doc[k]
         rows.append([name, f"{r['runs']} × {doc['steps_per_run']}", str(r["batch"]), f"{min(r['wall_s']):.2f}",
                      f"{r['steps_per_s_per_worker_best'] / 1e3:.1f} k ({r['steps_per_s_per_worker_median'] / 1e3:.1f} k)",
@@ -91,7 +124,7 @@ def main(argv: list[str]) -> int:
 
     with open(tables / "study_throughput.csv", "w", newline="") as f:
         csv.writer(f).writerows(rows)
-    for k in ("rust", "fmpy"):
+    for k in ("rust", "fmpy", "rust_alone"):
         r = doc[k]
         print(f"{k}: {r['runs']} runs ({r['steps']} steps), {r['batch']} per task, best {min(r['wall_s']):.2f} s: "
               f"{r['steps_per_s_per_worker_best'] / 1e6:.3f} M steps/s per worker, {r['steps_per_cpu_s_best'] / 1e6:.3f} M steps per CPU-s")
