@@ -1,0 +1,369 @@
+"""The tuner's evidence (reports/tuning): `modelfree tune CONFIG --plant PLANT.fmu` on a set of
+plants, then `modelfree simulate` of the tuned configuration on a tracking scenario, against a
+reference configuration (the shipped hand-tuned example, or the user's guess) on the same
+scenario. Everything runs through the command line; the plants nothing was tuned for are Python
+models exported as FMUs by PyPI's pythonfmu (exact zero-order-hold discretisation)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import sysconfig
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = ROOT / "examples"
+NOISE_STD = 0.01
+
+# A linear plant x' = A x + B u, y = C x, exactly discretised for each step (u held), with
+# measurement noise noise_std on y[j] and the noise-free y_true[j].
+LTI_TEMPLATE = '''
+import numpy as np
+from scipy.linalg import expm
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+
+A = np.array({A!r})
+B = np.array({B!r})
+C = np.array({C!r})
+
+
+class {name}(Fmi2Slave):
+    """{doc}"""
+
+    author = "modelfree reports/tuning"
+    description = "{doc}"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n, m, p = A.shape[0], B.shape[1], C.shape[0]
+        self.x = np.zeros(n)
+        self.u = np.zeros(m)
+        self.noise_std = 0.0
+        self.noise_seed = 1
+        self.rng = None
+        self.noise = np.zeros(p)
+        self.cache = (None, None, None)
+        for i in range(m):
+            self.register_variable(Real(f"u[{{i + 1}}]", causality=Fmi2Causality.input,
+                                        getter=lambda i=i: float(self.u[i]),
+                                        setter=lambda v, i=i: self.u.__setitem__(i, v)))
+        for j in range(p):
+            self.register_variable(Real(f"y[{{j + 1}}]", causality=Fmi2Causality.output,
+                                        getter=lambda j=j: float(C[j] @ self.x + self.noise[j])))
+            self.register_variable(Real(f"y_true[{{j + 1}}]", causality=Fmi2Causality.output,
+                                        getter=lambda j=j: float(C[j] @ self.x)))
+        self.register_variable(Real("noise_std", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.tunable))
+        self.register_variable(Integer("noise_seed", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.tunable))
+
+    def _draw(self):
+        if self.rng is None:
+            self.rng = np.random.default_rng(self.noise_seed)
+        self.noise = self.noise_std * self.rng.standard_normal(C.shape[0])
+
+    def exit_initialization_mode(self):
+        self._draw()
+
+    def do_step(self, current_time, step_size):
+        if self.cache[0] != step_size:
+            n, m = B.shape
+            big = np.zeros((n + m, n + m))
+            big[:n, :n], big[:n, n:] = A, B
+            e = expm(big * step_size)
+            self.cache = (step_size, e[:n, :n], e[:n, n:])
+        _, ad, bd = self.cache
+        self.x = ad @ self.x + bd @ self.u
+        self._draw()
+        return True
+'''
+
+
+@dataclass
+class LtiPlant:
+    """A Python plant model: its name (the FMU's), one-line description and matrices."""
+
+    name: str
+    doc: str
+    A: list
+    B: list
+    C: list
+
+
+MASS_SPRING_DAMPER = LtiPlant(
+    "MassSpringDamper", "m x'' + c x' + k x = F, m = 2 kg, c = 0.8 N s/m, k = 20 N/m; y = x (m), u = F (N)",
+    [[0.0, 1.0], [-10.0, -0.4]], [[0.0], [0.5]], [[1.0, 0.0]])
+COUPLED = LtiPlant(
+    "CoupledTwoByTwo", "x1' = -0.5 x1 + 0.3 x2 + u1 + 0.4 u2, x2' = 0.2 x1 - 0.8 x2 + 0.5 u1 + 2 u2; y = x",
+    [[-0.5, 0.3], [0.2, -0.8]], [[1.0, 0.4], [0.5, 2.0]], [[1.0, 0.0], [0.0, 1.0]])
+NON_MINIMUM_PHASE = LtiPlant(
+    "NonMinimumPhase", "(1 - s) / (s + 1)^2 in controller form; y = x1 - x2",
+    [[0.0, 1.0], [-1.0, -2.0]], [[0.0], [1.0]], [[1.0, -1.0]])
+
+
+def python_env() -> dict:
+    """What a native host needs to run a pythonfmu FMU: libpython preloaded (its binary does
+    not link it) and this interpreter's packages on the path."""
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    return dict(os.environ, LD_PRELOAD=str(libpython), PYTHONPATH=sysconfig.get_paths()["purelib"])
+
+
+def build_python_plant(plant: LtiPlant, out_dir: Path) -> Path:
+    """Exports the model as `<out_dir>/<name>.fmu` with pythonfmu."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    src = out_dir / f"{plant.name.lower()}.py"
+    src.write_text(LTI_TEMPLATE.format(name=plant.name, doc=plant.doc, A=plant.A, B=plant.B, C=plant.C))
+    res = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", src.name, "-d", str(out_dir)],
+                         cwd=out_dir, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(res.stderr)
+    return out_dir / f"{plant.name}.fmu"
+
+
+@dataclass
+class Case:
+    """One tuning case: the configuration the user starts from, the plant, the experiment's
+    start values, the tracking scenario and the configuration compared against."""
+
+    key: str
+    title: str
+    start_config: str
+    plant: Path
+    plant_start: dict
+    controller_start: dict
+    stop_time: float
+    #: rows (time, setpoint of each channel), piecewise constant.
+    schedule: tuple
+    #: the configuration the tuned one is measured against (its text) and what it is.
+    baseline: str
+    baseline_name: str
+    python_plant: bool = False
+    expect_refusal: bool = False
+
+
+def modelfree_exe() -> Path:
+    return ROOT / "target" / "release" / "modelfree"
+
+
+#: Runs of `modelfree` with a pythonfmu plant that died in the C heap ("free(): corrupted ...",
+#: a signal) and were run again: about one in three measured, never with the project's own
+#: FMUs. Counted so that the report says so.
+CRASHES: list = []
+
+
+def _run(args: list, cwd: Path, python_plant: bool) -> subprocess.CompletedProcess:
+    for _ in range(5):
+        res = subprocess.run([str(modelfree_exe()), *map(str, args)], cwd=cwd, capture_output=True, text=True,
+                             env=python_env() if python_plant else None)
+        crashed = res.returncode < 0 or "corrupted" in res.stderr or "free()" in res.stderr
+        if not (python_plant and crashed):
+            return res
+        CRASHES.append((args[0], res.returncode, res.stderr.strip()[-200:]))
+    return res
+
+
+def _starts(d: dict, prefix: str) -> list:
+    out = []
+    for k, v in d.items():
+        out += ["--start-value", f"{prefix}.{k}", repr(v)]
+    return out
+
+
+@dataclass
+class Tuned:
+    ok: bool
+    message: str
+    config: Path | None = None
+    text: str = ""
+    experiment: dict = field(default_factory=dict)
+    check: dict = field(default_factory=dict)
+
+
+def read_columns(path: Path) -> dict:
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    head, data = rows[0], np.array([[float(c) for c in r] for r in rows[1:]])
+    return {h: data[:, i] for i, h in enumerate(head)}
+
+
+def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
+    """`modelfree tune START --plant PLANT -o TUNED` with the case's start values."""
+    work.mkdir(parents=True, exist_ok=True)
+    cfg = work / f"{case.key}_start.toml"
+    cfg.write_text(case.start_config)
+    out = work / f"{case.key}_tuned.toml"
+    out.unlink(missing_ok=True)
+    args = ["tune", cfg, "--plant", case.plant, "-o", out, "--record-experiment", work / f"{case.key}_exp.csv",
+            "--record-check", work / f"{case.key}_check.csv",
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"),
+            *_starts(case.controller_start, "controller")]
+    res = _run(args, work, case.python_plant)
+    exp = read_columns(work / f"{case.key}_exp.csv") if (work / f"{case.key}_exp.csv").exists() else {}
+    if res.returncode != 0:
+        return Tuned(False, res.stderr.strip(), experiment=exp)
+    check = read_columns(work / f"{case.key}_check.csv")
+    return Tuned(True, res.stdout, out, out.read_text(), exp, check)
+
+
+def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1) -> dict:
+    """`modelfree simulate CONFIG --plant PLANT` on the case's setpoint schedule; RMS of the
+    tracking error y_ref_used - y_true per channel (the demo's measure)."""
+    cfg = work / f"{case.key}_{name}.toml"
+    cfg.write_text(config_text)
+    m = len(case.schedule[0][1])
+    sched = work / f"{case.key}_schedule.csv"
+    with open(sched, "w") as f:
+        f.write("time," + ",".join(f"controller.setpoint[{j + 1}]" for j in range(m)) + "\n")
+        for t, v in case.schedule:
+            f.write(f"{t}," + ",".join(repr(float(x)) for x in v) + "\n")
+    out = work / f"{case.key}_{name}_scenario.csv"
+    outs = []
+    for j in range(m):
+        outs += ["--output-variable", f"plant.y_true[{j + 1}]", "--output-variable", f"controller.y_ref_used[{j + 1}]"]
+    for i in range(m):
+        outs += ["--output-variable", f"controller.u[{i + 1}]"]
+    args = ["simulate", cfg, "--plant", case.plant, "--stop-time", case.stop_time, "--input-file", sched,
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"), *outs,
+            "--output-file", out, "-q"]
+    res = _run(args, work, case.python_plant)
+    if res.returncode not in (0, 8):
+        raise RuntimeError(res.stderr)
+    col = read_columns(out)
+    e = np.array([col[f"controller.y_ref_used[{j + 1}]"] - col[f"plant.y_true[{j + 1}]"] for j in range(m)])
+    rms = [float(np.sqrt(np.mean(ej**2))) if np.all(np.isfinite(ej)) else float("inf") for ej in e]
+    return dict(col=col, rms=rms, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
+
+
+def with_changes(text: str, alpha_factor: float = 1.0, channel: dict | None = None, inputs: list | None = None) -> str:
+    """A configuration text with alpha scaled, channel estimator windows set, and lines added to
+    each [[input]] (e.g. tune_amplitude)."""
+    cfg = tomllib.loads(text)
+    out = []
+    input_k = -1
+    for line in text.splitlines():
+        if line.startswith("alpha = "):
+            alpha = [[v * alpha_factor for v in row] for row in cfg["alpha"]]
+            line = f"alpha = {alpha}"
+        if channel and line.startswith("window = ") and "window" in channel:
+            line = f"window = {channel['window']}"
+        out.append(line)
+        if line.strip() == "[[input]]":
+            input_k += 1
+            if inputs:
+                out.append(inputs[input_k])
+    return "\n".join(out) + "\n"
+
+
+def paper_cases(fmus: Path) -> list:
+    """The paper's two plants from alpha x0.1 and x10 (the shipped examples otherwise)."""
+    lin = (EXAMPLES / "linear2x2.toml").read_text()
+    tanks = (EXAMPLES / "three_tanks.toml").read_text()
+    lin_sched = ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (4.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (14.0, (0.0, 0.0)))
+    tank_sched = ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3)))
+    # The levels 0.2 / 0.1 / 0.15 m are the equilibrium of these flows (m^3/s).
+    tank_u0 = {"u_manual[1]": 2.476e-5, "u_manual[2]": 2.251e-5}
+    cases = []
+    for f in (0.1, 10.0):
+        cases.append(Case(
+            f"linear_x{f:g}", f"linear 2x2, alpha x{f:g}",
+            with_changes(lin, f, inputs=["tune_amplitude = 10.0", "tune_amplitude = 10.0"]),
+            fmus / "linear2x2.fmu", {}, {}, 20.0, lin_sched, lin, "shipped linear2x2.toml"))
+    for f in (0.1, 10.0):
+        # The shipped 1 s window cannot see the pumps through 1 cm of level noise (signal/noise
+        # 1.2 at the largest amplitude that fits in the pump range): the experiment runs with
+        # 10 s, and the tuner advises the window the noise allows.
+        cases.append(Case(
+            f"tanks_x{f:g}", f"three tanks, alpha x{f:g} (experiment window 10 s)",
+            with_changes(tanks, f, channel={"window": 10.0}, inputs=["tune_amplitude = 2e-5", "tune_amplitude = 2e-5"]),
+            fmus / "three_tanks.fmu", {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, tank_u0, 1000.0, tank_sched,
+            tanks, "shipped three_tanks.toml"))
+    return cases
+
+
+MSD_GUESS = '''name = "msd"
+description = "A first guess for a mass-spring-damper: alpha from a rough force/mass, window and gains by rule of thumb"
+sample_period = 0.01
+alpha = [[5.0]]
+reference = "generator"
+[[channel]]
+name = "x"
+order = 2
+Kp = 4.0
+Kd = 4.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+name = "F"
+u_min = -50.0
+u_max = 50.0
+tune_amplitude = 5.0
+'''
+
+COUPLED_GUESS = '''name = "coupled"
+description = "A first guess for a coupled 2x2 plant: diagonal alpha, one window, gains by rule of thumb"
+sample_period = 0.01
+alpha = [[5.0, 0.0], [0.0, 5.0]]
+reference = "generator"
+[[channel]]
+name = "y1"
+Kp = 2.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[channel]]
+name = "y2"
+Kp = 2.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+name = "u1"
+u_min = -20.0
+u_max = 20.0
+tune_amplitude = 1.0
+[[input]]
+name = "u2"
+u_min = -20.0
+u_max = 20.0
+tune_amplitude = 1.0
+'''
+
+NMP_GUESS = '''name = "nmp"
+sample_period = 0.01
+alpha = [[1.0]]
+reference = "generator"
+[[channel]]
+Kp = 2.0
+tune_time_constant = 2.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+u_min = -10.0
+u_max = 10.0
+tune_amplitude = 1.0
+'''
+
+
+def new_plant_cases(plants: Path) -> list:
+    """Two plants nothing in the project was tuned for, and a non-minimum-phase one."""
+    msd = build_python_plant(MASS_SPRING_DAMPER, plants)
+    coupled = build_python_plant(COUPLED, plants)
+    nmp = build_python_plant(NON_MINIMUM_PHASE, plants)
+    return [
+        Case("msd", "mass-spring-damper (Python model), from a guess", MSD_GUESS, msd, {}, {}, 20.0,
+             ((0.0, (0.0,)), (1.0, (0.1,)), (8.0, (-0.05,)), (14.0, (0.0,))), MSD_GUESS, "the guess",
+             python_plant=True),
+        Case("coupled", "coupled 2x2 (Python model), from a diagonal guess", COUPLED_GUESS, coupled, {}, {}, 20.0,
+             ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (6.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (15.0, (0.0, 0.0))),
+             COUPLED_GUESS, "the guess", python_plant=True),
+        Case("nmp", "non-minimum phase (1 - s)/(s + 1)^2 (Python model)", NMP_GUESS, nmp, {}, {}, 10.0,
+             ((0.0, (0.0,)), (1.0, (0.5,))), NMP_GUESS, "the guess", python_plant=True, expect_refusal=True),
+    ]

@@ -1,0 +1,189 @@
+"""Regenerate reports/tuning: `modelfree tune CONFIG --plant PLANT.fmu` on the paper's two plants
+(starting from alpha wrong by x0.1 and x10), on two plants nothing was tuned for (Python models
+exported by pythonfmu) and on a non-minimum-phase one; then `modelfree simulate` of the tuned
+configuration on a tracking scenario against the shipped example (or the user's guess) on the
+same scenario. Output noise std 0.01, seed 1.
+
+    .venv/bin/python reports/tuning/run.py
+
+Writes results.md, one PNG per case and the tuned configurations (tuned/) beside this file.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "python"))
+from modelfree_py import tuning as T  # noqa: E402
+
+OUT = Path(__file__).resolve().parent
+
+
+def evidence(text: str) -> list:
+    return [ln[2:] for ln in text.splitlines() if ln.startswith("# ")]
+
+
+def plot(case, tuned, base, new, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = len(case.schedule[0][1])
+    fig, ax = plt.subplots(3, 1, figsize=(10, 10), gridspec_kw=dict(height_ratios=[2, 1.2, 2]))
+    exp = tuned.experiment
+    if exp:
+        t = exp["time"]
+        a2 = ax[0].twinx()
+        for j in range(m):
+            key = f"plant.y_true[{j + 1}]" if f"plant.y_true[{j + 1}]" in exp else f"controller.y[{j + 1}]"
+            ax[0].plot(t, exp[f"controller.y[{j + 1}]"], lw=0.4, alpha=0.5)
+            ax[0].plot(t, exp[key], lw=1.2, label=f"y{j + 1}")
+            a2.step(t, exp[f"controller.u[{j + 1}]"], "--", lw=0.8, where="post", label=f"u{j + 1}")
+        ax[0].set_ylabel("y (noisy, and noise-free)")
+        a2.set_ylabel("u (dashed)")
+        ax[0].legend(loc="upper left", fontsize=7)
+        a2.legend(loc="upper right", fontsize=7)
+    ax[0].set_title(f"{case.title}: the experiment (mode = 3, simulated)", fontsize=9)
+    ax[1].axis("off")
+    lines = evidence(tuned.text) if tuned.ok else ["REFUSED: " + tuned.message]
+    wrapped = []
+    for ln in lines:
+        while len(ln) > 150:
+            wrapped.append(ln[:150])
+            ln = "    " + ln[150:]
+        wrapped.append(ln)
+    ax[1].text(0, 1, "\n".join(wrapped[:16]), va="top", family="monospace", fontsize=6)
+    ax[1].set_title("identified values and the tuner's evidence", fontsize=9)
+    if new is not None:
+        c0, c1 = base["col"], new["col"]
+        for j in range(m):
+            ax[2].plot(c1["time"], c1[f"controller.y_ref_used[{j + 1}]"], "k", lw=0.8)
+            ax[2].plot(c0["time"], c0[f"plant.y_true[{j + 1}]"], ":", lw=1, label=f"y{j + 1}, {case.baseline_name} (RMS {base['rms'][j]:.3g})")
+            ax[2].plot(c1["time"], c1[f"plant.y_true[{j + 1}]"], lw=1, label=f"y{j + 1}, tuned (RMS {new['rms'][j]:.3g})")
+        ax[2].legend(fontsize=7)
+        ax[2].set_title("closed loop on the scenario: reference (black), reference configuration (dotted), tuned", fontsize=9)
+        ax[2].set_xlabel("t (s)")
+    else:
+        ax[2].axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def check_line(text: str) -> str:
+    out = []
+    for ln in evidence(text):
+        if ": step " in ln:
+            ch = ln.split(":")[0].strip()
+            ratio = ln.split("(ratio ")[1].split(")")[0]
+            te = ln.split("1/e in ")[1].split(" predicted, ")
+            out.append(f"{ch}: 1/e {te[0]} / {te[1].split(' simulated')[0]}, RMS x{ratio}")
+    return "; ".join(out)
+
+
+def ch2(text: str, **kw) -> str:
+    """The configuration with channel 2's keys set (Kp, Ki, Kd, window)."""
+    import re
+
+    t = text.split("[[channel]]")
+    for k, v in kw.items():
+        t[2] = re.sub(rf"\n{k} = [^\n]*", f"\n{k} = {v}", t[2])
+    return "[[channel]]".join(t)
+
+
+def diagnosis(case, tuned_text: str, shipped_rms: list, work: Path) -> list:
+    """What the linear plant's y2 gap is made of: the tuned configuration with one change at
+    a time on channel 2, on the same scenario."""
+    cfg = T.tomllib.loads(tuned_text)
+    a22 = cfg["alpha"][1][1]
+    variants = [
+        ("as tuned", tuned_text),
+        ("alpha_22 = 10 (the shipped one)", tuned_text.replace(f"[0.0, {a22!r}]", "[0.0, 10.0]")),
+        ("tau_2 = 0.141 s (Kp 50, Kd 14.1)", ch2(tuned_text, Kp=50.3, Kd=14.18)),
+        ("tau_2 = 0.1 s (Kp 100, Kd 20)", ch2(tuned_text, Kp=100.0, Kd=20.0)),
+        ("window_2 = 0.05 s", ch2(tuned_text, window=0.05)),
+        ("Ki_2 = 50 (the shipped one)", ch2(tuned_text, Ki=50.0)),
+        ("Ki_2 = 50, window_2 = 0.05 s", ch2(tuned_text, Ki=50.0, window=0.05)),
+        ("shipped gains (50, 50, 10), tuned alpha and window", ch2(tuned_text, Kp=50.0, Ki=50.0, Kd=10.0)),
+    ]
+    rows = ["| channel 2 of the tuned configuration | RMS e1 | RMS e2 | e2 / shipped |", "|---|---|---|---|"]
+    for name, text in variants:
+        r = T.scenario(case, text, "variant", work)
+        e2, ratio = (f"{r['rms'][1]:.3g}", f"{r['rms'][1] / shipped_rms[1]:.2f}") if r["rms"][1] < 1e3 else ("diverged", "-")
+        rows.append(f"| {name} | {r['rms'][0]:.3g} | {e2} | {ratio} |")
+        print(rows[-1], flush=True)
+    return rows
+
+
+def main():
+    subprocess.run([str(ROOT / "scripts" / "build-fmus")], cwd=ROOT, check=True, capture_output=True)
+    fmus = ROOT / "target" / "fmus"
+    rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio |",
+            "|" + "---|" * 12]
+    truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "nmp": "-"}
+    (OUT / "tuned").mkdir(exist_ok=True)
+    diag = []
+    with tempfile.TemporaryDirectory() as d:
+        work = Path(d)
+        cases = T.paper_cases(fmus) + T.new_plant_cases(work / "plants")
+        for case in cases:
+            tuned = T.tune(case, work)
+            tuned.text, tuned.message = (x.replace(str(work), "work") for x in (tuned.text, tuned.message))
+            base = T.scenario(case, case.baseline, "baseline", work)
+            new = T.scenario(case, tuned.config.read_text(), "tuned", work) if tuned.ok else None
+            plot(case, tuned, base, new, OUT / f"{case.key}.png")
+            if not tuned.ok:
+                rows.append(f"| {case.title} | refused: {tuned.message.split('nothing written: ')[-1]} | | | | | | | | | {', '.join(f'{r:.3g}' for r in base['rms'])} | |")
+                print(rows[-1], flush=True)
+                continue
+            (OUT / "tuned" / f"{case.key}.toml").write_text(tuned.text)
+            cfg = T.tomllib.loads(tuned.text)
+            ev = evidence(tuned.text)
+            meas = "; ".join(ln.split("measured alpha ")[1].split(", noise")[0] for ln in ev if "measured alpha" in ln)
+            noise = ", ".join(ln.split("noise std ")[1] for ln in ev if "noise std" in ln)
+            dur = [ln for ln in ev if ln.startswith("Declared before")][0]
+            kpkd = "; ".join(f"{c['Kp']:.3g}, {c['Kd']:.3g}" for c in cfg["channel"])
+            windows = ", ".join(f"{c['estimator']['window']:g}" for c in cfg["channel"])
+            alpha = "; ".join(", ".join(f"{v:.3g}" for v in row) for row in cfg["alpha"])
+            ratio = max(n / b for n, b in zip(new["rms"], base["rms"]))
+            key = case.key.split("_")[0]
+            rows.append(
+                f"| {case.title} | tuned | {dur.split(': ')[1].split(',')[0]} | {meas} ({truth[key]}) | {noise} | {windows} | {alpha} | {kpkd} | {check_line(tuned.text)} | "
+                f"{', '.join(f'{r:.3g}' for r in new['rms'])} | {', '.join(f'{r:.3g}' for r in base['rms'])} ({case.baseline_name}) | {ratio:.2f} |")
+            print(rows[-1], flush=True)
+            if case.key == "linear_x10":
+                diag = diagnosis(case, tuned.config.read_text(), base["rms"], work)
+    text = [
+        "# The tuner's evidence, as `reports/tuning/run.py` measured it",
+        "",
+        "`modelfree tune START.toml --plant PLANT.fmu` (the controller FMU's mode = 3 simulated on the `simulate`",
+        "master), then `modelfree simulate` of the tuned configuration and of the reference configuration on",
+        "the same scenario. Output noise std 0.01 (m for the tanks and the mass), seed 1. Scenario RMS: the",
+        "demo's measure, y_ref_used - y_true. Ratio: worst channel, tuned / reference. Check: the tuner's own",
+        "closed-loop check (one external reference step per output), predicted by the pole placement vs",
+        "simulated. The analysis is in README.md beside this file.",
+        "",
+        *rows,
+        "",
+        "## Linear 2x2, channel 2: one change at a time (alpha x10 start)",
+        "",
+        *diag,
+        "",
+        f"pythonfmu plant runs that died in the C heap and were run again: {len(T.CRASHES)}",
+        "",
+        "## Figures",
+        "",
+        *[f"![{c}]({c}.png)" for c in [c.key for c in cases]],
+    ]
+    (OUT / "results.md").write_text("\n".join(text) + "\n")
+
+
+if __name__ == "__main__":
+    main()
