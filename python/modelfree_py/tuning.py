@@ -24,13 +24,36 @@ NOISE_STD = 0.01
 # A linear plant x' = A x + B u, y = C x, exactly discretised for each step (u held), with
 # measurement noise noise_std on y[j] and the noise-free y_true[j].
 LTI_TEMPLATE = '''
-import numpy as np
-from scipy.linalg import expm
+import math
+import random
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
-A = np.array({A!r})
-B = np.array({B!r})
-C = np.array({C!r})
+# Pure Python on purpose: numpy inside the FMU made the native host abort at teardown
+# ("free(): corrupted unsorted chunks") in about half the runs; this model never did.
+A = {A!r}
+B = {B!r}
+C = {C!r}
+
+
+def matmul(p, q):
+    return [[sum(p[i][k] * q[k][j] for k in range(len(q))) for j in range(len(q[0]))] for i in range(len(p))]
+
+
+def expm(m):
+    """exp(m) by scaling and squaring of a 24-term Taylor series (small matrices)."""
+    norm = max(sum(abs(v) for v in row) for row in m)
+    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    a = [[v / 2**s for v in row] for row in m]
+    n = len(m)
+    out = [[float(i == j) for j in range(n)] for i in range(n)]
+    term = [row[:] for row in out]
+    for k in range(1, 25):
+        term = [[v / k for v in row] for row in matmul(term, a)]
+        out = [[out[i][j] + term[i][j] for j in range(n)] for i in range(n)]
+    for _ in range(s):
+        out = matmul(out, out)
+    return out
 
 
 class {name}(Fmi2Slave):
@@ -41,13 +64,13 @@ class {name}(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        n, m, p = A.shape[0], B.shape[1], C.shape[0]
-        self.x = np.zeros(n)
-        self.u = np.zeros(m)
+        n, m, p = len(A), len(B[0]), len(C)
+        self.x = [0.0] * n
+        self.u = [0.0] * m
         self.noise_std = 0.0
         self.noise_seed = 1
         self.rng = None
-        self.noise = np.zeros(p)
+        self.noise = [0.0] * p
         self.cache = (None, None, None)
         for i in range(m):
             self.register_variable(Real(f"u[{{i + 1}}]", causality=Fmi2Causality.input,
@@ -55,31 +78,37 @@ class {name}(Fmi2Slave):
                                         setter=lambda v, i=i: self.u.__setitem__(i, v)))
         for j in range(p):
             self.register_variable(Real(f"y[{{j + 1}}]", causality=Fmi2Causality.output,
-                                        getter=lambda j=j: float(C[j] @ self.x + self.noise[j])))
+                                        getter=lambda j=j: self._y(j) + self.noise[j]))
             self.register_variable(Real(f"y_true[{{j + 1}}]", causality=Fmi2Causality.output,
-                                        getter=lambda j=j: float(C[j] @ self.x)))
+                                        getter=lambda j=j: self._y(j)))
         self.register_variable(Real("noise_std", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.tunable))
         self.register_variable(Integer("noise_seed", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.tunable))
 
+    def _y(self, j):
+        return sum(c * x for c, x in zip(C[j], self.x))
+
     def _draw(self):
         if self.rng is None:
-            self.rng = np.random.default_rng(self.noise_seed)
-        self.noise = self.noise_std * self.rng.standard_normal(C.shape[0])
+            self.rng = random.Random(self.noise_seed)
+        self.noise = [self.noise_std * self.rng.gauss(0.0, 1.0) for _ in C]
 
     def exit_initialization_mode(self):
         self._draw()
 
     def do_step(self, current_time, step_size):
         if self.cache[0] != step_size:
-            n, m = B.shape
-            big = np.zeros((n + m, n + m))
-            big[:n, :n], big[:n, n:] = A, B
-            e = expm(big * step_size)
-            self.cache = (step_size, e[:n, :n], e[:n, n:])
+            n, m = len(A), len(B[0])
+            big = [[0.0] * (n + m) for _ in range(n + m)]
+            for i in range(n):
+                big[i][:n] = [v * step_size for v in A[i]]
+                big[i][n:] = [v * step_size for v in B[i]]
+            e = expm(big)
+            self.cache = (step_size, [row[:n] for row in e[:n]], [row[n:] for row in e[:n]])
         _, ad, bd = self.cache
-        self.x = ad @ self.x + bd @ self.u
+        self.x = [sum(a * x for a, x in zip(ad[i], self.x)) + sum(b * u for b, u in zip(bd[i], self.u))
+                  for i in range(len(self.x))]
         self._draw()
         return True
 '''
@@ -152,8 +181,8 @@ def modelfree_exe() -> Path:
 
 
 #: Runs of `modelfree` with a pythonfmu plant that died in the C heap ("free(): corrupted ...",
-#: a signal) and were run again: about one in three measured, never with the project's own
-#: FMUs. Counted so that the report says so.
+#: a signal) and were run again (seen with numpy inside the FMU, at teardown; none since the
+#: models are pure Python). Counted so that the report says so.
 CRASHES: list = []
 
 

@@ -62,8 +62,10 @@ def test_linear_plant_tuned_y2_within_1_5_of_the_shipped_example(fmus, tmp_path)
     assert r[1] <= 1.5, (r, new["rms"], base["rms"])
 
 
-@pytest.mark.parametrize("key,truth", [("msd", [[0.5]]), ("coupled", [[1.0, 0.4], [0.5, 2.0]])])
-def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_guess(python_plants, tmp_path, key, truth):
+# The mass's alpha is measured high (31 %: the spring force grows during the measurement, see
+# reports/tuning/README.md); the coupled plant's within 7 %.
+@pytest.mark.parametrize("key,truth,tol", [("msd", [[0.5]], 0.4), ("coupled", [[1.0, 0.4], [0.5, 2.0]], 0.15)])
+def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_guess(python_plants, tmp_path, key, truth, tol):
     tuned, r, new, base = ratios(python_plants[key], tmp_path)
     assert max(r) < 1.0, (r, new["rms"], base["rms"])
     # The measured alpha, every entry (the coupled plant's off-diagonal ones too).
@@ -71,7 +73,7 @@ def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_g
     for j, ln in enumerate(lines):
         got = [float(v) for v in ln.split("measured alpha [")[1].split("]")[0].split(",")]
         for g, t in zip(got, truth[j]):
-            assert abs(g - t) <= 0.45 * t, (key, got, truth[j])
+            assert abs(g - t) <= tol * t, (key, got, truth[j])
     # The tuner's own check: the closed loop follows the predicted pole placement.
     for ln in tuned.text.splitlines():
         if ": step " in ln:
