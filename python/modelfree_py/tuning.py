@@ -266,7 +266,9 @@ def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1)
     col = read_columns(out)
     e = np.array([col[f"controller.y_ref_used[{j + 1}]"] - col[f"plant.y_true[{j + 1}]"] for j in range(m)])
     rms = [float(np.sqrt(np.mean(ej**2))) if np.all(np.isfinite(ej)) else float("inf") for ej in e]
-    return dict(col=col, rms=rms, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
+    u = [col[f"controller.u[{i + 1}]"] for i in range(m)]
+    rms_u = [float(np.sqrt(np.mean(ui**2))) if np.all(np.isfinite(ui)) else float("inf") for ui in u]
+    return dict(col=col, rms=rms, rms_u=rms_u, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
 
 
 def with_changes(text: str, alpha_factor: float = 1.0, channel: dict | None = None, inputs: list | None = None) -> str:

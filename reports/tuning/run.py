@@ -98,7 +98,7 @@ def ch2(text: str, **kw) -> str:
     return "[[channel]]".join(t)
 
 
-def diagnosis(case, tuned_text: str, shipped_rms: list, work: Path) -> list:
+def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
     """What the linear plant's y2 gap is made of: the tuned configuration with one change at
     a time on channel 2, on the same scenario."""
     cfg = T.tomllib.loads(tuned_text)
@@ -112,12 +112,18 @@ def diagnosis(case, tuned_text: str, shipped_rms: list, work: Path) -> list:
         ("Ki_2 = 50 (the shipped one)", ch2(tuned_text, Ki=50.0)),
         ("Ki_2 = 50, window_2 = 0.05 s", ch2(tuned_text, Ki=50.0, window=0.05)),
         ("shipped gains (50, 50, 10), tuned alpha and window", ch2(tuned_text, Kp=50.0, Ki=50.0, Kd=10.0)),
+        # Pole placement with integral action: a triple pole at -1/tau, tau = 3/Kd = 0.3 s.
+        ("triple pole, tau_2 = 0.3 s (Kp 33.3, Ki 37.0, Kd 10)", ch2(tuned_text, Kp=33.33, Ki=37.04, Kd=10.0)),
+        ("triple pole, tau_2 = 0.3 s, window_2 = 0.05 s", ch2(tuned_text, Kp=33.33, Ki=37.04, Kd=10.0, window=0.05)),
+        ("triple pole, tau_2 = 0.2 s, window_2 = 0.05 s", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0, window=0.05)),
     ]
-    rows = ["| channel 2 of the tuned configuration | RMS e1 | RMS e2 | e2 / shipped |", "|---|---|---|---|"]
+    rows = ["| channel 2 of the tuned configuration | RMS e1 | RMS e2 | e2 / shipped | RMS u2 |", "|---|---|---|---|---|"]
+    rows.append(f"| (the shipped example) | {shipped['rms'][0]:.3g} | {shipped['rms'][1]:.3g} | 1 | {shipped['rms_u'][1]:.3g} |")
     for name, text in variants:
         r = T.scenario(case, text, "variant", work)
-        e2, ratio = (f"{r['rms'][1]:.3g}", f"{r['rms'][1] / shipped_rms[1]:.2f}") if r["rms"][1] < 1e3 else ("diverged", "-")
-        rows.append(f"| {name} | {r['rms'][0]:.3g} | {e2} | {ratio} |")
+        e2, ratio = (f"{r['rms'][1]:.3g}", f"{r['rms'][1] / shipped['rms'][1]:.2f}") if r["rms"][1] < 1e3 else ("diverged", "-")
+        u2 = f"{r['rms_u'][1]:.3g}" if r["rms_u"][1] < 1e6 else "diverged"
+        rows.append(f"| {name} | {r['rms'][0]:.3g} | {e2} | {ratio} | {u2} |")
         print(rows[-1], flush=True)
     return rows
 
@@ -125,8 +131,8 @@ def diagnosis(case, tuned_text: str, shipped_rms: list, work: Path) -> list:
 def main():
     subprocess.run([str(ROOT / "scripts" / "build-fmus")], cwd=ROOT, check=True, capture_output=True)
     fmus = ROOT / "target" / "fmus"
-    rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio |",
-            "|" + "---|" * 12]
+    rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio | RMS u, tuned / reference |",
+            "|" + "---|" * 13]
     truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "nmp": "-"}
     (OUT / "tuned").mkdir(exist_ok=True)
     diag = []
@@ -140,7 +146,7 @@ def main():
             new = T.scenario(case, tuned.config.read_text(), "tuned", work) if tuned.ok else None
             plot(case, tuned, base, new, OUT / f"{case.key}.png")
             if not tuned.ok:
-                rows.append(f"| {case.title} | refused: {tuned.message.split('nothing written: ')[-1]} | | | | | | | | | {', '.join(f'{r:.3g}' for r in base['rms'])} | |")
+                rows.append(f"| {case.title} | refused: {tuned.message.split('nothing written: ')[-1]} | | | | | | | | | {', '.join(f'{r:.3g}' for r in base['rms'])} | | |")
                 print(rows[-1], flush=True)
                 continue
             (OUT / "tuned" / f"{case.key}.toml").write_text(tuned.text)
@@ -156,10 +162,11 @@ def main():
             key = case.key.split("_")[0]
             rows.append(
                 f"| {case.title} | tuned | {dur.split(': ')[1].split(',')[0]} | {meas} ({truth[key]}) | {noise} | {windows} | {alpha} | {kpkd} | {check_line(tuned.text)} | "
-                f"{', '.join(f'{r:.3g}' for r in new['rms'])} | {', '.join(f'{r:.3g}' for r in base['rms'])} ({case.baseline_name}) | {ratio:.2f} |")
+                f"{', '.join(f'{r:.3g}' for r in new['rms'])} | {', '.join(f'{r:.3g}' for r in base['rms'])} ({case.baseline_name}) | {ratio:.2f} | "
+                f"{', '.join(f'{r:.3g}' for r in new['rms_u'])} / {', '.join(f'{r:.3g}' for r in base['rms_u'])} |")
             print(rows[-1], flush=True)
             if case.key == "linear_x10":
-                diag = diagnosis(case, tuned.config.read_text(), base["rms"], work)
+                diag = diagnosis(case, tuned.config.read_text(), base, work)
     text = [
         "# The tuner's evidence, as `reports/tuning/run.py` measured it",
         "",
