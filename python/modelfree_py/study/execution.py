@@ -274,7 +274,11 @@ def run_dask(master: Master, runs: list[dict], job: tuple, client, token: str, p
 
     _ensure_code(client)
     ctrl_blob, plant_blob, *rest = job
-    ctrl_f, plant_f = client.scatter([ctrl_blob, plant_blob], broadcast=True, hash=True)
+    # Named by their SHA-256, so that Dask does not hash the megabytes again (tokenize): that
+    # took about 0.1 s of the client's CPU per study.
+    named = {f"modelfree-fmu-{b.sha256}": b for b in (ctrl_blob, plant_blob)}
+    scattered = client.scatter(named, broadcast=True)
+    ctrl_f, plant_f = (scattered[f"modelfree-fmu-{b.sha256}"] for b in (ctrl_blob, plant_blob))
     futures = {}
     for batch in _batches(runs, master.batch):
         f = client.submit(master.run, batch, ctrl_f, plant_f, *rest, pure=False,
