@@ -576,7 +576,7 @@ impl Design {
                     window: l * self.ts,
                 });
             }
-            p.window_advice[j] = l * self.ts;
+            p.window_advice[j] = seconds(l, self.ts);
             let (kp, ki, kd) = gains_for(n, settings.time_constant[j]);
             p.kp[j] = kp;
             p.ki[j] = ki;
@@ -643,4 +643,33 @@ fn well_conditioned(a: &[f64], m: usize) -> bool {
         }
     }
     hi > 0.0 && lo / hi > 1e-8
+}
+
+/// `l` samples of `ts` as a user writes the time (14 × 0.1 s is 1.4 s, not
+/// 1.4000000000000001 s): rounded to 12 significant digits, far below a sample.
+fn seconds(l: f64, ts: f64) -> f64 {
+    let t = l * ts;
+    if !(t.is_finite() && t > 0.0) {
+        return t;
+    }
+    let scale = libm::pow(10.0, 12.0 - libm::ceil(libm::log10(t)));
+    libm::round(t * scale) / scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::seconds;
+
+    #[test]
+    fn an_advised_window_is_a_whole_number_of_samples_written_as_a_user_would() {
+        assert_eq!(seconds(14.0, 0.1), 1.4);
+        assert_eq!(seconds(7.0, 0.01), 0.07);
+        assert_eq!(seconds(3.0, 0.1), 0.3);
+        assert_eq!(seconds(123.0, 1e-4), 0.0123);
+        assert_ne!(14.0 * 0.1, 1.4); // what it replaces
+                                     // The taps are unchanged: the rounding is far below a sample.
+        for (l, ts) in [(14.0, 0.1), (7.0, 0.01), (1001.0, 1e-3), (9.0, 0.0333)] {
+            assert_eq!(libm::round(seconds(l, ts) / ts), l);
+        }
+    }
 }
