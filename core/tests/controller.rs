@@ -4,7 +4,7 @@
 use modelfree_core::controller::stability::{max_gain_ratio, pulse_response, report};
 use modelfree_core::controller::{
     Controller, ControllerConfig, ControllerError, FForm, Mode, Reference, Sample, State,
-    StepStatus, Tunables,
+    StepStatus, Tunables, Undo,
 };
 use modelfree_core::estimator::{Estimator, EstimatorSpec, Rule};
 
@@ -679,54 +679,83 @@ fn example_text_siso() -> String {
     "name = \"siso\"\nsample_period = 0.01\nalpha = [[2.0]]\n[[channel]]\norder = 1\nKp = 1.0\n[channel.estimator]\nwindow = 0.1\n[[input]]\n".to_string()
 }
 
+/// Undoing a sample ([`Controller::undo`] of what [`Controller::step_undoable`] saved) and
+/// taking it again with other inputs leaves the state a controller that only took the second
+/// one has, to the bit (the rings included), in every engine and mode, and from the first
+/// sample on. Restoring a whole saved state does the same.
 #[test]
-fn restoring_the_state_undoes_exactly_one_step() {
+fn undo_takes_back_exactly_one_step() {
     let base = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
-    for (form, window) in [
-        (FForm::Derivative, 0.1),
-        (FForm::Integral, 0.1),
-        (FForm::Derivative, 1.0),
+    for (form, window, mode) in [
+        (FForm::Derivative, 0.1, Mode::Automatic),
+        (FForm::Integral, 0.1, Mode::Automatic),
+        (FForm::Derivative, 1.0, Mode::Automatic),
+        (FForm::Derivative, 0.1, Mode::Manual),
+        (FForm::Derivative, 0.1, Mode::ClassicalPid),
     ] {
         let mut cfg = base.clone();
         cfg.f_form = form;
+        cfg.mode = mode;
         cfg.channel
             .iter_mut()
             .for_each(|c| c.estimator.window = window);
         let mut c = Controller::new(&cfg).unwrap();
-        let mut saved = c.state().clone();
-        let step = |c: &mut Controller, k: usize, y: [f64; 2]| {
-            c.step(&Sample {
-                t: k as f64 * 0.01,
-                y: &y,
-                reference: Reference::Setpoint(&[1.0, 0.5]),
-                u_applied: None,
-            })
+        let mut undo = c.new_undo();
+        let step = |c: &mut Controller, undo: &mut Undo, k: usize, y: [f64; 2]| {
+            c.step_undoable(
+                &Sample {
+                    t: k as f64 * 0.01,
+                    y: &y,
+                    reference: Reference::Setpoint(&[1.0, 0.5]),
+                    u_applied: None,
+                },
+                undo,
+            )
             .unwrap();
             postcard::to_allocvec(c.state()).unwrap()
         };
-        // Undoing the very first step (the pre-filled window) works too.
-        step(&mut c, 0, [9.0, 9.0]);
-        c.set_state(&saved).unwrap();
         let mut twin = Controller::new(&cfg).unwrap();
+        let mut twin_undo = twin.new_undo();
         for k in 0..300 {
             let y = [
                 0.01 * (k as f64 * 0.1).sin(),
                 0.02 * (k as f64 * 0.07).cos(),
             ];
-            saved.clone_from(c.state());
-            step(&mut c, k, [y[0] + 1.0, y[1] - 1.0]); // a provisional sample with wrong inputs
-            c.set_state(&saved).unwrap();
+            if k % 7 == 3 {
+                // The whole state restored instead.
+                let saved = c.state().clone();
+                step(&mut c, &mut undo, k, [y[0] - 2.0, y[1]]);
+                c.set_state(&saved).unwrap();
+            } else {
+                step(&mut c, &mut undo, k, [y[0] + 1.0, y[1] - 1.0]);
+                c.undo(&undo).unwrap();
+            }
             assert_eq!(
-                step(&mut c, k, y),
-                step(&mut twin, k, y),
-                "{form:?} T={window} k={k}"
+                step(&mut c, &mut undo, k, y),
+                step(&mut twin, &mut twin_undo, k, y),
+                "{form:?} T={window} {mode:?} k={k}"
             );
         }
     }
 }
 
+/// An undo record of another shape (a single-channel controller's) is refused and changes
+/// nothing.
 #[test]
-fn restoring_the_state_keeps_tunables_set_since() {
+fn a_foreign_undo_record_is_refused() {
+    let cfg = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
+    let mut c = Controller::new(&cfg).unwrap();
+    let siso = "name = \"siso\"\nsample_period = 0.01\nalpha = [[2.0]]\n[[channel]]\norder = 1\nKp = 1.0\n[channel.estimator]\nwindow = 0.1\n[[input]]\n";
+    let other = Controller::new(&ControllerConfig::from_toml(siso).unwrap()).unwrap();
+    let foreign = other.new_undo();
+    let kept = postcard::to_allocvec(c.state()).unwrap();
+    let err = c.undo(&foreign).unwrap_err().to_string();
+    assert!(err.contains("undo record does not match"), "{err}");
+    assert_eq!(postcard::to_allocvec(c.state()).unwrap(), kept);
+}
+
+#[test]
+fn undoing_a_sample_keeps_tunables_set_since() {
     // A redone sample uses the tunables set since the state was saved: restoring it must not
     // undo a transition time (or gains) changed between the provisional sample and the redo.
     let cfg = ControllerConfig::from_toml(&example_text("linear2x2")).unwrap();
@@ -738,13 +767,13 @@ fn restoring_the_state_keeps_tunables_set_since() {
         u_applied: None,
     };
     c.step(&sample(0.0)).unwrap();
-    let saved = c.state().clone();
-    c.step(&sample(0.01)).unwrap();
+    let mut undo = c.new_undo();
+    c.step_undoable(&sample(0.01), &mut undo).unwrap();
     c.set_transition_time(0, 7.5).unwrap();
     let mut g = c.gains(1);
     g.kp = 3.25;
     c.set_gains(1, g).unwrap();
-    c.set_state(&saved).unwrap();
+    c.undo(&undo).unwrap();
     assert_eq!(c.transition_time(0), 7.5);
     assert_eq!(c.gains(1).kp, 3.25);
     // The generator's transition itself (set by the sample's setpoint) is undone.

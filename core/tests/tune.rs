@@ -2,7 +2,7 @@
 //! proposes, how long it lasts and how far it moves y, and what it refuses.
 #![allow(clippy::needless_range_loop)]
 
-use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample};
+use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample, Undo};
 use modelfree_core::tune::{self, offline, Failure, Status};
 use modelfree_plants::{Gaussian, Linear2x2, NoiseParams, Noisy, Plant};
 
@@ -383,8 +383,9 @@ fn leaving_the_mode_aborts() {
     assert_eq!(c.mode(), Mode::Automatic);
 }
 
-/// A sample redone with the state before it (as the FMU does when inputs or tunables change
-/// at the same instant) starts, ends and applies the experiment exactly as the first time.
+/// A sample undone and redone (as the FMU does when inputs or tunables change at the same
+/// instant) starts, runs, ends and applies the experiment exactly as the first time: the undo
+/// record saves the experiment's state whenever a sample can change it.
 #[test]
 fn a_redone_sample_starts_and_ends_the_experiment_again() {
     let mut cfg = siso(1, 0.2, 0.1, 0.01);
@@ -393,38 +394,57 @@ fn a_redone_sample_starts_and_ends_the_experiment_again() {
     c.set_tune_apply(true);
     let mut plant = first_order();
     let ts = c.design_period();
-    let before = c.state().clone();
+    let mut undo = c.new_undo();
+    // One sample at t, undone after a provisional one with a wrong measurement, then redone.
+    let redo = |c: &mut Controller, undo: &mut Undo, t: f64, y: f64| {
+        let before = c.clone();
+        let step = |c: &mut Controller, undo: &mut Undo, y: f64| {
+            c.step_undoable(
+                &Sample {
+                    t,
+                    y: &[y],
+                    reference: Reference::Setpoint(&[0.0]),
+                    u_applied: None,
+                },
+                undo,
+            )
+            .unwrap()
+        };
+        step(c, undo, y + 0.5);
+        c.undo(undo).unwrap();
+        assert_eq!(
+            c.tune_state(),
+            before.tune_state(),
+            "t = {t}: the experiment's state is undone"
+        );
+        step(c, undo, y);
+    };
     c.set_mode(Mode::Tune);
     let y = plant.measure();
-    sample_at(&mut c, 0.0, y[0]);
-    c.set_state(&before).unwrap();
-    sample_at(&mut c, 0.0, y[0]);
+    redo(&mut c, &mut undo, 0.0, y[0]);
     assert_eq!(c.tune_state().status, Status::Running);
     assert_eq!(c.tune_state().k, 1);
     plant.step(c.u(), ts);
     let mut k = 1;
+    let mut twin = c.clone();
     while c.mode() == Mode::Tune {
         let y = plant.measure();
-        let before = c.state().clone();
-        sample_at(&mut c, k as f64 * ts, y[0]);
-        let (u, tune) = (c.u().to_vec(), c.tune_state().clone());
-        c.set_state(&before).unwrap();
-        sample_at(&mut c, k as f64 * ts, y[0]);
-        assert_eq!((c.u(), c.tune_state()), (&u[..], &tune));
+        redo(&mut c, &mut undo, k as f64 * ts, y[0]);
+        sample_at(&mut twin, k as f64 * ts, y[0]);
+        assert_eq!((c.u(), c.tune_state()), (twin.u(), twin.tune_state()));
         plant.step(c.u(), ts);
         k += 1;
     }
     assert_eq!(c.tune_state().status, Status::Done);
     // The next sample applies it; redone, it applies it the same way.
-    let before = c.state().clone();
-    sample_at(&mut c, k as f64 * ts, plant.measure()[0]);
-    let u = c.u().to_vec();
-    c.set_state(&before).unwrap();
-    sample_at(&mut c, k as f64 * ts, plant.measure()[0]);
+    let y = plant.measure();
+    redo(&mut c, &mut undo, k as f64 * ts, y[0]);
+    sample_at(&mut twin, k as f64 * ts, y[0]);
     assert_eq!(c.tune_state().status, Status::Applied);
     assert_eq!(c.mode(), Mode::Automatic);
     assert_eq!(c.alpha_requested(), &c.tune_state().proposal.alpha[..]);
-    assert!((c.u()[0] - u[0]).abs() < 1.0, "{:?} vs {u:?}", c.u());
+    assert_eq!(c.u(), twin.u());
+    assert_eq!(c.state(), twin.state());
 }
 
 #[test]

@@ -10,16 +10,18 @@
 //! A [`Controller`] is made of three parts, each defined once: its design (fixed by the
 //! configuration: dimensions, estimator taps), its [`Tunables`] (what a host may change
 //! between samples) and its [`State`] (what a sample changes). Both of the latter are plain
-//! data: undoing a sample is copying a [`State`] back, and saving a controller is serialising
-//! the two with serde.
+//! data: saving a controller is serialising the two with serde, and undoing a sample is
+//! copying back the small part of the state that it overwrites ([`Undo`]).
 
 pub mod config;
 pub mod linalg;
 pub mod reference;
 pub mod stability;
+mod state;
 mod tuning;
 
 pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
+pub use state::{Head, State, Undo};
 
 use crate::estimator::{self, EstimatorSpec, Rule};
 use crate::tune;
@@ -204,40 +206,6 @@ crate::plain_data! {
     }
 }
 
-crate::plain_data! {
-    /// The dynamic state: what a sample changes.
-    pub struct State {
-        /// The integral terms K_I ∫e_j.
-        integ: Vec<f64>,
-        /// The latest control u_i.
-        u: Vec<f64>,
-        /// What the plant received over the last interval.
-        u_last: Vec<f64>,
-        /// The latest estimates F_j.
-        f: Vec<f64>,
-        /// The last finite measurement of each channel.
-        last_good_y: Vec<f64>,
-        /// (y_f, dy, ddy) of each channel.
-        est: Vec<[f64; 3]>,
-        /// (y*, y*', y*'') of each channel used at the latest sample.
-        refs: Vec<[f64; 3]>,
-        /// The reference generators' transitions.
-        transitions: Vec<Transition>,
-        /// Consecutive bad samples.
-        bad_count: u32,
-        /// Samples since reset.
-        samples: u64,
-        /// Time of the latest sample (NaN before the first).
-        last_t: f64,
-        /// The estimators of the outputs.
-        y_est: Vec<estimator::State>,
-        /// u_est[j*m + i]: u_i smoothed by channel j's kernel (integral form only).
-        u_est: Vec<estimator::State>,
-        /// The identification experiment.
-        tune: tune::State,
-    }
-}
-
 /// What the configuration fixes when the controller is built.
 #[derive(Clone, Debug)]
 struct Design {
@@ -321,22 +289,6 @@ impl Controller {
         let factored =
             Factored::new(&cfg.alpha).map_err(|why| config::ConfigError::new("alpha", "", why))?;
         let alpha: Vec<f64> = cfg.alpha.iter().flat_map(|r| r.iter().copied()).collect();
-        let state = State {
-            integ: vec![0.0; m],
-            u: vec![0.0; m],
-            u_last: vec![0.0; m],
-            f: vec![0.0; m],
-            last_good_y: vec![0.0; m],
-            est: vec![[0.0; 3]; m],
-            refs: vec![[0.0; 3]; m],
-            transitions: vec![Transition::at_rest(0.0); m],
-            bad_count: 0,
-            samples: 0,
-            last_t: f64::NAN,
-            y_est: y_est.iter().map(estimator::Design::initial_state).collect(),
-            u_est: u_est.iter().map(estimator::Design::initial_state).collect(),
-            tune: tune.initial_state(),
-        };
         let tunables = Tunables {
             alpha: alpha.clone(),
             gains: cfg
@@ -368,16 +320,18 @@ impl Controller {
             manual: vec![0.0; m],
             tune: tune::Settings::from_config(cfg),
         };
+        let design = Design {
+            cfg: cfg.clone(),
+            m,
+            ts,
+            order: cfg.channel.iter().map(|c| c.order).collect(),
+            y_est,
+            u_est,
+            tune,
+        };
         let mut c = Controller {
-            design: Design {
-                cfg: cfg.clone(),
-                m,
-                ts,
-                order: cfg.channel.iter().map(|c| c.order).collect(),
-                y_est,
-                u_est,
-                tune,
-            },
+            state: State::initial(&design),
+            design,
             tunables,
             applied: AppliedAlpha {
                 alpha,
@@ -386,7 +340,6 @@ impl Controller {
                 inv: vec![0.0; m * m],
                 pending: false,
             },
-            state,
             scratch: Scratch {
                 integ_try: vec![0.0; m],
                 v: vec![0.0; m],
@@ -415,9 +368,10 @@ impl Controller {
     /// Back to the initial state (estimators empty, u = u0, integrators zero); the mode, the
     /// manual values and the transition times go back to the configuration's.
     pub fn reset(&mut self) {
-        let (cfg, s, t) = (&self.design.cfg, &mut self.state, &mut self.tunables);
-        s.y_est.iter_mut().for_each(estimator::State::reset);
-        s.u_est.iter_mut().for_each(estimator::State::reset);
+        self.state.rings.iter_mut().for_each(estimator::Ring::reset);
+        let (cfg, s, t) = (&self.design.cfg, &mut self.state.head, &mut self.tunables);
+        s.y_est.iter_mut().for_each(estimator::Head::reset);
+        s.u_est.iter_mut().for_each(estimator::Head::reset);
         for (i, inp) in cfg.input.iter().enumerate() {
             s.u[i] = inp.u0;
             s.u_last[i] = inp.u0;
@@ -433,7 +387,7 @@ impl Controller {
         }
         t.mode = cfg.mode;
         self.reset_tune();
-        let s = &mut self.state;
+        let s = &mut self.state.head;
         s.bad_count = 0;
         s.samples = 0;
         s.last_t = f64::NAN;
@@ -453,31 +407,31 @@ impl Controller {
     }
     /// u_i: the latest control (what the plant should receive now).
     pub fn u(&self) -> &[f64] {
-        &self.state.u
+        &self.state.head.u
     }
     /// F_j: the latest estimate of the unknown term.
     pub fn f(&self) -> &[f64] {
-        &self.state.f
+        &self.state.head.f
     }
     /// (y_f, dy, ddy) of channel j: denoised output and estimated derivatives (ddy = 0 if n_j = 1).
     pub fn estimates(&self, j: usize) -> [f64; 3] {
-        self.state.est[j]
+        self.state.head.est[j]
     }
     /// (y*, y*', y*'') of channel j used at the latest sample.
     pub fn reference(&self, j: usize) -> [f64; 3] {
-        self.state.refs[j]
+        self.state.head.refs[j]
     }
     /// ∫ terms K_I ∫e_j.
     pub fn integrators(&self) -> &[f64] {
-        &self.state.integ
+        &self.state.head.integ
     }
     /// Consecutive bad samples so far.
     pub fn bad_samples(&self) -> u32 {
-        self.state.bad_count
+        self.state.head.bad_count
     }
     /// Samples processed since reset.
     pub fn samples(&self) -> u64 {
-        self.state.samples
+        self.state.head.samples
     }
     /// Current mode: an experiment that has ended counts as manual (or automatic, when its
     /// proposal is about to be applied by `tune_apply`) until the next sample commits it.
@@ -490,7 +444,7 @@ impl Controller {
     }
     /// The window of channel j's estimator, newest sample first.
     pub fn window(&self, j: usize) -> &[f64] {
-        self.state.y_est[j].window()
+        self.state.rings[j].at(&self.state.head.y_est[j])
     }
     /// Current α (row-major m×m, including a pending change not yet applied).
     pub fn alpha_requested(&self) -> &[f64] {
@@ -602,7 +556,7 @@ impl Controller {
     pub fn set_mode(&mut self, mode: Mode) {
         let now = self.effective_mode();
         if matches!(mode, Mode::Manual | Mode::Tune) && !matches!(now, Mode::Manual | Mode::Tune) {
-            self.tunables.manual.copy_from_slice(&self.state.u);
+            self.tunables.manual.copy_from_slice(&self.state.head.u);
         }
         self.switch_tune_mode(mode);
         self.tunables.mode = mode;
@@ -648,46 +602,6 @@ impl Controller {
             check_time("transition time", j, t.transition_time[j])?;
             check_time("tracking time", j, t.tracking_time[j])?;
         }
-        Ok(())
-    }
-
-    /// Whether this controller can continue from state `s`: the shape of its own, and an
-    /// estimator state each of its estimators can continue from.
-    pub fn check_state(&self, s: &State) -> Result<(), ControllerError> {
-        let m = self.design.m;
-        let shape = [
-            s.integ.len(),
-            s.u.len(),
-            s.u_last.len(),
-            s.f.len(),
-            s.last_good_y.len(),
-            s.est.len(),
-            s.refs.len(),
-            s.transitions.len(),
-        ]
-        .iter()
-        .all(|&n| n == m);
-        let estimators = |designs: &[estimator::Design], states: &[estimator::State]| {
-            designs.len() == states.len() && designs.iter().zip(states).all(|(d, s)| d.is_valid(s))
-        };
-        if shape
-            && self.design.tune.is_valid(&s.tune)
-            && estimators(&self.design.y_est, &s.y_est)
-            && estimators(&self.design.u_est, &s.u_est)
-        {
-            Ok(())
-        } else {
-            Err(ControllerError::Parameter(String::from(
-                "state does not match this controller's configuration",
-            )))
-        }
-    }
-
-    /// Continue from state `s` (undo samples, or restore a saved controller); refused, and
-    /// nothing changed, if [`Controller::check_state`] refuses it. No allocation.
-    pub fn set_state(&mut self, s: &State) -> Result<(), ControllerError> {
-        self.check_state(s)?;
-        self.state.clone_from(s);
         Ok(())
     }
 
@@ -774,14 +688,16 @@ impl Controller {
     /// Process one sample; returns whether it was normal or held. On error nothing changes.
     pub fn step(&mut self, s: &Sample) -> Result<StepStatus, ControllerError> {
         self.check_sample(s)?;
-        self.tune_boundary();
+        if self.tune_engaged() {
+            self.tune_boundary();
+        }
         self.scratch.mode = self.effective_mode();
         if self.applied.pending {
             self.apply_alpha()?;
         }
         let (d, t) = (&self.design, &self.tunables);
         let m = d.m;
-        let st = &mut self.state;
+        let (st, rings) = (&mut self.state.head, &mut self.state.rings);
         let bad = s.y.iter().any(|v| !v.is_finite());
         if bad {
             if st.bad_count + 1 >= d.cfg.bad_sample_limit {
@@ -805,21 +721,24 @@ impl Controller {
         st.u_last.copy_from_slice(s.u_applied.unwrap_or(&st.u));
         // Estimation: a bad sample is replaced by the last good one so the time base stays uniform.
         let first_bad = st.samples == 0 && bad;
-        for (((design, est), e3), &good) in d
+        let (y_rings, u_rings) = rings.split_at_mut(d.y_est.len());
+        for ((((design, est), ring), e3), &good) in d
             .y_est
             .iter()
             .zip(&mut st.y_est)
+            .zip(y_rings)
             .zip(&mut st.est)
             .zip(&st.last_good_y)
         {
             design
-                .push(est, if first_bad { 0.0 } else { good })
+                .push_parts(est, ring, if first_bad { 0.0 } else { good })
                 .map_err(|_| ControllerError::NonFiniteInput("y"))?;
             let at = |n: usize| est.estimates().get(n).copied().unwrap_or(0.0);
             *e3 = [at(0), at(1), at(2)];
         }
-        for (k, (design, est)) in d.u_est.iter().zip(&mut st.u_est).enumerate() {
-            let _ = design.push(est, st.u_last[k % m]);
+        for (k, ((design, est), ring)) in d.u_est.iter().zip(&mut st.u_est).zip(u_rings).enumerate()
+        {
+            let _ = design.push_parts(est, ring, st.u_last[k % m]);
         }
         // Reference.
         match s.reference {
@@ -862,7 +781,7 @@ impl Controller {
         if self.scratch.mode == Mode::Tune {
             self.tune_sample(!bad);
         }
-        let (d, t, st) = (&self.design, &self.tunables, &mut self.state);
+        let (d, t, st) = (&self.design, &self.tunables, &mut self.state.head);
         if bad {
             // Hold u; integrators frozen.
             return Ok(StepStatus::BadSampleHeld);
@@ -893,7 +812,7 @@ impl Controller {
         core::mem::swap(&mut st.integ, &mut sc.integ_try);
         let clamped = self.compute_u(classical, dt);
         let (d, t, a) = (&self.design, &self.tunables, &self.applied);
-        let (st, sc) = (&mut self.state, &self.scratch);
+        let (st, sc) = (&mut self.state.head, &self.scratch);
         if !matches!(sc.mode, Mode::Manual | Mode::Tune) {
             match d.cfg.anti_windup {
                 AntiWindup::None => {}
@@ -943,7 +862,8 @@ impl Controller {
     /// v = feedforward - F - β + PID (or PID alone in classical mode); u = clamp(α⁻¹ v).
     /// Returns whether a limit or the rate changed some u_i (u ≠ u_unc).
     fn compute_u(&mut self, classical: bool, dt: f64) -> bool {
-        let (t, st, sc) = (&self.tunables, &mut self.state, &mut self.scratch);
+        let (t, st, sc) = (&self.tunables, &mut self.state.head, &mut self.scratch);
+        let tune = &self.state.tune;
         let m = self.design.m;
         {
             let (v, gains, order, e, de, integ, refs, f) = (
@@ -969,7 +889,7 @@ impl Controller {
         if sc.mode == Mode::Manual {
             sc.u_unc.copy_from_slice(&t.manual);
         } else if sc.mode == Mode::Tune {
-            for ((u, man), off) in sc.u_unc.iter_mut().zip(&t.manual).zip(&st.tune.offset) {
+            for ((u, man), off) in sc.u_unc.iter_mut().zip(&t.manual).zip(&tune.offset) {
                 *u = man + off;
             }
         } else {

@@ -126,7 +126,7 @@ impl Controller {
             && t.tune.applied == st.tune.started
         {
             st.tune.status = Status::Applied;
-            st.integ.iter_mut().for_each(|v| *v = 0.0);
+            st.head.integ.iter_mut().for_each(|v| *v = 0.0);
         }
     }
 
@@ -136,9 +136,23 @@ impl Controller {
     pub(super) fn tune_sample(&mut self, y_ok: bool) {
         let (d, t, s) = (&self.design, &self.tunables, &mut self.state);
         if s.tune.status == Status::Running {
-            d.tune
-                .step(&t.tune, &mut s.tune, &s.u_last, &s.u, &s.est, y_ok);
+            d.tune.step(
+                &t.tune,
+                &mut s.tune,
+                &s.head.u_last,
+                &s.head.u,
+                &s.head.est,
+                y_ok,
+            );
         }
+    }
+
+    /// Whether a sample can change the experiment's state: it is asked for (mode = 3), running,
+    /// or done with its proposal not yet applied. [`Controller::step`] skips the experiment
+    /// otherwise, and [`Controller::step_undoable`] saves its state only then.
+    pub(super) fn tune_engaged(&self) -> bool {
+        self.tunables.mode == Mode::Tune
+            || matches!(self.state.tune.status, Status::Running | Status::Done)
     }
 
     /// The mode the controller acts in: a requested experiment not yet started, or one
@@ -160,7 +174,7 @@ impl Controller {
     /// Make an ended experiment's consequences part of the tunables and the state (what the
     /// start of the next sample does). Idempotent.
     pub fn commit_tune(&mut self) {
-        if self.state.tune.status != Status::Running {
+        if self.state.tune.status != Status::Running && self.tune_engaged() {
             self.tune_boundary();
         }
     }

@@ -9,7 +9,7 @@ pub mod streaming;
 pub use discrete::{Correction, Rule, Taps};
 pub use kernel::{Kernel, KernelSpec, Theta, Window};
 pub use streaming::{
-    Design, Estimator, EstimatorSpec, Evaluation, InvalidState, NonFiniteSample, State,
+    Design, Estimator, EstimatorSpec, Evaluation, Head, InvalidState, NonFiniteSample, Ring, State,
 };
 
 use alloc::string::{String, ToString};

@@ -88,12 +88,21 @@ pub struct Design {
 }
 
 crate::plain_data! {
-    /// The dynamic state of a streaming estimator: what a push changes.
+    /// The dynamic state of a streaming estimator: what a push changes. A push writes the new
+    /// sample into the ring's spare slot and overwrites nothing else of it, so restoring the
+    /// [`Head`] from before a push undoes the push (the FMU's redo of a sample).
     pub struct State {
-        /// The window as a ring buffer stored twice, so that it is always the contiguous slice
-        /// `buf[pos..pos + len]`, newest sample first.
-        buf: Vec<f64>,
-        /// Where the newest sample is.
+        /// Where the window starts, and what was computed from it.
+        pub head: Head,
+        /// The samples.
+        pub ring: Ring,
+    }
+}
+
+crate::plain_data! {
+    /// The part of an estimator's [`State`] that a push overwrites (small: no samples).
+    pub struct Head {
+        /// Where the newest sample is in the [`Ring`].
         pos: usize,
         /// Samples pushed since the reset (saturating).
         pushed: u64,
@@ -101,6 +110,15 @@ crate::plain_data! {
         out: Vec<f64>,
         /// The two accumulators of the sliding-moment engine (None with the direct FIR).
         acc: Option<[Accumulator; 2]>,
+    }
+}
+
+crate::plain_data! {
+    /// The samples of an estimator: a ring of window + 1 slots stored twice, so that the
+    /// window is always the contiguous slice `buf[pos..pos + len]`, newest sample first, and
+    /// the slot a push takes (the spare one) is outside the window it leaves.
+    pub struct Ring {
+        buf: Vec<f64>,
     }
 }
 
@@ -134,26 +152,38 @@ impl Design {
     /// The state before the first push (allocates: make it once).
     pub fn initial_state(&self) -> State {
         State {
-            buf: vec![0.0; 2 * self.len],
-            pos: 0,
-            pushed: 0,
-            out: vec![0.0; self.taps.len()],
-            acc: self.moments.as_ref().map(|_| [Accumulator::EMPTY; 2]),
+            head: Head {
+                pos: 0,
+                pushed: 0,
+                out: vec![0.0; self.taps.len()],
+                acc: self.moments.as_ref().map(|_| [Accumulator::EMPTY; 2]),
+            },
+            ring: Ring {
+                buf: vec![0.0; 2 * (self.len + 1)],
+            },
         }
     }
 
-    /// Whether `s` is a state this design can continue from (the shape it gives its states,
-    /// a ring position inside the window, both copies of the ring equal, accumulator ages that
-    /// its pushes reach).
+    /// Whether `s` is a state this design can continue from.
     pub fn is_valid(&self, s: &State) -> bool {
+        self.is_valid_head(&s.head) && self.is_valid_ring(&s.ring)
+    }
+
+    /// Whether `h` is a head this design gives its states: a ring position inside the ring,
+    /// as many estimates as orders, accumulator ages that its pushes reach.
+    pub fn is_valid_head(&self, h: &Head) -> bool {
         let len = self.len;
-        let (a, b) = s.buf.split_at(len.min(s.buf.len()));
-        s.buf.len() == 2 * len
-            && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-            && s.pos < len
-            && s.out.len() == self.taps.len()
-            && s.acc.is_some() == self.moments.is_some()
-            && s.acc.iter().flatten().all(|a| a.age <= 2 * len)
+        h.pos <= len
+            && h.out.len() == self.taps.len()
+            && h.acc.is_some() == self.moments.is_some()
+            && h.acc.iter().flatten().all(|a| a.age <= 2 * len)
+    }
+
+    /// Whether `w` is a ring of this design's window with both copies of the ring equal.
+    pub fn is_valid_ring(&self, w: &Ring) -> bool {
+        let ring = self.len + 1;
+        let (a, b) = w.buf.split_at(ring.min(w.buf.len()));
+        w.buf.len() == 2 * ring && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
     }
 
     /// Taps of derivative order n (0 = denoised signal).
@@ -183,33 +213,39 @@ impl Design {
 
     /// Push one sample into `s`. A NaN or infinite sample is refused and changes nothing.
     pub fn push(&self, s: &mut State, y: f64) -> Result<(), NonFiniteSample> {
+        self.push_parts(&mut s.head, &mut s.ring, y)
+    }
+
+    /// Push one sample into a state held as its two parts (see [`State`]).
+    pub fn push_parts(&self, h: &mut Head, w: &mut Ring, y: f64) -> Result<(), NonFiniteSample> {
         if !y.is_finite() {
             return Err(NonFiniteSample);
         }
-        let len = self.len;
-        if s.pushed == 0 {
-            s.buf.iter_mut().for_each(|v| *v = y);
-            s.pos = 0;
-            if let (Some(m), Some(acc)) = (&self.moments, s.acc.as_mut()) {
-                m.start(acc, &s.buf[..len]);
+        let (len, ring) = (self.len, self.len + 1);
+        if h.pushed == 0 {
+            w.buf.iter_mut().for_each(|v| *v = y);
+            h.pos = 0;
+            if let (Some(m), Some(acc)) = (&self.moments, h.acc.as_mut()) {
+                m.start(acc, &w.buf[..len]);
             }
         } else {
-            let new_pos = if s.pos == 0 { len - 1 } else { s.pos - 1 };
-            // The slot the new sample takes holds the oldest one, which leaves the window.
-            let oldest = s.buf[new_pos];
-            if let (Some(m), Some(acc)) = (&self.moments, s.acc.as_mut()) {
+            // The spare slot, just before the window; the oldest sample leaves the window
+            // but stays in the ring until the next push.
+            let new_pos = if h.pos == 0 { ring - 1 } else { h.pos - 1 };
+            let oldest = w.buf[h.pos + len - 1];
+            if let (Some(m), Some(acc)) = (&self.moments, h.acc.as_mut()) {
                 m.push(acc, y, oldest);
             }
-            s.buf[new_pos] = y;
-            s.buf[new_pos + len] = y;
-            s.pos = new_pos;
+            w.buf[new_pos] = y;
+            w.buf[new_pos + ring] = y;
+            h.pos = new_pos;
         }
-        s.pushed = s.pushed.saturating_add(1);
-        let window = &s.buf[s.pos..s.pos + len];
-        match (&self.moments, &s.acc) {
-            (Some(m), Some(acc)) => m.evaluate(acc, window, &mut s.out),
+        h.pushed = h.pushed.saturating_add(1);
+        let window = &w.buf[h.pos..h.pos + len];
+        match (&self.moments, &h.acc) {
+            (Some(m), Some(acc)) => m.evaluate(acc, window, &mut h.out),
             _ => {
-                for (o, t) in s.out.iter_mut().zip(&self.taps) {
+                for (o, t) in h.out.iter_mut().zip(&self.taps) {
                     *o = t.apply(window);
                 }
             }
@@ -221,22 +257,47 @@ impl Design {
 impl State {
     /// The latest estimates, index = derivative order. All zero before the first push.
     pub fn estimates(&self) -> &[f64] {
-        &self.out
+        self.head.estimates()
     }
     /// The current window, newest sample first.
     pub fn window(&self) -> &[f64] {
-        &self.buf[self.pos..self.pos + self.buf.len() / 2]
+        self.ring.at(&self.head)
     }
-
     /// Forget every sample (back to the state before the first push); no allocation.
+    pub fn reset(&mut self) {
+        self.head.reset();
+        self.ring.reset();
+    }
+}
+
+impl Head {
+    /// The latest estimates, index = derivative order. All zero before the first push.
+    pub fn estimates(&self) -> &[f64] {
+        &self.out
+    }
+    /// Samples pushed since the reset (saturating).
+    pub fn pushed(&self) -> u64 {
+        self.pushed
+    }
+    /// Back to the head before the first push; no allocation.
     pub fn reset(&mut self) {
         self.pushed = 0;
         self.pos = 0;
-        self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.out.iter_mut().for_each(|v| *v = 0.0);
         if let Some(acc) = self.acc.as_mut() {
             *acc = [Accumulator::EMPTY; 2];
         }
+    }
+}
+
+impl Ring {
+    /// The window that head `h` points at, newest sample first.
+    pub fn at(&self, h: &Head) -> &[f64] {
+        &self.buf[h.pos..h.pos + self.buf.len() / 2 - 1]
+    }
+    /// Every sample forgotten; no allocation.
+    pub fn reset(&mut self) {
+        self.buf.iter_mut().for_each(|v| *v = 0.0);
     }
 }
 
@@ -265,7 +326,7 @@ impl Estimator {
 
     /// True once the window holds only real samples (no start-up padding).
     pub fn is_warm(&self) -> bool {
-        self.state.pushed >= self.design.len as u64
+        self.state.head.pushed >= self.design.len as u64
     }
     /// The latest estimates, index = derivative order. All zero before the first push.
     pub fn estimates(&self) -> &[f64] {
@@ -302,7 +363,7 @@ impl Estimator {
     /// sample is refused and changes nothing.
     pub fn push(&mut self, y: f64) -> Result<&[f64], NonFiniteSample> {
         self.design.push(&mut self.state, y)?;
-        Ok(&self.state.out)
+        Ok(&self.state.head.out)
     }
 }
 

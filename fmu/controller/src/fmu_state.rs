@@ -5,13 +5,13 @@
 //! payload (tools that inspect FMU states use it too); [`ControllerFmu::validate`] is the one
 //! check a decoded state passes before anything of it is taken.
 
-use modelfree_core::controller::{ControllerConfig, State, Tunables};
+use modelfree_core::controller::{ControllerConfig, State, Tunables, Undo};
 
 use crate::sampling::{Inputs, Sampling};
 use crate::ControllerFmu;
 
 /// Format of the payload; a state of another format is refused.
-pub const STATE_FORMAT: u32 = 2;
+pub const STATE_FORMAT: u32 = 3;
 
 /// The settings an instance's structure is built from (settable before initialisation): a
 /// state saved with others is restored by rebuilding for them.
@@ -51,8 +51,8 @@ modelfree_core::plain_data! {
         pub time: f64,
         /// The input values held (see `sampling::Inputs`).
         pub inputs: Vec<f64>,
-        /// The controller's state before the sample of the current instant, to redo it.
-        pub before: State,
+        /// What undoing the sample of the current instant needs, to redo it.
+        pub before: Undo,
     }
 }
 
@@ -126,9 +126,10 @@ impl ControllerFmu {
         self.ctrl
             .check_tunables(tunables)
             .map_err(|e| e.to_string())?;
-        for s in [state, &data.before] {
-            self.ctrl.check_state(s).map_err(|e| e.to_string())?;
-        }
+        self.ctrl.check_state(state).map_err(|e| e.to_string())?;
+        self.ctrl
+            .check_undo(&data.before)
+            .map_err(|e| e.to_string())?;
         Ok(())
     }
 

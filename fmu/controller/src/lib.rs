@@ -98,7 +98,7 @@ impl ControllerFmu {
                 start_time: 0.0,
                 time: 0.0,
                 inputs: inputs.clone(),
-                before: ctrl.state().clone(),
+                before: ctrl.new_undo(),
             },
             ctrl,
             sampling: Sampling::Due,

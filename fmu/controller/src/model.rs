@@ -349,7 +349,7 @@ impl ControllerFmu {
             .clone_from(&fresh.tunables().tracking_time);
         fresh.set_tunables(&tunables).map_err(err)?;
         self.r_max = stability::report(&cfg).iter().map(|r| r.r_max).collect();
-        self.data.before = fresh.state().clone();
+        self.data.before = fresh.new_undo();
         self.data.structure = Structure::of(&cfg);
         self.ctrl = fresh;
         self.cfg = cfg;

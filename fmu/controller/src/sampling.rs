@@ -1,8 +1,8 @@
 //! When the controller FMU samples. Sampling instants are the multiples of `sample_period` from
 //! the start time (every communication point when it is 0). The sample of an instant is taken
-//! at the first output read or `fmi2DoStep` there; the controller's state from before it is
-//! kept, so that inputs or tunables set again at the same instant redo the sample from that
-//! state instead of pushing a second one.
+//! at the first output read or `fmi2DoStep` there; what undoing it needs is kept (a
+//! `controller::Undo`), so that inputs or tunables set again at the same instant redo the
+//! sample from the state before it instead of pushing a second one.
 
 use fmi2_slave::{LogStatus, ModelError, ModelResult};
 use modelfree_core::controller::{
@@ -144,13 +144,8 @@ impl ControllerFmu {
             _ => false,
         };
         if redo {
-            let restored = self.ctrl.set_state(&self.data.before);
-            debug_assert!(
-                restored.is_ok(),
-                "the state from before this instant's sample"
-            );
-        } else {
-            self.data.before.clone_from(self.ctrl.state());
+            let undone = self.ctrl.undo(&self.data.before);
+            debug_assert!(undone.is_ok(), "the undo record of this instant's sample");
         }
         self.sample(t)
     }
@@ -184,8 +179,8 @@ impl ControllerFmu {
         }
     }
 
-    /// Take the sample of instant `t` with the inputs held; the controller's state from before
-    /// it must be in `data.before`.
+    /// Take the sample of instant `t` with the inputs held, saving in `data.before` what
+    /// undoing it needs.
     pub(crate) fn sample(&mut self, t: f64) -> Result<(), String> {
         self.sampling = Sampling::Taken { at: t };
         self.sampled_inputs.copy_from_slice(&self.data.inputs);
@@ -204,7 +199,7 @@ impl ControllerFmu {
             reference,
             u_applied: self.cfg.u_applied.then(|| inp.u_applied()),
         };
-        let result = self.ctrl.step(&s);
+        let result = self.ctrl.step_undoable(&s, &mut self.data.before);
         self.failure = match result {
             Ok(StepStatus::Ok) => None,
             Ok(StepStatus::BadSampleHeld) => {
@@ -243,7 +238,6 @@ impl ControllerFmu {
             }
             if tk > current_time + 1e-9 * current_time.abs().max(1.0) {
                 self.data.time = tk;
-                self.data.before.clone_from(self.ctrl.state());
                 self.sample(tk).map_err(ModelError::Error)?;
             }
             k += 1.0;

@@ -186,7 +186,7 @@ fn an_fmu_state_restores_in_place_and_a_crafted_one_is_refused_leaving_the_insta
     swapped.3.limits[0].u_min = 2.0;
     swapped.3.limits[0].u_max = 1.0;
     let mut wrong_shape = d.clone();
-    wrong_shape.1.before = ControllerFmu::other_state();
+    wrong_shape.1.before = ControllerFmu::other_undo();
     let mut other_format = d.clone();
     other_format.0 += 1;
     let mut before = Vec::new();
@@ -212,12 +212,12 @@ fn describe_guid(i: &Instance<ControllerFmu>) -> String {
 
 impl ControllerFmu {
     /// A controller state of another design (one channel).
-    fn other_state() -> modelfree_core::controller::State {
+    fn other_undo() -> modelfree_core::controller::Undo {
         let text = "name = \"siso\"\nsample_period = 0.01\nalpha = [[2.0]]\n[[channel]]\norder = 1\nKp = 1.0\n[channel.estimator]\nwindow = 0.1\n[[input]]\n";
         let c = modelfree_core::controller::Controller::new(
             &ControllerConfig::from_toml(text).unwrap(),
         )
         .unwrap();
-        c.state().clone()
+        c.new_undo()
     }
 }

@@ -381,8 +381,8 @@ fn fma(c: &mut Criterion) {
 }
 
 /// Parts of the cycle, and prototypes of the recommended changes beside them
-/// (tools/benches/src/proto.rs): the copy of the controller's state the FMU keeps to redo a sample
-/// (`State::clone_from`), one
+/// (tools/benches/src/proto.rs): undoing a sample (`Controller::undo`: what the FMU does to
+/// redo one; saving the record costs the same copy the other way), one
 /// `Estimator::push` with sliding moments against the same update on fixed arrays, and the
 /// reference generator's evaluation against one with its constants cached.
 fn parts(c: &mut Criterion) {
@@ -393,11 +393,24 @@ fn parts(c: &mut Criterion) {
     let mut g = c.benchmark_group("parts");
     for taps in TAPS {
         let cfg = config_with_taps(taps);
-        let a = Controller::new(&cfg).expect("valid configuration");
-        // What the FMU copies before each sample, to redo it.
-        let mut saved = a.state().clone();
-        g.bench_function(BenchmarkId::new("state_clone_from", taps), |bn| {
-            bn.iter(|| saved.clone_from(black_box(a.state())))
+        let mut a = Controller::new(&cfg).expect("valid configuration");
+        let mut undo = a.new_undo();
+        for k in 0..3 * taps as u64 {
+            let (y, sp) = (inputs.y(k), Regime::Moving.setpoint(k));
+            let s = Sample {
+                t: k as f64 * cfg.sample_period,
+                y: &y,
+                reference: Reference::Setpoint(&sp),
+                u_applied: None,
+            };
+            a.step_undoable(&s, &mut undo).expect("a normal sample");
+        }
+        g.bench_function(BenchmarkId::new("undo", taps), |bn| {
+            bn.iter(|| {
+                black_box(&mut a)
+                    .undo(black_box(&undo))
+                    .expect("its own record")
+            })
         });
     }
     // Channel 2 at 100 taps: order 2, three orders from one window, k = 5 moments.

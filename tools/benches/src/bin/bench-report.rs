@@ -712,8 +712,8 @@ fn parts(d: &Data) -> Option<Table> {
     let mut t = Table::new("piece | now | prototype");
     for taps in TAPS {
         t.row([
-            format!("`State::clone_from` (full copy of the dynamic state: what the FMU keeps before each sample, and copies back to redo one), {taps} taps"),
-            d.both(&format!("parts/state_clone_from/{taps}")),
+            format!("`Controller::undo` (check and copy back the part of the state a sample overwrites: what the FMU does to redo a sample), {taps} taps"),
+            d.both(&format!("parts/undo/{taps}")),
             String::new(),
         ]);
     }
@@ -773,13 +773,10 @@ fn callgrind(d: &Data) -> Vec<Profile> {
             "ensure_sample (undo record + sample)",
         ),
         (
-            "State::clone_from",
-            "State::clone_from (state before the sample)",
+            "Controller::step_undoable",
+            "step_undoable (undo record + step)",
         ),
-        (
-            "Controller::set_state",
-            "Controller::set_state (undo for a redo)",
-        ),
+        ("Controller::undo", "Controller::undo (for a redo)"),
         ("Controller::step", "Controller::step"),
         ("Estimator::push", "Estimator::push"),
         ("Controller::compute_u", "compute_u (v, LU solve, clamps)"),

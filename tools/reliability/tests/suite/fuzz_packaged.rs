@@ -9,6 +9,7 @@ use reliability::mem::rss_bytes;
 
 #[test]
 fn fuzz_c_api_of_packaged_fmu() {
+    let _serial = crate::serial();
     let dir = reliability::scratch_dir("pkg");
     let fmu = dir.join("controller_linear2x2.fmu");
     package_example("linear2x2", &fmu).expect("package the FMU");

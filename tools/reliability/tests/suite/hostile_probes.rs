@@ -42,6 +42,7 @@ fn probe(args: &[&str], limit: Duration) -> (bool, String) {
 /// ("limits of input 2: need ... rate_max > 0") and left Kd[1] = -1.78.
 #[test]
 fn refused_set_real_changes_nothing() {
+    let _serial = crate::serial();
     let fx = Fixture::example("linear2x2");
     let rec = Recorder::new();
     let inst = Inst::ready(&fx, "atomic", &rec, 0.0).expect("instance");
@@ -73,6 +74,7 @@ fn refused_set_real_changes_nothing() {
 /// in fmu/controller/src/lib.rs `do_step` steps `k += 1.0`, which stops changing at 2^53).
 #[test]
 fn huge_step_returns() {
+    let _serial = crate::serial();
     let (done, out) = probe(&["huge-step", "1e300"], Duration::from_secs(10));
     assert!(
         done,
@@ -93,6 +95,7 @@ fn huge_step_returns() {
 /// in the next fmi2DoStep (fmi2Fatal, instance unusable, its FMU states unfreeable).
 #[test]
 fn crafted_state_with_inconsistent_limits_is_refused() {
+    let _serial = crate::serial();
     let (done, out) = probe(&["crafted-limits"], Duration::from_secs(20));
     assert!(done, "probe did not finish: {out}");
     assert!(
@@ -111,6 +114,7 @@ fn crafted_state_with_inconsistent_limits_is_refused() {
 /// ±1.7976931348623157e308), and fmi2SetReal refuses those values as not finite.
 #[test]
 fn tunable_parameters_round_trip() {
+    let _serial = crate::serial();
     use fmi2_slave::model_description::{Causality, ScalarType, Variability};
     let fx = Fixture::example("linear2x2");
     let rec = Recorder::new();

@@ -131,6 +131,7 @@ impl Run<'_> {
 
 #[test]
 fn thousand_instances_concurrent_equals_one_by_one() {
+    let _serial = crate::serial();
     let fx = [
         Fixture::example("linear2x2"),
         Fixture::example("three_tanks"),

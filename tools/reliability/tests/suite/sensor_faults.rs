@@ -172,6 +172,7 @@ fn run(fault: Fault, seed: u64) -> Outcome {
 
 #[test]
 fn three_tanks_ride_through_sensor_faults_and_recover() {
+    let _serial = crate::serial();
     let mut table = String::new();
     for seed in [7, 8] {
         let base = run(Fault::None, seed);

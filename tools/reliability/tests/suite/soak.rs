@@ -8,6 +8,7 @@ use reliability::soak::soak_fmu;
 
 #[test]
 fn soak_200k_cycles() {
+    let _serial = crate::serial();
     let cycles: u64 = std::env::var("RELIABILITY_SOAK_CYCLES")
         .ok()
         .and_then(|s| s.parse().ok())
