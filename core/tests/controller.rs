@@ -721,17 +721,38 @@ fn undo_takes_back_exactly_one_step() {
                 0.01 * (k as f64 * 0.1).sin(),
                 0.02 * (k as f64 * 0.07).cos(),
             ];
-            if k % 7 == 3 {
+            let sample = Sample {
+                t: k as f64 * 0.01,
+                y: &y,
+                reference: Reference::Setpoint(&[1.0, 0.5]),
+                u_applied: None,
+            };
+            let ours = if k % 7 == 3 {
                 // The whole state restored instead.
                 let saved = c.state().clone();
                 step(&mut c, &mut undo, k, [y[0] - 2.0, y[1]]);
                 c.set_state(&saved).unwrap();
+                step(&mut c, &mut undo, k, y)
+            } else if k % 5 == 1 {
+                // Redone twice: the record stays that of the instant.
+                step(&mut c, &mut undo, k, [y[0] + 1.0, y[1] - 1.0]);
+                c.redo(
+                    &Sample {
+                        y: &[y[0], 3.0],
+                        ..sample
+                    },
+                    &mut undo,
+                )
+                .unwrap();
+                c.redo(&sample, &mut undo).unwrap();
+                postcard::to_allocvec(c.state()).unwrap()
             } else {
                 step(&mut c, &mut undo, k, [y[0] + 1.0, y[1] - 1.0]);
                 c.undo(&undo).unwrap();
-            }
+                step(&mut c, &mut undo, k, y)
+            };
             assert_eq!(
-                step(&mut c, &mut undo, k, y),
+                ours,
                 step(&mut twin, &mut twin_undo, k, y),
                 "{form:?} T={window} {mode:?} k={k}"
             );

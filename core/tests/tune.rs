@@ -417,7 +417,14 @@ fn a_redone_sample_starts_and_ends_the_experiment_again() {
             before.tune_state(),
             "t = {t}: the experiment's state is undone"
         );
-        step(c, undo, y);
+        step(c, undo, y - 0.5);
+        let sample = Sample {
+            t,
+            y: &[y],
+            reference: Reference::Setpoint(&[0.0]),
+            u_applied: None,
+        };
+        c.redo(&sample, undo).unwrap();
     };
     c.set_mode(Mode::Tune);
     let y = plant.measure();

@@ -167,6 +167,24 @@ impl Controller {
         Ok(())
     }
 
+    /// Undo the latest sample and take it again with `s` (the FMU's redo of a sample when
+    /// inputs or tunables change at the same instant); `undo` stays the record of that
+    /// instant, for another redo, and saves nothing it already holds. Refused, and nothing
+    /// changed, if `undo` does not fit. No allocation.
+    pub fn redo(
+        &mut self,
+        s: &super::Sample,
+        undo: &mut Undo,
+    ) -> Result<super::StepStatus, ControllerError> {
+        self.undo(undo)?;
+        // The tunables may have engaged an experiment since the record was made.
+        if !undo.tune_saved && self.tune_engaged() {
+            undo.tune.clone_from(&self.state.tune);
+            undo.tune_saved = true;
+        }
+        self.step(s)
+    }
+
     /// Whether `undo` has the shape of this controller's (it may come from a saved FMU state).
     pub fn check_undo(&self, undo: &Undo) -> Result<(), ControllerError> {
         if self.head_fits(&undo.head) && (!undo.tune_saved || self.design.tune.is_valid(&undo.tune))

@@ -143,11 +143,7 @@ impl ControllerFmu {
             Sampling::Stale { at } => same(at),
             _ => false,
         };
-        if redo {
-            let undone = self.ctrl.undo(&self.data.before);
-            debug_assert!(undone.is_ok(), "the undo record of this instant's sample");
-        }
-        self.sample(t)
+        self.sample(t, redo)
     }
 
     /// The outcome of the sample taken at the current instant, reported again.
@@ -180,8 +176,8 @@ impl ControllerFmu {
     }
 
     /// Take the sample of instant `t` with the inputs held, saving in `data.before` what
-    /// undoing it needs.
-    pub(crate) fn sample(&mut self, t: f64) -> Result<(), String> {
+    /// undoing it needs; `redo`: undo the one taken at `t` first.
+    pub(crate) fn sample(&mut self, t: f64, redo: bool) -> Result<(), String> {
         self.sampling = Sampling::Taken { at: t };
         self.sampled_inputs.copy_from_slice(&self.data.inputs);
         let inp = Inputs::new(&self.data.inputs, self.cfg.m());
@@ -199,7 +195,11 @@ impl ControllerFmu {
             reference,
             u_applied: self.cfg.u_applied.then(|| inp.u_applied()),
         };
-        let result = self.ctrl.step_undoable(&s, &mut self.data.before);
+        let result = if redo {
+            self.ctrl.redo(&s, &mut self.data.before)
+        } else {
+            self.ctrl.step_undoable(&s, &mut self.data.before)
+        };
         self.failure = match result {
             Ok(StepStatus::Ok) => None,
             Ok(StepStatus::BadSampleHeld) => {
@@ -238,7 +238,7 @@ impl ControllerFmu {
             }
             if tk > current_time + 1e-9 * current_time.abs().max(1.0) {
                 self.data.time = tk;
-                self.sample(tk).map_err(ModelError::Error)?;
+                self.sample(tk, false).map_err(ModelError::Error)?;
             }
             k += 1.0;
         }
