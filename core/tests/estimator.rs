@@ -489,3 +489,11 @@ fn start_up_behaves_as_a_constant_past_and_bad_samples_change_nothing() {
     assert!(f.set_state(other.state()).is_err());
     assert_eq!(f.state(), &kept);
 }
+
+/// A state that no design made (the default, empty one) reads as an empty window, not a panic.
+#[test]
+fn an_empty_state_has_an_empty_window() {
+    let s = modelfree_core::estimator::State::default();
+    assert!(s.window().is_empty());
+    assert!(s.estimates().is_empty());
+}

@@ -291,9 +291,11 @@ impl Head {
 }
 
 impl Ring {
-    /// The window that head `h` points at, newest sample first.
+    /// The window that head `h` points at, newest sample first (empty if `h` and this ring
+    /// are not of one design).
     pub fn at(&self, h: &Head) -> &[f64] {
-        &self.buf[h.pos..h.pos + self.buf.len() / 2 - 1]
+        let len = (self.buf.len() / 2).saturating_sub(1);
+        self.buf.get(h.pos..h.pos + len).unwrap_or(&[])
     }
     /// Every sample forgotten; no allocation.
     pub fn reset(&mut self) {
