@@ -89,10 +89,11 @@ fn a_recorded_experiment_gives_a_tuned_configuration_with_its_evidence() {
     let tuned = ControllerConfig::from_toml(&text).unwrap();
     let g = tuned.channel[0].expected_plant_gain.unwrap();
     assert!((g - 2.0).abs() < 0.3, "measured gain {g}");
-    // α at the ×2 margin of the written window, and gains from τ = 2 s.
+    // α at the ×2 margin of the written window, and gains from τ = 2 s: a double pole at -1/τ,
+    // Kp = 2/τ, Ki = 1/τ².
     let m = modelfree_core::controller::stability::report(&tuned);
     assert!((m[0].margin.unwrap() - 2.0).abs() < 1e-9, "{:?}", m[0]);
-    assert_eq!(tuned.channel[0].kp, 0.5);
+    assert_eq!((tuned.channel[0].kp, tuned.channel[0].ki), (1.0, 0.25));
     // --keep-window keeps 0.1 s.
     let r = Command::new(MODELFREE)
         .args([

@@ -204,8 +204,9 @@ fn first_order_plant_identified_and_applied() {
     assert!((p.r_max[0] - r_max).abs() < 1e-9 * r_max);
     assert!((p.alpha[0] - 2.0 * p.alpha_measured[0] / r_max).abs() < 1e-9 * p.alpha[0]);
     assert!((p.margin[0] - 2.0).abs() < 1e-9);
-    // τ from the configured Kp = 2: 0.5 s, so Kp = 2 again, no Ki, Kd.
-    assert_eq!((p.kp[0], p.ki[0], p.kd[0]), (2.0, 0.0, 0.0));
+    // τ from the configured Kp = 2 (no Ki): 0.5 s; a double pole at -1/τ: Kp = 2/τ = 4,
+    // Ki = 1/τ² = 4.
+    assert_eq!((p.kp[0], p.ki[0], p.kd[0]), (4.0, 4.0, 0.0));
     assert!(
         p.noise[0] > 0.007 && p.noise[0] < 0.013,
         "noise {}",
@@ -229,7 +230,7 @@ fn first_order_plant_identified_and_applied() {
     assert_eq!(c.mode(), Mode::Automatic);
     sample_at(&mut c, 10.0, 0.0);
     assert_eq!(c.alpha_requested(), &p.alpha[..]);
-    assert_eq!(c.gains(0).kp, 2.0);
+    assert_eq!((c.gains(0).kp, c.gains(0).ki), (4.0, 4.0));
     assert_eq!(c.tune_state().status, Status::Applied);
     assert_eq!(c.integrators(), &[0.0]);
 }
@@ -269,8 +270,12 @@ fn mass_spring_is_second_order() {
         "{}",
         s.proposal.alpha_measured[0]
     );
-    // τ = 1/Kp = 0.5 s (the configured order 1): Kp = 1/τ² = 4, Kd = 2/τ = 4.
-    assert_eq!((s.proposal.kp[0], s.proposal.kd[0]), (4.0, 4.0));
+    // τ = 1/Kp = 0.5 s (the configured order 1, no K_I); the proposed order 2 puts three poles
+    // at -1/τ: Kp = 3/τ² = 12, Ki = 1/τ³ = 8, Kd = 3/τ = 6.
+    assert_eq!(
+        (s.proposal.kp[0], s.proposal.ki[0], s.proposal.kd[0]),
+        (12.0, 8.0, 6.0)
+    );
     // The FMU cannot change the order: applying is refused and changes nothing.
     let err = c.apply_proposal().unwrap_err().to_string();
     assert!(err.contains("order 2"), "{err}");

@@ -104,18 +104,15 @@ def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
     cfg = T.tomllib.loads(tuned_text)
     a22 = cfg["alpha"][1][1]
     variants = [
-        ("as tuned", tuned_text),
+        ("as tuned (tau_2 = 0.3 s: Kp 33.3, Ki 37.0, Kd 10)", tuned_text),
+        # The first tuner's placement (a double pole, no integral action) at its tau = 2/Kd.
+        ("without integral action (Kp 25, Ki 0, Kd 10: the first tuner's)", ch2(tuned_text, Kp=25.0, Ki=0.0, Kd=10.0)),
         ("alpha_22 = 10 (the shipped one)", tuned_text.replace(f"[0.0, {a22!r}]", "[0.0, 10.0]")),
-        ("tau_2 = 0.141 s (Kp 50, Kd 14.1)", ch2(tuned_text, Kp=50.3, Kd=14.18)),
-        ("tau_2 = 0.1 s (Kp 100, Kd 20)", ch2(tuned_text, Kp=100.0, Kd=20.0)),
+        ("window_2 = 0.06 s", ch2(tuned_text, window=0.06)),
         ("window_2 = 0.05 s", ch2(tuned_text, window=0.05)),
-        ("Ki_2 = 50 (the shipped one)", ch2(tuned_text, Ki=50.0)),
-        ("Ki_2 = 50, window_2 = 0.05 s", ch2(tuned_text, Ki=50.0, window=0.05)),
+        ("tau_2 = 0.2 s (Kp 75, Ki 125, Kd 15)", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0)),
+        ("tau_2 = 0.2 s, window_2 = 0.05 s", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0, window=0.05)),
         ("shipped gains (50, 50, 10), tuned alpha and window", ch2(tuned_text, Kp=50.0, Ki=50.0, Kd=10.0)),
-        # Pole placement with integral action: a triple pole at -1/tau, tau = 3/Kd = 0.3 s.
-        ("triple pole, tau_2 = 0.3 s (Kp 33.3, Ki 37.0, Kd 10)", ch2(tuned_text, Kp=33.33, Ki=37.04, Kd=10.0)),
-        ("triple pole, tau_2 = 0.3 s, window_2 = 0.05 s", ch2(tuned_text, Kp=33.33, Ki=37.04, Kd=10.0, window=0.05)),
-        ("triple pole, tau_2 = 0.2 s, window_2 = 0.05 s", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0, window=0.05)),
     ]
     rows = ["| channel 2 of the tuned configuration | RMS e1 | RMS e2 | e2 / shipped | RMS u2 |", "|---|---|---|---|---|"]
     rows.append(f"| (the shipped example) | {shipped['rms'][0]:.3g} | {shipped['rms'][1]:.3g} | 1 | {shipped['rms_u'][1]:.3g} |")
@@ -131,7 +128,7 @@ def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
 def main():
     subprocess.run([str(ROOT / "scripts" / "build-fmus")], cwd=ROOT, check=True, capture_output=True)
     fmus = ROOT / "target" / "fmus"
-    rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio | RMS u, tuned / reference |",
+    rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Ki, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio | RMS u, tuned / reference |",
             "|" + "---|" * 13]
     truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "nmp": "-"}
     (OUT / "tuned").mkdir(exist_ok=True)
@@ -155,7 +152,7 @@ def main():
             meas = "; ".join(ln.split("measured alpha ")[1].split(", noise")[0] for ln in ev if "measured alpha" in ln)
             noise = ", ".join(ln.split("noise std ")[1] for ln in ev if "noise std" in ln)
             dur = [ln for ln in ev if ln.startswith("Declared before")][0]
-            kpkd = "; ".join(f"{c['Kp']:.3g}, {c['Kd']:.3g}" for c in cfg["channel"])
+            kpkd = "; ".join(f"{c['Kp']:.3g}, {c.get('Ki', 0.0):.3g}, {c['Kd']:.3g}" for c in cfg["channel"])
             windows = ", ".join(f"{c['estimator']['window']:g}" for c in cfg["channel"])
             alpha = "; ".join(", ".join(f"{v:.3g}" for v in row) for row in cfg["alpha"])
             ratio = max(n / b for n, b in zip(new["rms"], base["rms"]))

@@ -90,7 +90,7 @@ def test_linear_plant_tune_proposal_and_apply(tmp_path, plant_fmus):
     assert dev[1] <= declared[2], (dev, declared)
     assert c.get(["mode"])[0] == 1
     assert c.get(["u[1]", "u[2]"]) == [0.0, 0.0]
-    names = ["tune_alpha_measured[1,1]", "tune_alpha_measured[2,2]", "tune_alpha[1,1]", "tune_alpha[2,2]", "tune_Kp[1]", "tune_Kp[2]", "tune_Kd[2]", "tune_window[1]", "tune_noise[1]", "tune_noise[2]"]
+    names = ["tune_alpha_measured[1,1]", "tune_alpha_measured[2,2]", "tune_alpha[1,1]", "tune_alpha[2,2]", "tune_Kp[1]", "tune_Kp[2]", "tune_Ki[1]", "tune_Ki[2]", "tune_Kd[2]", "tune_window[1]", "tune_noise[1]", "tune_noise[2]"]
     v = dict(zip(names, c.get(names)))
     assert all(math.isfinite(x) for x in v.values()), v
     assert c.get(["tune_order[1]", "tune_order[2]"]) == [1, 2]
@@ -103,8 +103,11 @@ def test_linear_plant_tune_proposal_and_apply(tmp_path, plant_fmus):
     assert c.get(["mode"])[0] == 0
     loop.step()
     assert loop.status() == 3
-    got = c.get(["alpha[1,1]", "alpha[2,2]", "Kp[1]", "Kp[2]", "Kd[2]"])
-    assert got == [v["tune_alpha[1,1]"], v["tune_alpha[2,2]"], v["tune_Kp[1]"], v["tune_Kp[2]"], v["tune_Kd[2]"]]
+    # The pole placement has integral action: K_I > 0 on both channels, applied with the rest.
+    assert v["tune_Ki[1]"] > 0 and v["tune_Ki[2]"] > 0, v
+    got = c.get(["alpha[1,1]", "alpha[2,2]", "Kp[1]", "Kp[2]", "Ki[1]", "Ki[2]", "Kd[2]"])
+    want = ["tune_alpha[1,1]", "tune_alpha[2,2]", "tune_Kp[1]", "tune_Kp[2]", "tune_Ki[1]", "tune_Ki[2]", "tune_Kd[2]"]
+    assert got == [v[k] for k in want]
     c.close(), p.close()
 
 

@@ -55,8 +55,8 @@ def test_linear_plant_tuned_from_a_wrong_alpha_y1_within_1_5_of_the_shipped_exam
     assert r[0] <= 1.5, (r, new["rms"], base["rms"])
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (reports/tuning/README.md): the pole placement gives y2 no "
-                   "integral action and its RMS is 2.7x the shipped example's, which has Ki = 50")
+@pytest.mark.xfail(strict=True, reason="known gap (reports/tuning/README.md): y2's RMS is 1.75x the shipped "
+                   "example's at the advised 0.07 s window (1.06x at 0.05 s, which the noise rule does not advise)")
 def test_linear_plant_tuned_y2_within_1_5_of_the_shipped_example(fmus, tmp_path):
     _, r, new, base = ratios(paper(fmus, "linear_x10"), tmp_path)
     assert r[1] <= 1.5, (r, new["rms"], base["rms"])

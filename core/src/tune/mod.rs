@@ -16,8 +16,8 @@
 //!    `margin / r_max_j`, so that α_true·α⁻¹ = diag(r_max_j / margin)), a window from the noise
 //!    (the shortest whose noise, passed into u through the proposed α, stays below the
 //!    excitation the user called small), and gains from `tune_time_constant[j]` = τ by the
-//!    ultra-local model's pole placement (n = 1: K_P = 1/τ; n = 2: K_P = 1/τ², K_D = 2/τ,
-//!    critically damped).
+//!    ultra-local model's pole placement with integral action, all poles at −1/τ (n = 1:
+//!    K_P = 2/τ, K_I = 1/τ²; n = 2: K_P = 3/τ², K_I = 1/τ³, K_D = 3/τ).
 //!
 //! The schedule ([`Plan`]) is fixed when the experiment starts, so its duration and its
 //! predicted worst deviation of y are known beforehand. The analysis ([`Analysis`]) looks only at
@@ -111,13 +111,16 @@ impl Settings {
     }
 }
 
-/// The closed-loop time constant the configured gains of a channel imply (the inverse of the
-/// pole placement of [`gains_for`]): n = 1: 1/K_P; n = 2: 2/K_D, else 1/√K_P; 1 s without gains.
+/// The closed-loop time constant the configured gains of a channel imply: the inverse of the
+/// pole placement of [`gains_for`] when K_I > 0 (n = 1: 2/K_P; n = 2: 3/K_D, else √(3/K_P)),
+/// of the placement without integral action when K_I = 0 (n = 1: 1/K_P; n = 2: 2/K_D, else
+/// 1/√K_P); 1 s without gains.
 pub fn default_time_constant(c: &crate::controller::config::ChannelConfig) -> f64 {
+    let poles = if c.ki > 0.0 { c.order + 1 } else { c.order } as f64;
     let t = match c.order {
-        1 if c.kp > 0.0 => 1.0 / c.kp,
-        2 if c.kd > 0.0 => 2.0 / c.kd,
-        2 if c.kp > 0.0 => 1.0 / libm::sqrt(c.kp),
+        1 if c.kp > 0.0 => poles / c.kp,
+        2 if c.kd > 0.0 => poles / c.kd,
+        2 if c.kp > 0.0 => libm::sqrt(if c.ki > 0.0 { 3.0 } else { 1.0 } / c.kp),
         _ => 1.0,
     };
     if t.is_finite() && t > 0.0 {
@@ -127,14 +130,18 @@ pub fn default_time_constant(c: &crate::controller::config::ChannelConfig) -> f6
     }
 }
 
-/// Gains (K_P, K_I, K_D) that place the error dynamics of an order-n channel at the time
-/// constant τ: n = 1, ė = −K_P e: K_P = 1/τ; n = 2, ë = −K_D ė − K_P e with a double pole at
-/// −1/τ: K_P = 1/τ², K_D = 2/τ. F absorbs constant disturbances, so K_I = 0.
+/// Gains (K_P, K_I, K_D) that place all n + 1 poles of an order-n channel's error dynamics
+/// with integral action at −1/τ. n = 1, ė = −K_P e − K_I ∫e: (s + 1/τ)², K_P = 2/τ,
+/// K_I = 1/τ². n = 2, ë = −K_D ė − K_P e − K_I ∫e: (s + 1/τ)³, K_P = 3/τ², K_I = 1/τ³,
+/// K_D = 3/τ. The integral term is there although F absorbs constant disturbances: F's
+/// estimate lags a drifting one (a coupled input seen through a higher relative degree), and
+/// without it the linear example's y2 tracked 2.7 × worse than the shipped iPID
+/// (reports/tuning).
 pub fn gains_for(n: usize, tau: f64) -> (f64, f64, f64) {
     if n == 1 {
-        (1.0 / tau, 0.0, 0.0)
+        (2.0 / tau, 1.0 / (tau * tau), 0.0)
     } else {
-        (1.0 / (tau * tau), 0.0, 2.0 / tau)
+        (3.0 / (tau * tau), 1.0 / (tau * tau * tau), 3.0 / tau)
     }
 }
 
