@@ -357,11 +357,12 @@ pub fn state_target(f: &Fns, fx: &Fixture, rec: &Recorder) -> sys::fmi2Component
 // One instance for the process, brought back to the same stepped state before every input
 // (through its own saved state, compared byte for byte), so that an input's outcome does
 // not depend on the inputs before it.
+// The fmu_state instance's logger: a static (not a leaked box), as the leak checker scans
+// statics. Each input's messages are forgotten at its end (see fmu_state).
+static STATE_REC: std::sync::OnceLock<Recorder> = std::sync::OnceLock::new();
 thread_local! {
     static STATE_TARGET: (sys::fmi2Component, sys::fmi2FMUstate, Vec<u8>) = {
-        // A static (not a leaked box): the leak checker scans statics.
-        static REC: std::sync::OnceLock<Recorder> = std::sync::OnceLock::new();
-        let rec = REC.get_or_init(Recorder::new);
+        let rec = STATE_REC.get_or_init(Recorder::new);
         let fx = linear();
         let c = state_target(&fx.fns, fx, rec);
         let mut base: sys::fmi2FMUstate = std::ptr::null_mut();
@@ -454,6 +455,13 @@ pub fn fmu_state(data: &[u8]) {
     if !h.is_null() {
         // SAFETY: `h` belongs to `c`; freed once.
         unsafe { call!(f.free_fmu_state)(c, &mut h) };
+    }
+    // Forget this input's log messages (a refused state logs its reason). Kept, they grew with
+    // every input: reachable, so no leak, but more allocations than frees in each input, which
+    // makes libFuzzer run the leak checker's whole-heap scan after every input (66 executions
+    // per second instead of 2,300).
+    if let Some(rec) = STATE_REC.get() {
+        rec.clear();
     }
 }
 
