@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use modelfree_core::controller::config::{channel_label, ChannelConfig, ReferenceSource};
+use modelfree_core::controller::config::{channel_label, ReferenceSource};
 use modelfree_core::controller::ControllerConfig;
 use modelfree_core::tune::{self, offline};
 use modelfree_simulate::{
@@ -400,11 +400,6 @@ fn ideal_t_e(n: usize, poles: usize, tau: f64) -> f64 {
     0.5 * (lo + hi) * tau
 }
 
-/// The poles [`ideal_error`] places for a channel: n, one more with integral action.
-fn poles(c: &ChannelConfig) -> usize {
-    c.order + usize::from(c.ki > 0.0)
-}
-
 /// Runs the tuned configuration in closed loop on the plant, its external reference stepped
 /// on one output at a time, and returns the evidence lines.
 #[allow(clippy::too_many_arguments)]
@@ -544,7 +539,13 @@ fn check_run(
                     trace.columns[j]
                 ));
             }
-            let ep = ideal_error(n, poles(&cfg.channel[j]), steps[j], tau[j], t - at[j]);
+            let ep = ideal_error(
+                n,
+                tune::placed_poles(&cfg.channel[j]),
+                steps[j],
+                tau[j],
+                t - at[j],
+            );
             sum += e * e;
             sum_p += ep * ep;
             count += 1;
@@ -562,7 +563,10 @@ fn check_run(
         checks.push(StepCheck {
             step: steps[j],
             at: at[j],
-            t_e: (ideal_t_e(n, poles(&cfg.channel[j]), tau[j]), t_e),
+            t_e: (
+                ideal_t_e(n, tune::placed_poles(&cfg.channel[j]), tau[j]),
+                t_e,
+            ),
             rms: ((sum_p / c).sqrt(), (sum / c).sqrt()),
             cross,
             len,

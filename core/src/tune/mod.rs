@@ -116,7 +116,7 @@ impl Settings {
 /// of the placement without integral action when K_I = 0 (n = 1: 1/K_P; n = 2: 2/K_D, else
 /// 1/√K_P); 1 s without gains.
 pub fn default_time_constant(c: &crate::controller::config::ChannelConfig) -> f64 {
-    let poles = if c.ki > 0.0 { c.order + 1 } else { c.order } as f64;
+    let poles = placed_poles(c) as f64;
     let t = match c.order {
         1 if c.kp > 0.0 => poles / c.kp,
         2 if c.kd > 0.0 => poles / c.kd,
@@ -128,6 +128,11 @@ pub fn default_time_constant(c: &crate::controller::config::ChannelConfig) -> f6
     } else {
         1.0
     }
+}
+
+/// The poles a channel's gains place (as [`gains_for`] does): n, one more with integral action.
+pub fn placed_poles(c: &crate::controller::config::ChannelConfig) -> usize {
+    c.order + usize::from(c.ki > 0.0)
 }
 
 /// Gains (K_P, K_I, K_D) that place all n + 1 poles of an order-n channel's error dynamics
