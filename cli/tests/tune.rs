@@ -83,16 +83,16 @@ fn a_recorded_experiment_gives_a_tuned_configuration_with_its_evidence() {
     assert!(
         text.contains("measured alpha")
             && text.contains("noise std")
-            && text.contains("margin x2.00"),
+            && text.contains("margin x3.00"),
         "{text}"
     );
     let tuned = ControllerConfig::from_toml(&text).unwrap();
     let g = tuned.channel[0].expected_plant_gain.unwrap();
     assert!((g - 2.0).abs() < 0.3, "measured gain {g}");
-    // α at the ×2 margin of the written window, and gains from τ = 2 s: a double pole at -1/τ,
+    // α at the default ×3 tune_margin of the written window, and gains from τ = 2 s: a double pole at -1/τ,
     // Kp = 2/τ, Ki = 1/τ².
     let m = modelfree_core::controller::stability::report(&tuned);
-    assert!((m[0].margin.unwrap() - 2.0).abs() < 1e-9, "{:?}", m[0]);
+    assert!((m[0].margin.unwrap() - 3.0).abs() < 1e-9, "{:?}", m[0]);
     assert_eq!((tuned.channel[0].kp, tuned.channel[0].ki), (1.0, 0.25));
     // --keep-window keeps 0.1 s.
     let r = Command::new(MODELFREE)
@@ -220,6 +220,14 @@ fn tune_plant_identifies_the_linear_plant_from_alpha_x10_and_checks_the_proposal
     assert!(o.status.success(), "{out}{}", text(&o.stderr));
     let t = std::fs::read_to_string(dir.join("tuned.toml")).unwrap();
     let tuned = ControllerConfig::from_toml(&t).unwrap();
+    // y1's unstable pole carries it past the declared deviation: said on stderr and in the
+    // evidence, for channel 1 only; the configuration is written all the same.
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("warning: channel 1: y moved ") && !err.contains("channel 2: y moved"),
+        "{err}"
+    );
+    assert!(t.contains("# WARNING: channel 1: y moved "), "{t}");
     // The true high-frequency gains are 1 (y1' and y2'' per unit of u1 and u2).
     let g1 = tuned.channel[0].expected_plant_gain.unwrap();
     let g2 = tuned.channel[1].expected_plant_gain.unwrap();
@@ -319,6 +327,10 @@ fn tune_plant_on_the_tanks_at_equilibrium_keeps_the_declared_deviation() {
         );
     }
     assert!(!t.contains("Closed-loop check"), "--no-check: {t}");
+    assert!(
+        !t.contains("WARNING") && !text(&o.stderr).contains("warning"),
+        "{t}"
+    );
 }
 
 #[test]
@@ -364,4 +376,69 @@ fn tune_plant_refusals_name_the_cause_and_write_nothing() {
     let o = modelfree(&dir, &["tune", cfg, "-o", "t.toml"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(!dir.join("t.toml").exists());
+}
+
+/// The controller FMU itself, driven by the project's FMI host (fmi-host) against the shipped
+/// linear plant FMU: the plant's unstable pole (+1) carries y1 far past the deviation declared
+/// when mode = 3 started, and the FMU says so with one fmi2Warning naming the channel; y2 keeps
+/// its declaration.
+#[test]
+fn the_controller_fmu_warns_when_the_plant_breaks_the_declared_deviation() {
+    let dir = temp_dir("deviation-warning");
+    let cfg = std::fs::read_to_string(examples().join("linear2x2.toml"))
+        .unwrap()
+        .replace(
+            "alpha = [[10.0, 0.0], [0.0, 10.0]]",
+            "alpha = [[1.0, 0.0], [0.0, 1.0]]",
+        )
+        .replace("name = \"u1\"", "name = \"u1\"\ntune_amplitude = 1.0")
+        .replace("name = \"u2\"", "name = \"u2\"\ntune_amplitude = 10.0");
+    std::fs::write(dir.join("c.toml"), &cfg).unwrap();
+    let r = modelfree(&dir, &["package", "c.toml", "-o", "c.fmu"]);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+    let plant_path = plant_fmu(&dir, PlantKind::Linear2x2);
+    let cf = fmi_host::Fmu::load(&dir.join("c.fmu")).unwrap();
+    let pf = fmi_host::Fmu::load(&plant_path).unwrap();
+    let mut c = cf.instance("c", &[("mode", 3.0)]).unwrap();
+    let mut p = pf
+        .instance("p", &[("noise_std", 0.01), ("noise_seed", 1.0)])
+        .unwrap();
+    let (y, u) = (pf.vrs(&["y[1]", "y[2]"]), cf.vrs(&["u[1]", "u[2]"]));
+    let (cy, pu) = (cf.vrs(&["y[1]", "y[2]"]), pf.vrs(&["u[1]", "u[2]"]));
+    let (status, declared) = (
+        cf.vr("tune_status"),
+        cf.vrs(&["tune_deviation[1]", "tune_deviation[2]"]),
+    );
+    let mut d = [0.0; 2];
+    c.get(&declared, &mut d);
+    let (h, mut t, mut v) = (0.01, 0.0, [0.0; 2]);
+    let mut st = [0i32];
+    let mut concluded = None;
+    for k in 0..2000 {
+        p.get(&y, &mut v);
+        c.set(&cy, &v);
+        c.get(&u, &mut v);
+        p.set(&pu, &v);
+        assert_eq!(c.get_integer(&[status], &mut st), 0);
+        c.step(t, h);
+        p.step(t, h);
+        t += h;
+        if st[0] == 2 {
+            concluded = Some(k);
+            break;
+        }
+    }
+    assert!(concluded.is_some(), "the experiment did not conclude");
+    let log = c.log.all();
+    let warned: Vec<_> = log
+        .iter()
+        .filter(|r| r.status == 1 && r.message.contains("past the declared worst deviation"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{log:#?}");
+    assert!(
+        warned[0].message.starts_with("tune: channel 1: y moved "),
+        "{}",
+        warned[0].message
+    );
+    assert!(d[0] > 0.0 && d[1] > 0.0, "declared {d:?}");
 }

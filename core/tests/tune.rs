@@ -199,11 +199,13 @@ fn first_order_plant_identified_and_applied() {
         "alpha {}",
         p.alpha_measured[0]
     );
-    // α at the ×2 margin against r_max of the configured window (10 taps).
+    // α at the default ×3 tune_margin against r_max of the configured window (10 taps).
     let r_max = c.max_gain_ratios()[0];
     assert!((p.r_max[0] - r_max).abs() < 1e-9 * r_max);
-    assert!((p.alpha[0] - 2.0 * p.alpha_measured[0] / r_max).abs() < 1e-9 * p.alpha[0]);
-    assert!((p.margin[0] - 2.0).abs() < 1e-9);
+    assert!((p.alpha[0] - 3.0 * p.alpha_measured[0] / r_max).abs() < 1e-9 * p.alpha[0]);
+    assert!((p.margin[0] - 3.0).abs() < 1e-9);
+    // A stable plant from rest keeps the declared deviation.
+    assert_eq!(c.tune_design().deviation_exceeded(&s), None);
     // τ from the configured Kp = 2 (no Ki): 0.5 s; a double pole at -1/τ: Kp = 2/τ = 4,
     // Ki = 1/τ² = 4.
     assert_eq!((p.kp[0], p.ki[0], p.kd[0]), (4.0, 4.0, 0.0));
@@ -233,6 +235,38 @@ fn first_order_plant_identified_and_applied() {
     assert_eq!((c.gains(0).kp, c.gains(0).ki), (4.0, 4.0));
     assert_eq!(c.tune_state().status, Status::Applied);
     assert_eq!(c.integrators(), &[0.0]);
+}
+
+#[test]
+fn the_proposed_alpha_keeps_tune_margin_and_at_least_margin_warning() {
+    // (tune_margin, margin_warning) -> the margin α keeps against r_max.
+    for (tune_margin, warning, kept) in [(4.0, 2.0, 4.0), (1.5, 1.0, 1.5), (3.0, 5.0, 5.0)] {
+        let mut cfg = siso(1, 0.2, 0.1, 0.01);
+        cfg.input[0].tune_amplitude = Some(1.0);
+        cfg.channel[0].expected_plant_gain = Some(2.0);
+        cfg.tune_margin = tune_margin;
+        cfg.margin_warning = warning;
+        let mut c = Controller::new(&cfg).unwrap();
+        run_tune(&mut c, &mut first_order(), &[0.0], 50);
+        let s = c.tune_state();
+        assert_eq!(s.status, Status::Done, "{}", s.failure);
+        let p = &s.proposal;
+        assert!(
+            (p.margin[0] - kept).abs() < 1e-9,
+            "{tune_margin} {warning}: {}",
+            p.margin[0]
+        );
+        let r_max = c.max_gain_ratios()[0];
+        assert!((p.alpha[0] - kept * p.alpha_measured[0] / r_max).abs() < 1e-9 * p.alpha[0]);
+    }
+}
+
+#[test]
+fn a_tune_margin_below_1_is_refused_naming_the_key() {
+    let mut text = siso(1, 0.2, 0.1, 0.01);
+    text.tune_margin = 0.9;
+    let e = text.validate().unwrap_err();
+    assert_eq!(e.key, "tune_margin", "{e:?}");
 }
 
 #[test]
@@ -499,6 +533,15 @@ fn paper_linear_plant() {
         p.alpha_measured
     );
     assert_eq!((p.alpha_measured[1], p.alpha_measured[2]), (0.0, 0.0));
+    // y1's pole at +1 carries it far past the declared deviation (the ultra-local model's);
+    // y2 keeps its own.
+    let x = c
+        .tune_design()
+        .deviation_exceeded(s)
+        .expect("y1 broke the declaration");
+    assert_eq!(x.channel, 0, "{x}");
+    assert!(x.measured > 2.0 * x.declared && x.band > 0.0, "{x}");
+    assert!(s.deviation[1] <= s.plan.deviation[1], "{:?}", s.deviation);
 }
 
 /// The experiment is plain data: a controller restored mid-experiment ends with the same proposal.

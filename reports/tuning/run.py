@@ -98,6 +98,22 @@ def ch2(text: str, **kw) -> str:
     return "[[channel]]".join(t)
 
 
+def r_max(text: str, work: Path) -> list:
+    """r_max of each channel, as `modelfree check` reports it."""
+    import re
+
+    path = work / "r_max.toml"
+    path.write_text(text)
+    out = subprocess.run([str(T.modelfree_exe()), "check", str(path)], capture_output=True, text=True, check=True).stdout
+    return [float(x) for x in re.findall(r"r_max = ([0-9.e+-]+)", out)]
+
+
+def short_window_at_margin(tuned_text: str, a22: float, work: Path) -> str:
+    short = ch2(tuned_text, window=0.05)
+    scale = r_max(tuned_text, work)[1] / r_max(short, work)[1]
+    return short.replace(f"[0.0, {a22!r}]", f"[0.0, {a22 * scale!r}]")
+
+
 def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
     """What the linear plant's y2 gap is made of: the tuned configuration with one change at
     a time on channel 2, on the same scenario."""
@@ -110,6 +126,9 @@ def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
         ("alpha_22 = 10 (the shipped one)", tuned_text.replace(f"[0.0, {a22!r}]", "[0.0, 10.0]")),
         ("window_2 = 0.06 s", ch2(tuned_text, window=0.06)),
         ("window_2 = 0.05 s", ch2(tuned_text, window=0.05)),
+        # The same shorter window with alpha_22 re-set to the tuned margin there: alpha is
+        # proportional to 1/r_max at a given margin.
+        ("window_2 = 0.05 s, alpha_22 at the tuned margin there", short_window_at_margin(tuned_text, a22, work)),
         ("tau_2 = 0.2 s (Kp 75, Ki 125, Kd 15)", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0)),
         ("tau_2 = 0.2 s, window_2 = 0.05 s", ch2(tuned_text, Kp=75.0, Ki=125.0, Kd=15.0, window=0.05)),
         ("shipped gains (50, 50, 10), tuned alpha and window", ch2(tuned_text, Kp=50.0, Ki=50.0, Kd=10.0)),
@@ -125,6 +144,45 @@ def diagnosis(case, tuned_text: str, shipped: dict, work: Path) -> list:
     return rows
 
 
+def deviation_rows(case, tuned) -> list:
+    """Declared worst deviation of each y against the measured one (the denoised y the
+    controller sees) and the plant's own (y_true, noise-free), and whether the tuner flagged it."""
+    ev = evidence(tuned.text)
+    decl = [float(v) for v in [ln for ln in ev if ln.startswith("Declared before")][0].split("deviation of y [")[1].split("]")[0].split(",")]
+    meas = [float(v) for v in [ln for ln in ev if ln.startswith("The experiment's worst deviation")][0].split(": [")[1].split("]")[0].split(",")]
+    flagged = " ".join(ln for ln in ev if ln.startswith("WARNING"))
+    cfg = T.tomllib.loads(tuned.text)
+    rows = []
+    for j, c in enumerate(cfg["channel"]):
+        y = tuned.experiment[f"plant.y_true[{j + 1}]"]
+        own = float(np.max(np.abs(y - y[0])))
+        mark = "**flagged**" if f"channel {j + 1}: y moved" in flagged else "no"
+        rows.append(f"| {case.title} | {c.get('name', j + 1)} | {decl[j]:.3g} | {meas[j]:.3g} | {own:.3g} | {mark} |")
+    return rows
+
+
+MARGINS = (1.5, 2.0, 3.0, 4.0, 6.0)
+
+
+def margin_sweep(case, tuned_text: str, base: dict, work: Path) -> list:
+    """The tuned configuration with its whole alpha rescaled to other F-loop margins (alpha is
+    proportional to the margin at a given window), on the same scenario: what the default
+    tune_margin is chosen on."""
+    cfg = T.tomllib.loads(tuned_text)
+    kept = max(cfg.get("tune_margin", 3.0), cfg.get("margin_warning", 2.0))
+    runs = {mg: T.scenario(case, T.with_changes(tuned_text, alpha_factor=mg / kept), "margin", work) for mg in MARGINS}
+    rows = []
+    for j, c in enumerate(cfg["channel"]):
+        cells = []
+        for mg in MARGINS:
+            rms = runs[mg]["rms"][j]
+            cell = f"{rms:.3g} ({rms / base['rms'][j]:.2f})" if rms < 1e3 else "diverged"
+            cells.append(f"**{cell}**" if mg == kept else cell)
+        rows.append(f"| {case.title} | {T.NOISE_STD:g} | {c.get('name', j + 1)} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    return rows
+
+
 def main():
     subprocess.run([str(ROOT / "scripts" / "build-fmus")], cwd=ROOT, check=True, capture_output=True)
     fmus = ROOT / "target" / "fmus"
@@ -133,6 +191,8 @@ def main():
     truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "nmp": "-"}
     (OUT / "tuned").mkdir(exist_ok=True)
     diag = []
+    devs = ["| case | channel | declared | measured (denoised y) | the plant's own (y_true) | warning |", "|---|---|---|---|---|---|"]
+    sweep = ["| case | noise std | channel | " + " | ".join(f"x{mg:g}" for mg in MARGINS) + " |", "|---|---|---|" + "---|" * len(MARGINS)]
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         cases = T.paper_cases(fmus) + T.new_plant_cases(work / "plants")
@@ -164,6 +224,24 @@ def main():
             print(rows[-1], flush=True)
             if case.key == "linear_x10":
                 diag = diagnosis(case, tuned.config.read_text(), base, work)
+            if case.key in ("linear_x10", "tanks_x10", "msd", "coupled"):
+                sweep += margin_sweep(case, tuned.config.read_text(), base, work)
+                devs += deviation_rows(case, tuned)
+        # The same sweep at a tenth and three times the noise (tanks: no other noise level
+        # is meaningful with their pumps; see README.md).
+        for noise in (0.001, 0.03):
+            T.NOISE_STD = noise
+            for case in cases:
+                if case.key not in ("linear_x10", "msd", "coupled"):
+                    continue
+                tuned = T.tune(case, work)
+                if not tuned.ok:
+                    reason = tuned.message.split("nothing written: ")[-1]
+                    sweep.append(f"| {case.title} | {noise:g} | refused: {reason} |" + " |" * len(MARGINS))
+                    continue
+                base = T.scenario(case, case.baseline, "baseline", work)
+                sweep += margin_sweep(case, tuned.config.read_text(), base, work)
+        T.NOISE_STD = 0.01
     text = [
         "# The tuner's evidence, as `reports/tuning/run.py` measured it",
         "",
@@ -175,6 +253,23 @@ def main():
         "simulated. The analysis is in README.md beside this file.",
         "",
         *rows,
+        "",
+        "## The experiment's worst deviation of y: declared, measured, the plant's own",
+        "",
+        "Declared when mode = 3 starts (the ultra-local model with expected_plant_gain); measured on the",
+        "denoised y the controller sees; the plant's own from its noise-free y_true. Warning: the tuner's",
+        "own check (measured beyond declared + 5 noise std of the denoised y), in the evidence and the FMU's log.",
+        "",
+        *devs,
+        "",
+        "## The F-loop margin alpha is proposed at (tune_margin)",
+        "",
+        "Scenario RMS e per channel (ratio to the reference configuration) with the tuned alpha rescaled",
+        "to each margin (r_max over alpha_true/alpha at the tuned window; the rest as tuned), at the",
+        "report's noise std 0.01 and at 0.001 and 0.03 (each tuned at that noise). Bold: the margin the",
+        "tuner kept (tune_margin = 3, the default).",
+        "",
+        *sweep,
         "",
         "## Linear 2x2, channel 2: one change at a time (alpha x10 start)",
         "",

@@ -134,6 +134,8 @@ CASES = [
     ("range-u_min-nan", sub('name = "u1"', 'name = "u1"\nu_min = nan'), "input[1].u_min"),
     ("range-bad_sample_limit-zero", sub('reference = "generator"', 'reference = "generator"\nbad_sample_limit = 0'), "bad_sample_limit"),
     ("range-margin_warning-inf", sub('reference = "generator"', 'reference = "generator"\nmargin_warning = inf'), "margin_warning"),
+    ("range-tune_margin-below-1", sub('reference = "generator"', 'reference = "generator"\ntune_margin = 0.5'), "tune_margin"),
+    ("range-tune_margin-inf", sub('reference = "generator"', 'reference = "generator"\ntune_margin = inf'), "tune_margin"),
     ("range-name-identifier", sub('name = "linear2x2_ipid"', 'name = "linear-2x2"'), "name"),
     ("range-too-many-channels", channels(17), "channel"),
     # enums

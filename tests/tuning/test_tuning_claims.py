@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -50,16 +51,11 @@ def test_three_tanks_tuned_from_a_wrong_alpha_tracks_within_1_5_of_the_shipped_e
 
 
 @pytest.mark.parametrize("key", ["linear_x0.1", "linear_x10"])
-def test_linear_plant_tuned_from_a_wrong_alpha_y1_within_1_5_of_the_shipped_example(fmus, tmp_path, key):
+def test_linear_plant_tuned_from_a_wrong_alpha_tracks_within_1_5_of_the_shipped_example(fmus, tmp_path, key):
+    # Both outputs: y2 was 1.75x at the x2 margin (reports/tuning/README.md), 1.01x at the x3
+    # default tune_margin.
     _, r, new, base = ratios(paper(fmus, key), tmp_path)
-    assert r[0] <= 1.5, (r, new["rms"], base["rms"])
-
-
-@pytest.mark.xfail(strict=True, reason="known gap (reports/tuning/README.md): y2's RMS is 1.75x the shipped "
-                   "example's at the advised 0.07 s window (1.06x at 0.05 s, which the noise rule does not advise)")
-def test_linear_plant_tuned_y2_within_1_5_of_the_shipped_example(fmus, tmp_path):
-    _, r, new, base = ratios(paper(fmus, "linear_x10"), tmp_path)
-    assert r[1] <= 1.5, (r, new["rms"], base["rms"])
+    assert max(r) <= 1.5, (r, new["rms"], base["rms"])
 
 
 # The mass's alpha is measured high (31 %: the spring force grows during the measurement, see
@@ -88,3 +84,29 @@ def test_a_non_minimum_phase_plant_is_refused_with_the_reason_and_nothing_is_wri
     assert "tune refused, nothing written: channel 1: after the first jump of input 1 it moved" in tuned.message
     assert "non-minimum-phase (right-half-plane zero) response" in tuned.message
     assert not (tmp_path / "nmp_tuned.toml").exists()
+
+
+def declared_deviation(text: str) -> list:
+    line = next(ln for ln in text.splitlines() if ln.startswith("# Declared before the experiment"))
+    return [float(v) for v in line.split("worst deviation of y [")[1].split("]")[0].split(",")]
+
+
+@pytest.mark.parametrize("key", ["tanks_x10", "msd", "coupled", "linear_x10"])
+def test_the_plant_keeps_the_declared_deviation_unless_it_is_open_loop_unstable(request, tmp_path, key):
+    """The declared worst deviation is the ultra-local model's: the stable plants' own y
+    (noise-free) stays within it, with 1 cm / 0.01 of noise on what the controller sees, and
+    nothing is flagged; the linear plant's unstable pole carries y1 past it, which the tuner
+    flags for channel 1 only."""
+    case = paper(request.getfixturevalue("fmus"), key) if key.startswith(("tanks", "linear")) else request.getfixturevalue("python_plants")[key]
+    tuned = T.tune(case, tmp_path)
+    assert tuned.ok, tuned.message
+    declared = declared_deviation(tuned.text)
+    y_true = [tuned.experiment[f"plant.y_true[{j + 1}]"] for j in range(len(declared))]
+    moved = [float(np.max(np.abs(y - y[0]))) for y in y_true]
+    flagged = [ln for ln in tuned.text.splitlines() if ln.startswith("# WARNING: channel")]
+    if key == "linear_x10":
+        assert moved[0] > 10 * declared[0] and moved[1] <= declared[1], (moved, declared)
+        assert len(flagged) == 1 and flagged[0].startswith("# WARNING: channel 1: y moved"), flagged
+    else:
+        assert all(m <= d for m, d in zip(moved, declared)), (moved, declared)
+        assert flagged == [], flagged

@@ -321,6 +321,13 @@ pub fn from_plant(
         sci(&outcome.state.plan.deviation),
         secs(n as f64 * ts),
     );
+    // The declaration checked against what the experiment measured (as the FMU's log does).
+    let design = modelfree_core::controller::Controller::new(&cfg)
+        .map_err(|e| format!("{}: {e}", config.display()))?;
+    if let Some(x) = design.tune_design().deviation_exceeded(&outcome.state) {
+        eprintln!("warning: {x}");
+        let _ = writeln!(text, "# WARNING: {x}.");
+    }
     if !args.no_check {
         let y_op: Vec<f64> = (0..m).map(|j| outcome.state.analysis.y_start(j)).collect();
         let steps: Vec<f64> = match &args.check_step {

@@ -136,6 +136,9 @@ fn default_transition() -> f64 {
 fn default_margin() -> f64 {
     2.0
 }
+fn default_tune_margin() -> f64 {
+    3.0
+}
 
 /// One output channel j: its ultra-local model order, offset, gains, estimator and reference.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -252,6 +255,11 @@ pub struct ControllerConfig {
     /// Warn when the F-loop gain margin (r_max over the expected gain ratio) is below this.
     #[serde(default = "default_margin")]
     pub margin_warning: f64,
+    /// F-loop gain margin (×, r_max over α_true/α) at which the tuner proposes α; it keeps at
+    /// least `margin_warning`. ×3 by default: the tracking optimum of reports/tuning's margin
+    /// sweep lies at ×3–×4 on every plant there, ×2 leaves the F loop lightly damped.
+    #[serde(default = "default_tune_margin")]
+    pub tune_margin: f64,
     /// Output channels j = 1..m.
     pub channel: Vec<ChannelConfig>,
     /// Control inputs i = 1..m.
@@ -361,6 +369,12 @@ impl ControllerConfig {
         self.channel.len()
     }
 
+    /// The margin (×) the tuner's α keeps against r_max: `tune_margin`, and never less than
+    /// `margin_warning`, so that `modelfree check` does not warn of a tuned configuration.
+    pub fn tuner_margin(&self) -> f64 {
+        self.tune_margin.max(self.margin_warning).max(1.0)
+    }
+
     /// Ts (s) the estimators are designed for.
     pub fn design_period(&self) -> f64 {
         if self.sample_period > 0.0 {
@@ -462,6 +476,13 @@ impl ControllerConfig {
             return Err(ConfigError::new("bad_sample_limit", 0, "must be >= 1"));
         }
         finite("margin_warning", self.margin_warning)?;
+        if !(self.tune_margin.is_finite() && self.tune_margin >= 1.0) {
+            return Err(ConfigError::new(
+                "tune_margin",
+                self.tune_margin,
+                "a finite margin >= 1 (x, r_max over alpha_true/alpha)",
+            ));
+        }
         let ts = self.design_period();
         let mut total_taps = 0;
         for (j, c) in self.channel.iter().enumerate() {

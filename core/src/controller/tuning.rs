@@ -207,8 +207,8 @@ impl Controller {
     /// Refused, and nothing changed, without a successful experiment, or when the proposal
     /// needs another order than the configured one (a structural change: use `modelfree tune`
     /// to write a configuration). Tunables only; at the next sample the status becomes
-    /// applied and, bumpless, the integrators restart from zero (the proposal has no integral
-    /// action; F, estimated with the new α from then on, takes over).
+    /// applied and, bumpless, the integrators restart from zero (F, estimated with the new α from
+    /// then on, takes over what they held).
     pub fn apply_proposal(&mut self) -> Result<(), ControllerError> {
         self.applicable()?;
         let s = &self.state.tune;

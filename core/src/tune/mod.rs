@@ -435,7 +435,7 @@ impl Design {
                 .collect(),
             orders: cfg.channel.iter().map(|c| c.order).collect(),
             window: cfg.channel.iter().map(|c| c.estimator.window).collect(),
-            margin_rule: cfg.margin_warning.max(1.0),
+            margin_rule: cfg.tuner_margin(),
         }
     }
 
@@ -653,6 +653,56 @@ impl Design {
     /// The configured orders.
     pub fn orders(&self) -> &[usize] {
         &self.orders
+    }
+
+    /// The first channel whose y went past the declared worst deviation by more than the noise
+    /// of the denoised y, in a successful experiment (None while running or refused). The
+    /// declaration is the ultra-local model's answer; a plant that breaks it is not that model
+    /// around its rest: open-loop unstable, not at rest, or of a larger gain than expected.
+    pub fn deviation_exceeded(&self, s: &State) -> Option<Exceeded> {
+        if !matches!(s.status, Status::Done | Status::Applied) {
+            return None;
+        }
+        (0..self.m).find_map(|j| {
+            let band = DEVIATION_NOISE_BAND * s.proposal.noise.get(j)? * self.gain0[j];
+            let (measured, declared) = (*s.deviation.get(j)?, *s.plan.deviation.get(j)?);
+            (measured > declared + band).then_some(Exceeded {
+                channel: j,
+                measured,
+                declared,
+                band,
+            })
+        })
+    }
+}
+
+/// How many noise standard deviations of the denoised y the measured deviation may exceed the
+/// declared one by (the worst of a few thousand correlated samples of noise stays within 5σ).
+pub const DEVIATION_NOISE_BAND: f64 = 5.0;
+
+/// A channel whose measured deviation broke the declaration (see [`Design::deviation_exceeded`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exceeded {
+    /// The channel (0-based).
+    pub channel: usize,
+    /// Worst |y_f − y_f(start)| measured (units of y).
+    pub measured: f64,
+    /// The declared worst deviation (units of y).
+    pub declared: f64,
+    /// The noise allowance on top of it (units of y).
+    pub band: f64,
+}
+
+impl fmt::Display for Exceeded {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "channel {}: y moved {:.3e} from its start, past the declared worst deviation {:.3e} (+ {:.3e} for the noise): the plant is not its ultra-local model at rest (open-loop unstable, not at rest, or a larger gain than expected_plant_gain); check the proposal before applying it",
+            self.channel + 1,
+            self.measured,
+            self.declared,
+            self.band
+        )
     }
 }
 

@@ -115,7 +115,7 @@ pub fn tuned_config(
             )
         })?;
         for i in 0..m {
-            out.alpha[j][i] = p.alpha_measured[j * m + i] * cfg.margin_warning.max(1.0) / r_max;
+            out.alpha[j][i] = p.alpha_measured[j * m + i] * cfg.tuner_margin() / r_max;
         }
     }
     out.validate()?;

@@ -143,6 +143,13 @@ impl ControllerFmu {
                 "logController",
                 format_args!("{}", Block(s, self.cfg.design_period())),
             );
+            if let Some(x) = self.ctrl.tune_design().deviation_exceeded(s) {
+                self.logger.log_fmt(
+                    LogStatus::Warning,
+                    "logController",
+                    format_args!("tune: {x}"),
+                );
+            }
             self.tune_logged = key;
         }
         self.ctrl.commit_tune();

@@ -667,7 +667,7 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
                     disc,
                     None,
                     format!(
-                        "Proposed alpha[{},{}] (F-loop margin margin_warning against r_max)",
+                        "Proposed alpha[{},{}] (at the F-loop margin tune_margin against r_max)",
                         j + 1,
                         i + 1
                     ),
