@@ -114,6 +114,18 @@ impl Controller {
         unsafe { fmi::fmi2GetReal(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
     }
 
+    /// fmi2SetInteger; returns the status.
+    pub fn set_integer(&mut self, vr: &[u32], v: &[i32]) -> u32 {
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { fmi::fmi2SetInteger(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    /// fmi2GetInteger; returns the status.
+    pub fn get_integer(&mut self, vr: &[u32], out: &mut [i32]) -> u32 {
+        // SAFETY: live instance, arrays of the stated length.
+        unsafe { fmi::fmi2GetInteger(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
+    }
+
     /// fmi2DoStep; returns the status.
     #[inline]
     pub fn do_step(&mut self, t: f64, h: f64) -> u32 {
@@ -162,17 +174,20 @@ impl Drop for Controller {
 /// Value references of the controller's y[1], y[2], setpoint[1], setpoint[2] and u[1], u[2]
 /// (from the FMU's own variable table).
 pub fn cycle_vrs(cfg: &ControllerConfig) -> ([u32; 4], [u32; 2]) {
-    let d = modelfree_fmu::describe(cfg);
-    let vr = |n: &str| {
-        d.model
-            .vars
-            .table()
-            .by_name(n)
-            .unwrap_or_else(|| panic!("no variable {n}"))
-            .value_reference
-    };
+    let vr = |n: &str| value_reference(cfg, n);
     (
         [vr("y[1]"), vr("y[2]"), vr("setpoint[1]"), vr("setpoint[2]")],
         [vr("u[1]"), vr("u[2]")],
     )
+}
+
+/// The value reference of the controller's variable `name` (from the FMU's own table).
+pub fn value_reference(cfg: &ControllerConfig, name: &str) -> u32 {
+    modelfree_fmu::describe(cfg)
+        .model
+        .vars
+        .table()
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .value_reference
 }

@@ -3,10 +3,11 @@
 //! exported functions called in-process, a counting global allocator. Covered: 10 taps (direct
 //! FIR) and 1000 taps (sliding moments), and the three orders a master uses: set → doStep →
 //! get, set y → get u → doStep (direct feedthrough), and a redone sample (set → get → set other
-//! values at the same instant → get → doStep). Also fmi2SetFMUstate of the instance's own state.
+//! values at the same instant → get → doStep). Also fmi2SetFMUstate of the instance's own state,
+//! and every sample of the identification experiment (mode = 3).
 
 use modelfree_bench::counting::{self, Counting};
-use modelfree_bench::inproc::{cycle_vrs, Controller, Resources};
+use modelfree_bench::inproc::{cycle_vrs, value_reference, Controller, Resources};
 use modelfree_bench::setup::{config_with_taps, Inputs, Regime};
 
 #[global_allocator]
@@ -159,4 +160,60 @@ fn no_allocation_10_taps_direct_fir() {
 #[test]
 fn no_allocation_1000_taps_sliding_moments() {
     check(1000, true);
+}
+
+/// The identification experiment (mode = 3) allocates nothing per sample: every sample while
+/// it runs (set y → get u → doStep), on a plant of the ultra-local kind with the paper's orders
+/// (y1' = u1, y2'' = u2, noise-free). Only the sample that concludes it (the analysis, once per
+/// experiment) and the doStep after it (which logs the outcome) are left out; the experiment
+/// must conclude with a proposal (tune_status 2), so that the whole of it was exercised.
+#[test]
+fn the_experiment_allocates_nothing_per_sample() {
+    let mut cfg = config_with_taps(10);
+    for i in &mut cfg.input {
+        i.tune_amplitude = Some(1.0);
+    }
+    let res = Resources::new(&cfg);
+    let (vr_in, vr_out) = cycle_vrs(&cfg);
+    let (mode, status) = (
+        value_reference(&cfg, "mode"),
+        value_reference(&cfg, "tune_status"),
+    );
+    let mut c = Controller::instantiate(&res, "no-alloc-tune");
+    c.initialise();
+    assert_eq!(c.set_integer(&[mode], &[3]), 0);
+    let (mut y1, mut y2, mut v2) = (0.0, 0.0, 0.0);
+    let (mut out, mut st) = ([0.0; 2], [0i32]);
+    let mut running = 0u64;
+    let mut k = 0u64;
+    loop {
+        counting::start();
+        assert_eq!(c.set_real(&vr_in, &[y1, y2, 0.0, 0.0]), 0);
+        assert_eq!(c.get_real(&vr_out, &mut out), 0);
+        assert_eq!(c.get_integer(&[status], &mut st), 0);
+        if st[0] != 1 {
+            counting::stop();
+            break;
+        }
+        assert_eq!(c.do_step(k as f64 * H, H), 0);
+        let n = counting::stop();
+        assert_eq!(
+            n.allocations, 0,
+            "sample {k} of the experiment: {} allocations ({} bytes)",
+            n.allocations, n.bytes_allocated
+        );
+        running += 1;
+        // Exact zero-order hold of y1' = u1 and y2'' = u2 over one sample.
+        y1 += H * out[0];
+        y2 += H * v2 + 0.5 * H * H * out[1];
+        v2 += H * out[1];
+        k += 1;
+        assert!(k < 100_000, "the experiment did not end");
+    }
+    assert_eq!(
+        st[0], 2,
+        "the experiment concluded with tune_status {}",
+        st[0]
+    );
+    assert!(running > 100, "{running} samples");
 }
