@@ -131,6 +131,9 @@ MASS_SPRING_DAMPER = LtiPlant(
 COUPLED = LtiPlant(
     "CoupledTwoByTwo", "x1' = -0.5 x1 + 0.3 x2 + u1 + 0.4 u2, x2' = 0.2 x1 - 0.8 x2 + 0.5 u1 + 2 u2; y = x",
     [[-0.5, 0.3], [0.2, -0.8]], [[1.0, 0.4], [0.5, 2.0]], [[1.0, 0.0], [0.0, 1.0]])
+DC_MOTOR = LtiPlant(
+    "DcMotorPosition", "theta'' = -theta'/T + K/T u, T = 0.5 s, K = 4 rad/(V s); y = theta (rad), u (V)",
+    [[0.0, 1.0], [0.0, -2.0]], [[0.0], [8.0]], [[1.0, 0.0]])
 NON_MINIMUM_PHASE = LtiPlant(
     "NonMinimumPhase", "(1 - s) / (s + 1)^2 in controller form; y = x1 - x2",
     [[0.0, 1.0], [-1.0, -2.0]], [[0.0], [1.0]], [[1.0, -1.0]])
@@ -337,6 +340,26 @@ u_max = 50.0
 tune_amplitude = 5.0
 '''
 
+MOTOR_GUESS = '''name = "motor"
+description = "A first guess for a DC motor position loop: alpha from a rough gain, window and gains by rule of thumb"
+sample_period = 0.01
+alpha = [[20.0]]
+reference = "generator"
+[[channel]]
+name = "theta"
+order = 2
+Kp = 4.0
+Kd = 4.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+name = "V"
+u_min = -24.0
+u_max = 24.0
+tune_amplitude = 2.0
+'''
+
 COUPLED_GUESS = '''name = "coupled"
 description = "A first guess for a coupled 2x2 plant: diagonal alpha, one window, gains by rule of thumb"
 sample_period = 0.01
@@ -384,9 +407,10 @@ tune_amplitude = 1.0
 
 
 def new_plant_cases(plants: Path) -> list:
-    """Two plants nothing in the project was tuned for, and a non-minimum-phase one."""
+    """Three plants nothing in the project was tuned for, and a non-minimum-phase one."""
     msd = build_python_plant(MASS_SPRING_DAMPER, plants)
     coupled = build_python_plant(COUPLED, plants)
+    motor = build_python_plant(DC_MOTOR, plants)
     nmp = build_python_plant(NON_MINIMUM_PHASE, plants)
     return [
         Case("msd", "mass-spring-damper (Python model), from a guess", MSD_GUESS, msd, {}, {}, 20.0,
@@ -395,6 +419,10 @@ def new_plant_cases(plants: Path) -> list:
         Case("coupled", "coupled 2x2 (Python model), from a diagonal guess", COUPLED_GUESS, coupled, {}, {}, 20.0,
              ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (6.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (15.0, (0.0, 0.0))),
              COUPLED_GUESS, "the guess", python_plant=True),
+        # Added after tune_margin's default was chosen on the others: a held-out check of it.
+        Case("motor", "DC motor position (Python model), from a guess", MOTOR_GUESS, motor, {}, {}, 20.0,
+             ((0.0, (0.0,)), (1.0, (1.0,)), (8.0, (-0.5,)), (14.0, (0.0,))), MOTOR_GUESS, "the guess",
+             python_plant=True),
         Case("nmp", "non-minimum phase (1 - s)/(s + 1)^2 (Python model)", NMP_GUESS, nmp, {}, {}, 10.0,
              ((0.0, (0.0,)), (1.0, (0.5,))), NMP_GUESS, "the guess", python_plant=True, expect_refusal=True),
     ]

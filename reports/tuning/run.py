@@ -1,5 +1,5 @@
 """Regenerate reports/tuning: `modelfree tune CONFIG --plant PLANT.fmu` on the paper's two plants
-(starting from alpha wrong by x0.1 and x10), on two plants nothing was tuned for (Python models
+(starting from alpha wrong by x0.1 and x10), on three plants nothing was tuned for (Python models
 exported by pythonfmu) and on a non-minimum-phase one; then `modelfree simulate` of the tuned
 configuration on a tracking scenario against the shipped example (or the user's guess) on the
 same scenario. Output noise std 0.01, seed 1.
@@ -188,7 +188,7 @@ def main():
     fmus = ROOT / "target" / "fmus"
     rows = ["| case | outcome | experiment | alpha measured (true) | noise | window | alpha | Kp, Ki, Kd | check: 1/e time pred. / sim., RMS sim./pred. | scenario RMS e | reference config's | ratio | RMS u, tuned / reference |",
             "|" + "---|" * 13]
-    truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "nmp": "-"}
+    truth = {"linear": "1, 1 (diag)", "tanks": "64.94 (1/S)", "msd": "0.5 (1/m)", "coupled": "[[1, 0.4], [0.5, 2]]", "motor": "8 (K/T)", "nmp": "-"}
     (OUT / "tuned").mkdir(exist_ok=True)
     diag = []
     devs = ["| case | channel | declared | measured (denoised y) | the plant's own (y_true) | warning |", "|---|---|---|---|---|---|"]
@@ -224,7 +224,7 @@ def main():
             print(rows[-1], flush=True)
             if case.key == "linear_x10":
                 diag = diagnosis(case, tuned.config.read_text(), base, work)
-            if case.key in ("linear_x10", "tanks_x10", "msd", "coupled"):
+            if case.key in ("linear_x10", "tanks_x10", "msd", "coupled", "motor"):
                 sweep += margin_sweep(case, tuned.config.read_text(), base, work)
                 devs += deviation_rows(case, tuned)
         # The same sweep at a tenth and three times the noise (tanks: no other noise level
@@ -232,7 +232,7 @@ def main():
         for noise in (0.001, 0.03):
             T.NOISE_STD = noise
             for case in cases:
-                if case.key not in ("linear_x10", "msd", "coupled"):
+                if case.key not in ("linear_x10", "msd", "coupled", "motor"):
                     continue
                 tuned = T.tune(case, work)
                 if not tuned.ok:

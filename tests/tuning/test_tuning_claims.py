@@ -1,6 +1,6 @@
 """The claims of reports/tuning, shown by tests: `modelfree tune --plant` from a wrong alpha,
 then `modelfree simulate` of the tuned configuration on the demo's scenario against the shipped
-hand-tuned example (tracking RMS within 1.5x), the two plants nothing was tuned for, and the
+hand-tuned example (tracking RMS within 1.5x), the three plants nothing was tuned for, and the
 refusal of a non-minimum-phase plant."""
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def test_linear_plant_tuned_from_a_wrong_alpha_tracks_within_1_5_of_the_shipped_
 
 # The mass's alpha is measured high (31 %: the spring force grows during the measurement, see
 # reports/tuning/README.md); the coupled plant's within 7 %.
-@pytest.mark.parametrize("key,truth,tol", [("msd", [[0.5]], 0.4), ("coupled", [[1.0, 0.4], [0.5, 2.0]], 0.15)])
+@pytest.mark.parametrize("key,truth,tol", [("msd", [[0.5]], 0.4), ("coupled", [[1.0, 0.4], [0.5, 2.0]], 0.15), ("motor", [[8.0]], 0.25)])
 def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_guess(python_plants, tmp_path, key, truth, tol):
     tuned, r, new, base = ratios(python_plants[key], tmp_path)
     assert max(r) < 1.0, (r, new["rms"], base["rms"])
@@ -91,7 +91,7 @@ def declared_deviation(text: str) -> list:
     return [float(v) for v in line.split("worst deviation of y [")[1].split("]")[0].split(",")]
 
 
-@pytest.mark.parametrize("key", ["tanks_x10", "msd", "coupled", "linear_x10"])
+@pytest.mark.parametrize("key", ["tanks_x10", "msd", "coupled", "motor", "linear_x10"])
 def test_the_plant_keeps_the_declared_deviation_unless_it_is_open_loop_unstable(request, tmp_path, key):
     """The declared worst deviation is the ultra-local model's: the stable plants' own y
     (noise-free) stays within it, with 1 cm / 0.01 of noise on what the controller sees, and
