@@ -190,16 +190,22 @@ fn numbers_after(text: &str, line: &str, key: &str) -> Vec<f64> {
         .collect()
 }
 
-#[test]
-fn tune_plant_identifies_the_linear_plant_from_alpha_x10_and_checks_the_proposal_in_closed_loop() {
-    let dir = temp_dir("tune-linear");
-    let plant = plant_fmu(&dir, PlantKind::Linear2x2);
+/// The linear plant FMU and the shipped example at α ×10 with tune amplitudes 10, in `dir`.
+fn linear_case(dir: &Path) -> (PathBuf, PathBuf) {
+    let plant = plant_fmu(dir, PlantKind::Linear2x2);
     let cfg = example(
-        &dir,
+        dir,
         "linear2x2.toml",
         10.0,
         &["tune_amplitude = 10.0", "tune_amplitude = 10.0"],
     );
+    (plant, cfg)
+}
+
+#[test]
+fn tune_plant_identifies_the_linear_plant_from_alpha_x10_and_checks_the_proposal_in_closed_loop() {
+    let dir = temp_dir("tune-linear");
+    let (plant, cfg) = linear_case(&dir);
     let o = modelfree(
         &dir,
         &[
@@ -375,6 +381,31 @@ fn tune_plant_refusals_name_the_cause_and_write_nothing() {
     // One source of data.
     let o = modelfree(&dir, &["tune", cfg, "-o", "t.toml"]);
     assert_eq!(o.status.code(), Some(2));
+    assert!(!dir.join("t.toml").exists());
+    // The linear plant's unstable y1 past a deviation limit given as a start value: the FMU
+    // stops the experiment, and the refusal names the limit.
+    let (linear, lcfg) = linear_case(&dir);
+    let o = modelfree(
+        &dir,
+        &[
+            "tune",
+            lcfg.to_str().unwrap(),
+            "--plant",
+            linear.to_str().unwrap(),
+            "-o",
+            "t.toml",
+            "--start-value",
+            "controller.tune_deviation_limit[1]",
+            "20",
+        ],
+    );
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("tune refused, nothing written: channel 1: y moved ")
+            && e.contains("past tune_deviation_limit[1] = 2.000e1"),
+        "{e}"
+    );
     assert!(!dir.join("t.toml").exists());
 }
 

@@ -493,8 +493,8 @@ fn a_redone_sample_starts_and_ends_the_experiment_again() {
     assert_eq!(c.state(), twin.state());
 }
 
-#[test]
-fn paper_linear_plant() {
+/// The shipped linear example with α = I and tune amplitudes 1 and 10.
+fn paper_linear_config() -> ControllerConfig {
     let text = std::fs::read_to_string(format!(
         "{}/../examples/linear2x2.toml",
         env!("CARGO_MANIFEST_DIR")
@@ -504,6 +504,12 @@ fn paper_linear_plant() {
     cfg.alpha = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
     cfg.input[0].tune_amplitude = Some(1.0);
     cfg.input[1].tune_amplitude = Some(10.0);
+    cfg
+}
+
+#[test]
+fn paper_linear_plant() {
+    let cfg = paper_linear_config();
     let mut c = Controller::new(&cfg).unwrap();
     let mut plant = Noisy::new(Linear2x2::default(), NoiseParams { std: 0.01, seed: 1 });
     let tr = run_tune(&mut c, &mut plant, &[0.0, 0.0], 50);
@@ -598,9 +604,16 @@ fn offline_analysis_of_the_record_matches() {
     let mut cfg = siso(1, 0.2, 0.1, 0.01);
     cfg.input[0].tune_amplitude = Some(1.0);
     let mut c = Controller::new(&cfg).unwrap();
-    let mut plant = first_order();
+    let (us, ys) = record_tune(&mut c, &mut first_order());
+    let out = offline::analyze(&cfg, c.tune_settings(), &us, &ys).unwrap();
+    assert!(out.result.is_ok(), "{:?}", out.result);
+    assert_eq!(out.state.proposal, c.tune_state().proposal);
+}
+
+/// Tune from the first sample until the experiment ends: the record (u applied, y measured).
+fn record_tune(c: &mut Controller, plant: &mut dyn Sim) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let (ts, sp) = (c.design_period(), vec![0.0; c.m()]);
     c.set_mode(Mode::Tune);
-    let ts = c.design_period();
     let (mut us, mut ys) = (vec![], vec![]);
     let mut t = 0.0;
     while c.mode() == Mode::Tune {
@@ -608,16 +621,105 @@ fn offline_analysis_of_the_record_matches() {
         c.step(&Sample {
             t,
             y: &y,
-            reference: Reference::Setpoint(&[0.0]),
+            reference: Reference::Setpoint(&sp),
             u_applied: None,
         })
         .unwrap();
         ys.push(y);
         us.push(c.u().to_vec());
-        plant.step(c.u(), ts);
+        plant.advance(c.u(), ts);
         t += ts;
     }
-    let out = offline::analyze(&cfg, c.tune_settings(), &us, &ys).unwrap();
-    assert!(out.result.is_ok(), "{:?}", out.result);
-    assert_eq!(out.state.proposal, c.tune_state().proposal);
+    (us, ys)
+}
+
+/// The paper's linear plant from rest, tuned with the limit `limit` on y1 (None: none):
+/// the controller, and the record (u applied, y measured) of its experiment.
+fn linear_tuned_with_limit(
+    limit: Option<f64>,
+) -> (ControllerConfig, Controller, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let mut cfg = paper_linear_config();
+    cfg.channel[0].tune_deviation_limit = limit;
+    let mut c = Controller::new(&cfg).unwrap();
+    let mut plant = Noisy::new(Linear2x2::default(), NoiseParams { std: 0.01, seed: 1 });
+    let (us, ys) = record_tune(&mut c, &mut plant);
+    (cfg, c, us, ys)
+}
+
+#[test]
+fn a_deviation_limit_stops_the_experiment_with_u_back_at_its_held_value() {
+    // Without a limit y1 (pole at +1) drifts to about 9 during the 6.26 s experiment.
+    let (_, free, _, _) = linear_tuned_with_limit(None);
+    assert_eq!(free.tune_state().status, Status::Done);
+    assert!(
+        free.tune_state().deviation[0] > 5.0,
+        "{:?}",
+        free.tune_state().deviation
+    );
+    let (cfg, c, us, ys) = linear_tuned_with_limit(Some(2.0));
+    let s = c.tune_state();
+    assert_eq!(s.status, Status::Failed);
+    let Failure::DeviationLimit {
+        channel,
+        deviation,
+        limit,
+    } = s.failure.clone()
+    else {
+        panic!("{:?}", s.failure)
+    };
+    assert_eq!((channel, limit), (0, 2.0));
+    assert!(
+        deviation > 2.0 && deviation < 2.5,
+        "stopped at the first sample past it: {deviation}"
+    );
+    assert_eq!(s.status.code(&s.failure), -11);
+    assert!(
+        s.failure.to_string().contains("tune_deviation_limit[1]"),
+        "{}",
+        s.failure
+    );
+    // Stopped well before the end, back in manual with u at its held value (0), nothing
+    // proposed.
+    assert!(
+        us.len() < s.plan.samples() * 9 / 10,
+        "{} of {}",
+        us.len(),
+        s.plan.samples()
+    );
+    assert_eq!(c.mode(), Mode::Manual);
+    assert_eq!(c.u(), &[0.0, 0.0]);
+    assert_eq!(us.last().unwrap(), &vec![0.0, 0.0]);
+    // The analysis of the same record stops at the same sample, for the same reason.
+    let settings = tune::Settings::from_config(&cfg);
+    let out = offline::analyze(&cfg, &settings, &us, &ys).unwrap();
+    assert_eq!(out.result, Err(s.failure.clone()));
+}
+
+#[test]
+fn a_deviation_limit_the_plant_keeps_changes_nothing() {
+    let (_, free, ..) = linear_tuned_with_limit(None);
+    // y1's limit above its whole drift: the same experiment, the same proposal.
+    let (_, c, ..) = linear_tuned_with_limit(Some(1e3));
+    assert_eq!(c.tune_state().status, Status::Done);
+    assert_eq!(c.tune_state().proposal, free.tune_state().proposal);
+}
+
+#[test]
+fn a_negative_or_infinite_deviation_limit_is_refused_naming_it() {
+    let mut cfg = siso(1, 0.2, 0.1, 0.01);
+    cfg.channel[0].tune_deviation_limit = Some(-1.0);
+    assert_eq!(
+        cfg.validate().unwrap_err().key,
+        "channel[1].tune_deviation_limit"
+    );
+    cfg.channel[0].tune_deviation_limit = Some(f64::INFINITY);
+    assert_eq!(
+        cfg.validate().unwrap_err().key,
+        "channel[1].tune_deviation_limit"
+    );
+    let mut c = Controller::new(&siso(1, 0.2, 0.1, 0.01)).unwrap();
+    assert!(c.set_tune_deviation_limit(0, -0.5).is_err());
+    assert!(c.set_tune_deviation_limit(0, f64::NAN).is_err());
+    c.set_tune_deviation_limit(0, 0.3).unwrap();
+    assert_eq!(c.tune_settings().deviation_limit, vec![0.3]);
 }

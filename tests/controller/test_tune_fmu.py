@@ -208,3 +208,25 @@ def test_no_room_for_the_excitation_is_refused(tmp_path, plant_fmus):
     loop.step()
     assert loop.status() == -1 and c.get(["mode"])[0] == 1
     c.close(), p.close()
+
+
+def test_a_deviation_limit_stops_the_experiment_with_u_back_at_its_held_value(tmp_path, plant_fmus):
+    """tune_deviation_limit[1] = 2 on the linear plant, whose unstable y1 drifts to about 9 in
+    the experiment without it: it stops at the first sample past 2 (tune_status -11), back in
+    manual with u at its held value, nothing proposed; the parameter reads back its start (0:
+    no limit) before it is set."""
+    fmu = linear_config(tmp_path, 1.0)
+    c = FmuComponent(fmu, "ctrl", {"mode": 1})
+    assert c.get(["tune_deviation_limit[1]", "tune_deviation_limit[2]"]) == [0.0, 0.0]
+    c.set({"tune_deviation_limit[1]": 2.0})
+    assert c.get(["tune_deviation_limit[1]"]) == [2.0]
+    p = PlantFmu(plant_fmus / "linear2x2.fmu", {"noise_std": 0.01, "noise_seed": 1})
+    loop = Loop(c, p, 0.01)
+    declared, n, dev = run_tune(loop)
+    assert loop.status() == -11, loop.status()
+    assert n < 0.9 * declared[0] / 0.01, (n, declared)
+    assert 2.0 < c.get(["tune_deviation_measured[1]"])[0] < 2.5
+    loop.step()
+    assert c.get(["mode"])[0] == 1 and c.get(["u[1]", "u[2]"]) == [0.0, 0.0]
+    assert c.get(["tune_order[1]", "tune_order[2]"]) == [0, 0]
+    c.close(), p.close()

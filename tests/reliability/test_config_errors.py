@@ -126,6 +126,8 @@ CASES = [
     ("range-rule", sub("window = 0.1", 'window = 0.1\nrule = "simpson3"'), "channel[1].estimator.rule"),
     ("range-transition_time", sub("transition_time = 2.0", "transition_time = 0.0"), "channel[1].transition_time"),
     ("range-tracking_time", sub("transition_time = 2.0", "transition_time = 2.0\ntracking_time = -1.0"), "channel[1].tracking_time"),
+    ("range-tune_deviation_limit-negative", sub("transition_time = 2.0", "transition_time = 2.0\ntune_deviation_limit = -1.0"), "channel[1].tune_deviation_limit"),
+    ("range-tune_deviation_limit-zero", sub("transition_time = 2.0", "transition_time = 2.0\ntune_deviation_limit = 0.0"), "channel[1].tune_deviation_limit"),
     ("range-Kp-inf", sub("Kp = 2.0", "Kp = inf"), "channel[1].Kp"),
     ("range-expected_plant_gain-nan", sub("expected_plant_gain = 1.0", "expected_plant_gain = nan"), "channel[1].expected_plant_gain"),
     ("range-u_max-below-u_min", sub('name = "u1"', 'name = "u1"\nu_min = 1.0\nu_max = -1.0'), "input[1].u_max"),

@@ -19,8 +19,9 @@ pub struct PlantArgs {
     /// Start value of a plant parameter or input, set in initialisation mode of both the
     /// experiment and the check (repeatable): `--start-value plant.x0[1] 0.2`. The
     /// controller's operating point and experiment (`u_manual[i]`, `tune_amplitude[i]`,
-    /// `tune_time_constant[j]`) are accepted too and written into the configuration (as u0,
-    /// tune_amplitude, tune_time_constant); everything else of the controller is CONFIG's.
+    /// `tune_time_constant[j]`, `tune_deviation_limit[j]`) are accepted too and written into the
+    /// configuration (as u0 and the keys of those names); everything else of the controller is
+    /// CONFIG's.
     #[arg(long, num_args = 2, value_names = ["NAME", "VALUE"], action = clap::ArgAction::Append,
           allow_negative_numbers = true, requires = "plant")]
     pub start_value: Vec<String>,
@@ -135,10 +136,13 @@ fn start_values(
             cfg.input[i].tune_amplitude = Some(x);
         } else if let Some(j) = index("tune_time_constant[").filter(|&j| j < cfg.channel.len()) {
             cfg.channel[j].tune_time_constant = Some(x);
+        } else if let Some(j) = index("tune_deviation_limit[").filter(|&j| j < cfg.channel.len()) {
+            // 0 is the FMU's "no limit"; the configuration says it by leaving the key out.
+            cfg.channel[j].tune_deviation_limit = (x != 0.0).then_some(x);
         } else {
             return Err(format!(
                 "--start-value {q}: set it in the configuration (the tuned one is written from it); \
-                 the controller takes only u_manual[i], tune_amplitude[i] and tune_time_constant[j] here"
+                 the controller takes only u_manual[i], tune_amplitude[i], tune_time_constant[j] and tune_deviation_limit[j] here"
             ));
         }
     }

@@ -176,6 +176,9 @@ pub struct ChannelConfig {
     pub expected_plant_gain: Option<f64>,
     /// Closed-loop time constant τ (s) the tuner places the gains at (default: what Kp, Kd imply).
     pub tune_time_constant: Option<f64>,
+    /// Largest move of the denoised y_j from its start (units of y) the experiment may cause:
+    /// beyond it, it stops with u back at its held value (default: no limit).
+    pub tune_deviation_limit: Option<f64>,
 }
 
 /// One control input i: limits and start value.
@@ -524,6 +527,15 @@ impl ControllerConfig {
                         key("tune_time_constant"),
                         t,
                         "must be a finite number > 0 s",
+                    ));
+                }
+            }
+            if let Some(d) = c.tune_deviation_limit {
+                if !(d.is_finite() && d > 0.0) {
+                    return Err(ConfigError::new(
+                        key("tune_deviation_limit"),
+                        d,
+                        "a finite number > 0 (units of y), or no key for no limit",
                     ));
                 }
             }

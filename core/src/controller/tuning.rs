@@ -45,6 +45,18 @@ impl Controller {
         Ok(())
     }
 
+    /// Set `tune_deviation_limit[j]` (units of y, >= 0; 0: no limit); used from the next sample.
+    pub fn set_tune_deviation_limit(&mut self, j: usize, v: f64) -> Result<(), ControllerError> {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "tune_deviation_limit[{}] = {v}: must be >= 0 (units of y; 0: no limit)",
+                j + 1
+            )));
+        }
+        self.tunables.tune.deviation_limit[j] = v;
+        Ok(())
+    }
+
     /// Set `tune_apply`: apply a successful experiment's proposal at once.
     pub fn set_tune_apply(&mut self, apply: bool) {
         self.tunables.tune.apply = apply;
@@ -59,20 +71,8 @@ impl Controller {
         s.started = 0;
         s.offset.iter_mut().for_each(|v| *v = 0.0);
         s.analysis.reset();
-        let cfg = &self.design.cfg;
-        let t = &mut self.tunables.tune;
-        for (a, inp) in t.amplitude.iter_mut().zip(&cfg.input) {
-            *a = inp.tune_amplitude_or_default();
-        }
-        for (tau, c) in t.time_constant.iter_mut().zip(&cfg.channel) {
-            *tau = c
-                .tune_time_constant
-                .unwrap_or_else(|| tune::default_time_constant(c));
-        }
-        t.apply = false;
-        t.request = 0;
-        t.applied = 0;
-        t.accept = 0;
+        // The configuration's settings, no experiment asked for, accepted or applied.
+        self.tunables.tune = tune::Settings::from_config(&self.design.cfg);
     }
 
     /// The mode is about to change to `mode`. Tunables only: what this means for the state

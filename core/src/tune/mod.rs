@@ -48,6 +48,9 @@ crate::plain_data! {
         pub amplitude: Vec<f64>,
         /// tune_time_constant[j]: requested closed-loop time constant τ of channel j (s), > 0.
         pub time_constant: Vec<f64>,
+        /// tune_deviation_limit[j]: largest move of the denoised y_j from its start (units of
+        /// y) before the experiment stops, u back at its held value; 0: no limit.
+        pub deviation_limit: Vec<f64>,
         /// tune_apply: apply the proposal as soon as the experiment succeeds.
         pub apply: bool,
         /// Experiments asked for (set_mode(Tune) counts them): the state starts the one it has
@@ -79,6 +82,11 @@ impl Settings {
                         .unwrap_or_else(|| default_time_constant(c))
                 })
                 .collect(),
+            deviation_limit: cfg
+                .channel
+                .iter()
+                .map(|c| c.tune_deviation_limit.unwrap_or(0.0))
+                .collect(),
             apply: false,
             request: 0,
             applied: 0,
@@ -88,7 +96,10 @@ impl Settings {
 
     /// Every amplitude and time constant finite and > 0, and the shape of an m-channel controller.
     pub fn check(&self, m: usize) -> Result<(), String> {
-        if self.amplitude.len() != m || self.time_constant.len() != m {
+        if self.amplitude.len() != m
+            || self.time_constant.len() != m
+            || self.deviation_limit.len() != m
+        {
             return Err(String::from("tune settings of another number of channels"));
         }
         for (i, a) in self.amplitude.iter().enumerate() {
@@ -103,6 +114,14 @@ impl Settings {
             if !(t.is_finite() && *t > 0.0) {
                 return Err(alloc::format!(
                     "tune_time_constant[{}] = {t}: must be > 0 s",
+                    j + 1
+                ));
+            }
+        }
+        for (j, d) in self.deviation_limit.iter().enumerate() {
+            if !(d.is_finite() && *d >= 0.0) {
+                return Err(alloc::format!(
+                    "tune_deviation_limit[{}] = {d}: must be >= 0 (units of y; 0: no limit)",
                     j + 1
                 ));
             }
@@ -212,6 +231,15 @@ pub enum Failure {
     },
     /// The settings were refused.
     Settings(String),
+    /// y_j moved past `tune_deviation_limit[j]`: stopped there, u back at its held value.
+    DeviationLimit {
+        /// Channel (0-based).
+        channel: usize,
+        /// How far the denoised y_j had moved from its start (units of y).
+        deviation: f64,
+        /// The limit.
+        limit: f64,
+    },
 }
 
 impl Failure {
@@ -229,6 +257,7 @@ impl Failure {
             Failure::Aborted => -8,
             Failure::NoRest { .. } => -9,
             Failure::Settings(_) => -10,
+            Failure::DeviationLimit { .. } => -11,
         }
     }
 }
@@ -272,6 +301,12 @@ impl fmt::Display for Failure {
                 "only {samples} samples of rest before the first change of u: the noise measurement needs {needed}"
             ),
             Failure::Settings(why) => f.write_str(why),
+            Failure::DeviationLimit { channel, deviation, limit } => write!(
+                f,
+                "channel {}: y moved {deviation:.3e} from its start, past tune_deviation_limit[{}] = {limit:.3e}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
+                channel + 1,
+                channel + 1
+            ),
         }
     }
 }
@@ -600,11 +635,11 @@ impl Design {
             return;
         }
         self.observe(&mut s.analysis, u_prev, est);
-        for j in 0..self.m {
-            let d = (est[j][0] - s.analysis.y_start(j)).abs();
-            if s.k > 0 && d > s.deviation[j] {
-                s.deviation[j] = d;
-            }
+        if let Err(f) = track_deviation(settings, s, est) {
+            s.status = Status::Failed;
+            s.failure = f;
+            s.offset.iter_mut().for_each(|v| *v = 0.0);
+            return;
         }
         // The actuator follows the controller? (A host's u_applied that differs from the u the
         // controller sent means the actuator saturated.)
@@ -674,6 +709,34 @@ impl Design {
             })
         })
     }
+}
+
+/// After the sample `est` of an experiment (`s.k` samples before it): each channel's worst
+/// deviation of the denoised y from its start so far, and a refusal once one passes its
+/// `tune_deviation_limit` (the FMU's experiment and the analysis of a record alike).
+pub fn track_deviation(
+    settings: &Settings,
+    s: &mut State,
+    est: &[[f64; 3]],
+) -> Result<(), Failure> {
+    if s.k == 0 {
+        return Ok(());
+    }
+    for (j, e) in est.iter().enumerate() {
+        let d = (e[0] - s.analysis.y_start(j)).abs();
+        if d > s.deviation[j] {
+            s.deviation[j] = d;
+        }
+        let limit = settings.deviation_limit.get(j).copied().unwrap_or(0.0);
+        if limit > 0.0 && d > limit {
+            return Err(Failure::DeviationLimit {
+                channel: j,
+                deviation: d,
+                limit,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// How many noise standard deviations of the denoised y the measured deviation may exceed the

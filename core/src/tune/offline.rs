@@ -61,11 +61,10 @@ pub fn analyze(
         }
         let u_prev = if k == 0 { &u[0] } else { &u[k - 1] };
         design.observe(&mut state.analysis, u_prev, &est);
-        for j in 0..m {
-            let d = (est[j][0] - state.analysis.y_start(j)).abs();
-            if k > 0 && d > state.deviation[j] {
-                state.deviation[j] = d;
-            }
+        state.k = k;
+        if let Err(f) = super::track_deviation(settings, &mut state, &est) {
+            result = Err(f);
+            break;
         }
         state.k = k + 1;
     }

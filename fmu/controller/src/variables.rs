@@ -71,6 +71,8 @@ pub enum Binding {
     TuneAmplitude(usize),
     /// Tunable `tune_time_constant[j]`: closed-loop time constant the gains are placed at.
     TuneTimeConstant(usize),
+    /// Tunable `tune_deviation_limit[j]`: largest move of y_j the experiment may cause (0: none).
+    TuneDeviationLimit(usize),
     /// Tunable Boolean `tune_apply`: apply a successful experiment's proposal at once.
     TuneApply,
     /// Integer output `tune_status`.
@@ -576,6 +578,20 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
                 ),
             )
             .with_unit("s")
+            .with_min(0.0),
+        );
+        b.add(
+            Binding::TuneDeviationLimit(j),
+            real(
+                format!("tune_deviation_limit[{}]", j + 1),
+                par,
+                tun,
+                Some(settings.deviation_limit[j]),
+                format!(
+                    "Largest move of {} from its start the tune experiment may cause before it stops, u back at its held value (units of y; 0: no limit)",
+                    ch(j)
+                ),
+            )
             .with_min(0.0),
         );
     }
