@@ -94,7 +94,8 @@ impl Settings {
         }
     }
 
-    /// Every amplitude and time constant finite and > 0, and the shape of an m-channel controller.
+    /// Every amplitude and time constant finite and > 0, every deviation limit finite and >= 0,
+    /// and the shape of an m-channel controller.
     pub fn check(&self, m: usize) -> Result<(), String> {
         if self.amplitude.len() != m
             || self.time_constant.len() != m
