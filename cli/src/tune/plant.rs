@@ -326,9 +326,7 @@ pub fn from_plant(
         secs(n as f64 * ts),
     );
     // The declaration checked against what the experiment measured (as the FMU's log does).
-    let design = modelfree_core::controller::Controller::new(&cfg)
-        .map_err(|e| format!("{}: {e}", config.display()))?;
-    if let Some(x) = design.tune_design().deviation_exceeded(&outcome.state) {
+    if let Some(x) = outcome.deviation_exceeded() {
         eprintln!("warning: {x}");
         let _ = writeln!(text, "# WARNING: {x}.");
     }

@@ -13,6 +13,16 @@ pub struct Outcome {
     pub state: State,
     /// The proposal, or why there is none.
     pub result: Result<(), Failure>,
+    /// The experiment's design the record was analysed with.
+    pub design: Design,
+}
+
+impl Outcome {
+    /// The declaration (`state.plan.deviation`, which a record alone does not have) checked
+    /// against the measured deviation, as [`Design::deviation_exceeded`].
+    pub fn deviation_exceeded(&self) -> Option<super::Exceeded> {
+        self.design.deviation_exceeded(&self.state)
+    }
 }
 
 /// Analyse a record: `u[k]` is what the plant received from t_k on, `y[k]` the measurement at
@@ -61,7 +71,6 @@ pub fn analyze(
         }
         let u_prev = if k == 0 { &u[0] } else { &u[k - 1] };
         design.observe(&mut state.analysis, u_prev, &est);
-        state.k = k;
         if let Err(f) = super::track_deviation(settings, &mut state, &est) {
             result = Err(f);
             break;
@@ -80,7 +89,11 @@ pub fn analyze(
     if let Err(f) = &result {
         state.failure = f.clone();
     }
-    Ok(Outcome { state, result })
+    Ok(Outcome {
+        state,
+        result,
+        design,
+    })
 }
 
 /// The configuration `cfg` with the proposal in it: each channel's order, the advised window
