@@ -21,11 +21,14 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 NOISE_STD = 0.01
 
-# A linear plant x' = A x + B u, y = C x, exactly discretised for each step (u held), with
-# measurement noise noise_std on y[j] and the noise-free y_true[j].
+# A linear plant x' = A x + B u(t - dead_time), y = C x, exactly discretised for each step (u
+# held), with measurement noise noise_std on y[j] and the noise-free y_true[j]. The inputs
+# load[i] add to u[i] before the dead time (a load disturbance at the plant's input).
 LTI_TEMPLATE = '''
 import math
 import random
+import sys
+from collections import deque
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 
@@ -67,6 +70,10 @@ class {name}(Fmi2Slave):
         n, m, p = len(A), len(B[0]), len(C)
         self.x = [0.0] * n
         self.u = [0.0] * m
+        self.load = [0.0] * m
+        self.dead_time = {dead_time!r}
+        # The inputs taken but not yet applied: (step size, one held input per step of dead time).
+        self.fifo = None
         self.noise_std = 0.0
         self.noise_seed = 1
         self.rng = None
@@ -76,6 +83,9 @@ class {name}(Fmi2Slave):
             self.register_variable(Real(f"u[{{i + 1}}]", causality=Fmi2Causality.input,
                                         getter=lambda i=i: float(self.u[i]),
                                         setter=lambda v, i=i: self.u.__setitem__(i, v)))
+            self.register_variable(Real(f"load[{{i + 1}}]", causality=Fmi2Causality.input,
+                                        getter=lambda i=i: float(self.load[i]),
+                                        setter=lambda v, i=i: self.load.__setitem__(i, v)))
         for j in range(p):
             self.register_variable(Real(f"y[{{j + 1}}]", causality=Fmi2Causality.output,
                                         getter=lambda j=j: self._y(j) + self.noise[j]))
@@ -85,6 +95,8 @@ class {name}(Fmi2Slave):
                                     variability=Fmi2Variability.tunable))
         self.register_variable(Integer("noise_seed", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.tunable))
+        self.register_variable(Real("dead_time", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed))
 
     def _y(self, j):
         return sum(c * x for c, x in zip(C[j], self.x))
@@ -97,7 +109,33 @@ class {name}(Fmi2Slave):
     def exit_initialization_mode(self):
         self._draw()
 
+    def _refuse(self, message):
+        """The step fails (fmi2Fatal, with the message in the FMU's log); the message goes to
+        standard error too, for hosts that run the FMU with logging off."""
+        sys.stderr.write(f"{name}: {{message}}\\n")
+        raise ValueError(message)
+
+    def _applied(self, step_size):
+        """The input the plant receives during this step: u + load, dead_time ago (a FIFO of
+        held inputs, one per communication step; before the start, the first one was held)."""
+        u = self.u if not any(self.load) else [a + b for a, b in zip(self.u, self.load)]
+        if self.dead_time == 0.0:
+            return u
+        steps = self.dead_time / step_size
+        k = round(steps)
+        if self.dead_time < 0.0 or k < 1 or abs(steps - k) > 1e-9 * steps:
+            self._refuse(f"dead_time = {{self.dead_time!r}} s is not a whole number of communication steps "
+                         f"(step {{step_size!r}} s): the plant delays its input by whole steps")
+        if self.fifo is None:
+            self.fifo = (step_size, deque([list(u)] * k))
+        elif abs(step_size - self.fifo[0]) > 1e-9 * self.fifo[0]:
+            self._refuse(f"dead_time = {{self.dead_time!r}} s needs one communication step size: "
+                         f"{{step_size!r}} s after {{self.fifo[0]!r}} s")
+        self.fifo[1].append(list(u))
+        return self.fifo[1].popleft()
+
     def do_step(self, current_time, step_size):
+        u = self._applied(step_size)
         if self.cache[0] != step_size:
             n, m = len(A), len(B[0])
             big = [[0.0] * (n + m) for _ in range(n + m)]
@@ -107,7 +145,7 @@ class {name}(Fmi2Slave):
             e = expm(big)
             self.cache = (step_size, [row[:n] for row in e[:n]], [row[n:] for row in e[:n]])
         _, ad, bd = self.cache
-        self.x = [sum(a * x for a, x in zip(ad[i], self.x)) + sum(b * u for b, u in zip(bd[i], self.u))
+        self.x = [sum(a * x for a, x in zip(ad[i], self.x)) + sum(b * v for b, v in zip(bd[i], u))
                   for i in range(len(self.x))]
         self._draw()
         return True
@@ -116,13 +154,17 @@ class {name}(Fmi2Slave):
 
 @dataclass
 class LtiPlant:
-    """A Python plant model: its name (the FMU's), one-line description and matrices."""
+    """A Python plant model: its name (the FMU's), one-line description, matrices and input
+    dead time."""
 
     name: str
     doc: str
     A: list
     B: list
     C: list
+    #: the input dead time (s): the start value of the FMU's fixed parameter `dead_time`, which
+    #: must be a whole number of communication steps (checked at each step).
+    dead_time: float = 0.0
 
 
 MASS_SPRING_DAMPER = LtiPlant(
@@ -150,7 +192,8 @@ def build_python_plant(plant: LtiPlant, out_dir: Path) -> Path:
     """Exports the model as `<out_dir>/<name>.fmu` with pythonfmu."""
     out_dir.mkdir(parents=True, exist_ok=True)
     src = out_dir / f"{plant.name.lower()}.py"
-    src.write_text(LTI_TEMPLATE.format(name=plant.name, doc=plant.doc, A=plant.A, B=plant.B, C=plant.C))
+    src.write_text(LTI_TEMPLATE.format(name=plant.name, doc=plant.doc, A=plant.A, B=plant.B, C=plant.C,
+                                       dead_time=float(plant.dead_time)))
     res = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", src.name, "-d", str(out_dir)],
                          cwd=out_dir, capture_output=True, text=True)
     if res.returncode != 0:
@@ -180,7 +223,8 @@ class Case:
 
 
 def modelfree_exe() -> Path:
-    return ROOT / "target" / "release" / "modelfree"
+    """target/release/modelfree, or the executable $MODELFREE_EXE names (another build)."""
+    return Path(os.environ.get("MODELFREE_EXE") or ROOT / "target" / "release" / "modelfree")
 
 
 #: Runs of `modelfree` with a pythonfmu plant that died in the C heap ("free(): corrupted ...",
@@ -215,6 +259,8 @@ class Tuned:
     text: str = ""
     experiment: dict = field(default_factory=dict)
     check: dict = field(default_factory=dict)
+    #: what `modelfree tune` wrote on standard error (the refusal, or warnings of a proposal).
+    stderr: str = ""
 
 
 def read_columns(path: Path) -> dict:
@@ -238,9 +284,9 @@ def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
     res = _run(args, work, case.python_plant)
     exp = read_columns(work / f"{case.key}_exp.csv") if (work / f"{case.key}_exp.csv").exists() else {}
     if res.returncode != 0:
-        return Tuned(False, res.stderr.strip(), experiment=exp)
+        return Tuned(False, res.stderr.strip(), experiment=exp, stderr=res.stderr)
     check = read_columns(work / f"{case.key}_check.csv")
-    return Tuned(True, res.stdout, out, out.read_text(), exp, check)
+    return Tuned(True, res.stdout, out, out.read_text(), exp, check, stderr=res.stderr)
 
 
 def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1) -> dict:
@@ -426,3 +472,165 @@ def new_plant_cases(plants: Path) -> list:
         Case("nmp", "non-minimum phase (1 - s)/(s + 1)^2 (Python model)", NMP_GUESS, nmp, {}, {}, 10.0,
              ((0.0, (0.0,)), (1.0, (0.5,))), NMP_GUESS, "the guess", python_plant=True, expect_refusal=True),
     ]
+
+
+# Plants with an input dead time, nothing was tuned for (reports/tuning/deadtime.py,
+# tests/tuning/test_deadtime.py): a first-order plant with the dead time as its FMU parameter, an
+# integrating one and a second-order one.
+FOPDT = LtiPlant(
+    "FirstOrderDeadTime", "K e^(-theta s)/(tau s + 1), K = 2, tau = 1 s; theta = the fixed parameter dead_time (s)",
+    [[-1.0]], [[2.0]], [[1.0]])
+FOPDT_GAIN, FOPDT_TAU = 2.0, 1.0
+#: theta / tau of the first-order plant's cases.
+FOPDT_RATIOS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
+INTEGRATING_DEAD_TIME = LtiPlant(
+    "IntegratingDeadTime", "y' = 0.5 u(t - theta), theta = 0.2 s", [[0.0]], [[0.5]], [[1.0]], dead_time=0.2)
+SECOND_ORDER_DEAD_TIME = LtiPlant(
+    "SecondOrderDeadTime", "2 e^(-0.2 s)/((s + 1)(0.3 s + 1)); y = x1",
+    [[-1.0, 1.0], [0.0, -1.0 / 0.3]], [[0.0], [2.0 / 0.3]], [[1.0, 0.0]], dead_time=0.2)
+
+#: What a user would start from on a SISO loop of unknown dead time: order 1, a 0.1 s window, a
+#: requested closed-loop time constant of 1 s (Kp, Ki: the placement at that tau), u within +-10
+#: and an excitation of 0.5.
+DEAD_TIME_START = '''name = "deadtime"
+description = "A plausible start for a SISO loop: order 1, window 0.1 s, tau = 1 s requested"
+sample_period = 0.01
+alpha = [[1.0]]
+reference = "generator"
+[[channel]]
+name = "y"
+order = 1
+Kp = 2.0
+Ki = 1.0
+tune_time_constant = 1.0
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+name = "u"
+u_min = -10.0
+u_max = 10.0
+tune_amplitude = 0.5
+'''
+#: The closed-loop time constant DEAD_TIME_START requests (s).
+REQUESTED_TAU = 1.0
+
+
+@dataclass
+class DeadTimeCase:
+    """A plant with dead time: the tuning case, the true dead time and (first-order plant) its
+    ratio to tau, and the SIMC PI computed from the true plant."""
+
+    case: Case
+    theta: float
+    ratio: float | None
+    #: SIMC (Skogestad 2003): Kc, tau_I, and how they were obtained.
+    kc: float
+    tau_i: float
+    simc_note: str
+
+
+def simc_fopdt(k: float, tau: float, theta: float, tau_c: float) -> tuple:
+    """SIMC PI of K e^(-theta s)/(tau s + 1): Kc = tau/(K (tau_c + theta)), tau_I = min(tau, 4 (tau_c + theta))."""
+    return tau / (k * (tau_c + theta)), min(tau, 4.0 * (tau_c + theta))
+
+
+def simc_integrating(k: float, theta: float, tau_c: float) -> tuple:
+    """SIMC PI of k e^(-theta s)/s: Kc = 1/(k (tau_c + theta)), tau_I = 4 (tau_c + theta)."""
+    return 1.0 / (k * (tau_c + theta)), 4.0 * (tau_c + theta)
+
+
+def simc_config(kc: float, tau_i: float, note: str) -> str:
+    """The SIMC PI as the controller FMU's classical mode (mode = 2: alpha u = Kp e + Ki int e, no
+    F and no feedforward of y*'), alpha = 1, so Kp = Kc and Ki = Kc/tau_I; e from the raw y, the
+    same reference generator, limits and anti-windup as the iPID's configuration."""
+    return f'''name = "simc_pi"
+description = "SIMC PI (Skogestad 2003) from the true plant: {note}"
+sample_period = 0.01
+alpha = [[1.0]]
+reference = "generator"
+mode = "classical_pid"
+anti_windup = "conditional"
+[[channel]]
+name = "y"
+order = 1
+Kp = {kc!r}
+Ki = {kc / tau_i!r}
+transition_time = 1.0
+[channel.estimator]
+window = 0.1
+[[input]]
+name = "u"
+u_min = -10.0
+u_max = 10.0
+'''
+
+
+def dead_time_cases(plants: Path) -> list:
+    """The first-order plant at each theta/tau of FOPDT_RATIOS, the integrating and the
+    second-order plant (each with 0.2 s of dead time); Python models exported by pythonfmu."""
+    fopdt = build_python_plant(FOPDT, plants)
+    integ = build_python_plant(INTEGRATING_DEAD_TIME, plants)
+    second = build_python_plant(SECOND_ORDER_DEAD_TIME, plants)
+    sched = ((0.0, (0.0,)), (2.0, (1.0,)))
+    out = []
+    for r in FOPDT_RATIOS:
+        theta = r * FOPDT_TAU
+        # SIMC's tight tuning tau_c = theta; without dead time, tau_c = 0.1 tau.
+        tau_c = theta if theta > 0 else 0.1 * FOPDT_TAU
+        kc, ti = simc_fopdt(FOPDT_GAIN, FOPDT_TAU, theta, tau_c)
+        note = f"FOPDT K = 2, tau = 1 s, theta = {theta:g} s, tau_c = {tau_c:g} s"
+        note += " (0.1 tau, as theta = 0)" if theta == 0 else " (= theta)"
+        case = Case(f"fopdt_{r:g}", f"first order, theta/tau = {r:g}", DEAD_TIME_START, fopdt,
+                    {"dead_time": theta}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True)
+        out.append(DeadTimeCase(case, theta, r, kc, ti, note))
+    theta = INTEGRATING_DEAD_TIME.dead_time
+    kc, ti = simc_integrating(0.5, theta, theta)
+    note = "integrating k = 0.5, theta = 0.2 s, tau_c = theta"
+    out.append(DeadTimeCase(Case("integrating", "integrating, theta = 0.2 s", DEAD_TIME_START, integ, {}, {}, 24.0, sched,
+                                 simc_config(kc, ti, note), "SIMC PI", python_plant=True), theta, None, kc, ti, note))
+    # SIMC's half rule: half of the smaller lag (0.3 s) goes to tau, half to theta.
+    theta = SECOND_ORDER_DEAD_TIME.dead_time
+    tau1, theta_eff = 1.0 + 0.3 / 2, theta + 0.3 / 2
+    kc, ti = simc_fopdt(2.0, tau1, theta_eff, theta_eff)
+    note = f"second order, half rule: tau = {tau1:g} s, theta = {theta_eff:g} s, tau_c = theta"
+    out.append(DeadTimeCase(Case("second_order", "second order (s + 1)(0.3 s + 1), theta = 0.2 s", DEAD_TIME_START,
+                                 second, {}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True),
+                            theta, None, kc, ti, note))
+    return out
+
+
+def step_scenario(case: Case, config_text: str, name: str, work: Path, stop_time: float, ref_at: float = 2.0,
+                  step: float = 1.0, load_at: float | None = None, load: float = 0.0, seed: int = 1) -> dict:
+    """`modelfree simulate CONFIG --plant PLANT` of a setpoint step 0 -> step at ref_at (through
+    the controller's reference generator) and, at load_at, a load step on the plant's input
+    (plant.load[1]); the columns t, y (y_true), y_ref (y_ref_used), u, and whether it ran to the end."""
+    cfg = work / f"{case.key}_{name}.toml"
+    cfg.write_text(config_text)
+    sched = work / f"{case.key}_{name}_inputs.csv"
+    rows = [(0.0, 0.0, 0.0), (ref_at, step, 0.0)] + ([(load_at, step, load)] if load_at is not None else [])
+    sched.write_text("time,controller.setpoint[1],plant.load[1]\n" + "".join(f"{t!r},{r!r},{d!r}\n" for t, r, d in rows))
+    out = work / f"{case.key}_{name}_scenario.csv"
+    outs = []
+    for v in ("plant.y_true[1]", "controller.y_ref_used[1]", "controller.u[1]"):
+        outs += ["--output-variable", v]
+    args = ["simulate", cfg, "--plant", case.plant, "--stop-time", stop_time, "--input-file", sched,
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"), *outs,
+            "--output-file", out, "-q"]
+    res = _run(args, work, case.python_plant)
+    if res.returncode not in (0, 8):
+        raise RuntimeError(res.stderr)
+    col = read_columns(out)
+    return dict(t=col["time"], y=col["plant.y_true[1]"], y_ref=col["controller.y_ref_used[1]"], u=col["controller.u[1]"],
+                complete=res.returncode == 0, stderr=res.stderr)
+
+
+def tuned_tau(text: str) -> float | None:
+    """The closed-loop time constant a tuned configuration's gains place: what its gains imply
+    under tune::gains_for's placement (with integral action n = 1: Kp = 2/tau, n = 2: Kd =
+    3/tau; without K_I: Kp = 1/tau, Kd = 2/tau)."""
+    ch = tomllib.loads(text)["channel"][0]
+    n, ki = ch.get("order", 1), ch.get("Ki", 0.0)
+    if n == 1:
+        return (2.0 if ki else 1.0) / ch["Kp"]
+    return (3.0 if ki else 2.0) / ch["Kd"]

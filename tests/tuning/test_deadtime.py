@@ -1,0 +1,91 @@
+"""Plants with dead time through `modelfree tune --plant` (issue 31; reports/tuning/deadtime.md):
+on a first-order plant K e^(-theta s)/(tau s + 1) with theta/tau = 0 ... 0.5 and on an integrating
+plant with 0.2 s of dead time, from the same plausible start, the tuner either writes a
+configuration whose closed loop (`modelfree simulate`, a setpoint step) is stable and tracks, or
+refuses, writing nothing, with a message that names the dead time. Never a written configuration
+that does not track. And the plant model itself: its dead time is whole steps of held input."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "python"))
+from modelfree_py import tuning as T  # noqa: E402
+
+REF_AT = 1.0
+STEP = 1.0
+
+
+@pytest.fixture(scope="session")
+def modelfree() -> Path:
+    """target/release/modelfree, built (or the executable $MODELFREE_EXE names, as it is)."""
+    if not os.environ.get("MODELFREE_EXE"):
+        subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-cli"], cwd=ROOT, check=True,
+                       capture_output=True)
+    return T.modelfree_exe()
+
+
+@pytest.fixture(scope="session")
+def cases(tmp_path_factory) -> dict:
+    return {dc.case.key: dc for dc in T.dead_time_cases(tmp_path_factory.mktemp("plants"))}
+
+
+@pytest.mark.parametrize("key", [f"fopdt_{r:g}" for r in T.FOPDT_RATIOS] + ["integrating"])
+def test_a_plant_with_dead_time_gets_a_loop_that_tracks_or_a_refusal_that_names_the_dead_time(modelfree, cases, tmp_path, key):
+    case = cases[key].case
+    tuned = T.tune(case, tmp_path)
+    written = tmp_path / f"{key}_tuned.toml"
+    if not tuned.ok:
+        # (b) refused: a non-zero exit, nothing written, and the reason is the dead time.
+        assert not written.exists()
+        assert "dead time" in tuned.message.lower(), tuned.message
+        return
+    # (a) a tuned configuration: its closed loop on the plant is stable and tracks a setpoint step.
+    text = written.read_text()
+    tau = T.tuned_tau(text)
+    stop = REF_AT + max(15.0, 10.0 * tau + 5.0)
+    run = T.step_scenario(case, text, "step", tmp_path, stop, ref_at=REF_AT, step=STEP)
+    t, e = run["t"], run["y_ref"] - run["y"]
+    assert run["complete"] and np.all(np.isfinite(e)), (key, run["stderr"])
+    after = t >= REF_AT
+    t, e = t[after], np.abs(e[after])
+    mid = REF_AT + 0.5 * (stop - REF_AT)
+    first, second = float(np.max(e[t < mid])), float(np.max(e[t >= mid]))
+    last = float(np.max(e[t >= REF_AT + 0.8 * (stop - REF_AT)]))
+    summary = f"{key}: tau {tau:.3g} s, max |e| {first:.3g} then {second:.3g}, over the last 20 % {last:.3g}"
+    assert last < 0.05 * STEP, summary
+    assert second < first, summary
+
+
+def test_the_plant_delays_its_input_by_its_dead_time_exactly(cases):
+    """The first-order plant's y_true against the exact response to a step of u at 0.5 s, delayed
+    by theta (whole steps of 0.01 s), and with a load step of 0.5 added to u at 0.7 s."""
+    from fmpy import simulate_fmu
+
+    inp = np.array([(0.0, 0.0, 0.0), (0.5, 0.0, 0.0), (0.5, 1.0, 0.0), (0.7, 1.0, 0.0), (0.7, 1.0, 0.5), (3.0, 1.0, 0.5)],
+                   dtype=[("time", float), ("u[1]", float), ("load[1]", float)])
+    for theta in (0.0, 0.05, 0.3):
+        r = simulate_fmu(str(cases["fopdt_0"].case.plant), stop_time=3.0, output_interval=0.01, input=inp,
+                         start_values={"dead_time": theta}, output=["y_true[1]"])
+        t, y = r["time"], r["y_true[1]"]
+        exact = (2.0 * (1.0 - np.exp(-np.clip(t - 0.5 - theta, 0.0, None)))
+                 + 1.0 * (1.0 - np.exp(-np.clip(t - 0.7 - theta, 0.0, None))))
+        assert np.max(np.abs(y - exact)) < 1e-9, theta
+        assert np.all(y[t <= 0.5 + theta + 1e-9] == 0.0), theta
+
+
+def test_a_dead_time_that_is_not_whole_steps_stops_the_run_with_the_reason(modelfree, cases, tmp_path):
+    case = cases["fopdt_0"].case
+    cfg = tmp_path / "simc.toml"
+    cfg.write_text(case.baseline)
+    res = T._run(["simulate", cfg, "--plant", case.plant, "--stop-time", 1.0, "--start-value", "plant.dead_time", "0.015",
+                  "--output-file", tmp_path / "out.csv", "-q"], tmp_path, True)
+    assert res.returncode == 8, res.stderr
+    assert "dead_time = 0.015 s is not a whole number of communication steps (step 0.01 s)" in res.stderr, res.stderr
