@@ -41,12 +41,17 @@ def evidence(text: str) -> list:
 
 
 def outcome(tuned) -> tuple:
-    """applied, slowed down or refused, and the tuner's words for it."""
+    """applied, slowed down or refused, and the tuner's words for it. Slowed down: the tuner says
+    so (evidence or stderr), or the tuned gains place a larger tau than requested (then it says
+    that it did not say so)."""
     if not tuned.ok:
         return "refused", tuned.message.split("nothing written: ")[-1]
     said = [ln for ln in evidence(tuned.text) + tuned.stderr.splitlines() if "slowed down" in ln]
+    slower = T.tuned_tau(tuned.text) > T.REQUESTED_TAU * (1 + 1e-9)
     if said:
-        return "slowed down", said[0].strip()
+        return "slowed down", said[0].strip() + ("" if slower else " (yet the gains place tau as requested)")
+    if slower:
+        return "slowed down", "the gains place a larger tau than requested; the tuner does not say so"
     return "applied", ""
 
 
