@@ -184,7 +184,7 @@ One channel of order 2, derivative form. Best of several runs (median in parenth
             }
             let est = time(runs, || Estimator::new(&spec, TS).expect("valid spec"));
             let margin = time(runs, || {
-                channel_margin(FForm::Derivative, &spec, TS).expect("valid spec")
+                channel_margin(FForm::Derivative, &spec, TS, 0).expect("valid spec")
             });
             let text = config(1, taps, name, "derivative");
             let accepted = check(&text).is_ok();

@@ -179,6 +179,9 @@ pub struct ChannelConfig {
     /// Largest move of the denoised y_j from its start (units of y) the experiment may cause:
     /// beyond it, it stops with u back at its held value (default: no limit).
     pub tune_deviation_limit: Option<f64>,
+    /// θ_j: the plant's dead time (s) as this channel sees it (what `modelfree tune` measured):
+    /// the F-loop margin r_max includes it as extra loop lag (default: none).
+    pub dead_time: Option<f64>,
 }
 
 /// One control input i: limits and start value.
@@ -527,6 +530,15 @@ impl ControllerConfig {
                         key("tune_time_constant"),
                         t,
                         "must be a finite number > 0 s",
+                    ));
+                }
+            }
+            if let Some(d) = c.dead_time {
+                if !(d.is_finite() && d >= 0.0) {
+                    return Err(ConfigError::new(
+                        key("dead_time"),
+                        d,
+                        "a finite number >= 0 s",
                     ));
                 }
             }

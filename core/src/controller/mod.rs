@@ -635,7 +635,9 @@ impl Controller {
             .iter()
             .map(|c| {
                 let spec = c.estimator.spec(c.order).expect("validated");
-                stability::channel_margin(cfg.f_form, &spec, self.design.ts).unwrap_or(f64::NAN)
+                let dead = stability::dead_samples(c.dead_time.unwrap_or(0.0), self.design.ts);
+                stability::channel_margin(cfg.f_form, &spec, self.design.ts, dead)
+                    .unwrap_or(f64::NAN)
             })
             .collect()
     }

@@ -317,11 +317,32 @@ fn crossing(
     0.5 * (a + b)
 }
 
-/// r_max for one channel: derivative order n, its estimator spec, design period ts.
-pub fn channel_margin(form: FForm, spec: &EstimatorSpec, ts: f64) -> Option<f64> {
+/// The pulse response `c` of a plant whose input reaches it `dead` samples late: a dead time
+/// of d samples multiplies the F loop's L(z) by z⁻ᵈ, in both forms, because only D (what the
+/// estimator sees of the plant) carries it; so it is `c` behind d zeros, and the same sweep
+/// gives the margin with the delay as extra loop lag.
+pub fn delayed(c: &[f64], dead: usize) -> Vec<f64> {
+    let mut out = vec![0.0; dead];
+    out.extend_from_slice(c);
+    out
+}
+
+/// Samples of a dead time `theta` (s) at period `ts`, rounded up (the margin of the next whole
+/// sample of delay is the smaller one); 0 for no or a non-finite dead time.
+pub fn dead_samples(theta: f64, ts: f64) -> usize {
+    if theta.is_finite() && theta > 0.0 && ts > 0.0 {
+        libm::ceil(theta / ts - 1e-9).min(1e6) as usize
+    } else {
+        0
+    }
+}
+
+/// r_max for one channel: derivative order n, its estimator spec, design period ts, and the
+/// plant's dead time in samples (0: none).
+pub fn channel_margin(form: FForm, spec: &EstimatorSpec, ts: f64, dead: usize) -> Option<f64> {
     let est = Estimator::new(spec, ts).ok()?;
     let n = spec.max_order;
-    let c = pulse_response(est.taps(n).taps(), n, ts);
+    let c = delayed(&pulse_response(est.taps(n).taps(), n, ts), dead);
     let smoother = Estimator::new(
         &EstimatorSpec {
             max_order: 0,
@@ -357,7 +378,10 @@ pub fn report(cfg: &super::ControllerConfig) -> Vec<ChannelMargin> {
         .enumerate()
         .map(|(j, c)| {
             let spec = c.estimator.spec(c.order).ok();
-            let r_max = spec.and_then(|s| channel_margin(cfg.f_form, &s, ts)).unwrap_or(f64::NAN);
+            let dead = dead_samples(c.dead_time.unwrap_or(0.0), ts);
+            let r_max = spec
+                .and_then(|s| channel_margin(cfg.f_form, &s, ts, dead))
+                .unwrap_or(f64::NAN);
             let a = cfg.alpha[j][j].abs();
             let expected_ratio = c.expected_plant_gain.filter(|_| a > 0.0).map(|g| g.abs() / a);
             let margin = expected_ratio.map(|r| r_max / r);

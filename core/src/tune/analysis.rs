@@ -1,7 +1,7 @@
 //! The measurements of an experiment, from the applied u and the channels' estimates only, and
 //! the proposal made from them.
 
-use super::{gains_for, Design, Failure, Proposal, Settings, MIN_SNR};
+use super::Design;
 use crate::controller::config::{ControllerConfig, FForm};
 use crate::controller::stability;
 use crate::estimator::{Estimator, EstimatorSpec, Rule};
@@ -13,6 +13,9 @@ pub const NOISE_SAMPLES: usize = 20;
 /// How far the advised window may grow beyond the configured one before the noise is called too
 /// large.
 pub const MAX_WINDOW_GROWTH: f64 = 8.0;
+/// The onset of a response: y_f first further than DETECT times its noise at rest from its mean
+/// before the jump (over a block of a few hundred correlated samples, noise alone stays within).
+pub const DETECT: f64 = 5.0;
 
 /// The F loop of one channel and order at its configured window: the pulse response of its
 /// derivative taps and the smoother taps the margin is computed from, and its noise gain.
@@ -66,10 +69,15 @@ impl Margins {
         }
     }
 
-    /// r_max of channel j with an order-n model (no allocation; a frequency sweep).
-    pub fn r_max(&self, j: usize, n: usize) -> Option<f64> {
+    /// r_max of channel j with an order-n model and a dead time of `dead` samples (a
+    /// frequency sweep; allocates only for a dead time).
+    pub fn r_max(&self, j: usize, n: usize, dead: usize) -> Option<f64> {
         let d = self.data.get(j)?.get(n.checked_sub(1)?)?.as_ref()?;
-        Some(stability::max_gain_ratio(self.form, &d.c, &d.a))
+        Some(if dead == 0 {
+            stability::max_gain_ratio(self.form, &d.c, &d.a)
+        } else {
+            stability::max_gain_ratio(self.form, &stability::delayed(&d.c, dead), &d.a)
+        })
     }
 
     /// White-noise gain of channel j's order-n derivative taps.
@@ -82,60 +90,118 @@ impl Margins {
 crate::plain_data! {
     /// The running measurements (plain data; fixed shapes, so nothing allocates per sample).
     pub struct Analysis {
-        m: usize,
+        pub(super) m: usize,
         /// Samples observed.
-        k: usize,
+        pub(super) k: usize,
         /// History of each channel's dy, ring of `ring` samples: ring[j*len + slot].
-        hist: Vec<f64>,
-        ring: usize,
-        pos: usize,
+        pub(super) hist: Vec<f64>,
+        /// The same history of each channel's y_f.
+        pub(super) hist_f: Vec<f64>,
+        pub(super) ring: usize,
+        pub(super) pos: usize,
         /// u of the last sample, y_f of the last sample, y_f of the first.
-        last_u: Vec<f64>,
-        prev_yf: Vec<f64>,
-        y0: Vec<f64>,
+        pub(super) last_u: Vec<f64>,
+        pub(super) prev_yf: Vec<f64>,
+        pub(super) y0: Vec<f64>,
         /// Samples since u last changed.
-        run: usize,
+        pub(super) run: usize,
         /// Changes of u seen.
-        changes: usize,
+        pub(super) changes: usize,
         /// Σ of squared second differences of dy at rest, and their count, per channel.
-        noise_sum: Vec<f64>,
-        noise_n: Vec<usize>,
+        pub(super) noise_sum: Vec<f64>,
+        pub(super) noise_n: Vec<usize>,
         /// Σ of the squared measurements of virtual jumps at rest (one and three windows
         /// after), per channel: the noise of a measurement, correlations included.
-        vs1: Vec<f64>,
-        vs2: Vec<f64>,
+        pub(super) vs1: Vec<f64>,
+        pub(super) vs2: Vec<f64>,
         /// The jump being measured.
-        ev_active: bool,
-        ev_valid: bool,
-        ev_input: usize,
-        ev_kb: usize,
-        ev_kend: usize,
-        ev_du: f64,
-        ev_tw: f64,
-        ev_w: f64,
-        ev_base: Vec<f64>,
-        ev_slope: Vec<f64>,
-        ev_d1: Vec<f64>,
-        ev_d2: Vec<f64>,
+        pub(super) ev_active: bool,
+        pub(super) ev_valid: bool,
+        pub(super) ev_input: usize,
+        pub(super) ev_kb: usize,
+        pub(super) ev_kend: usize,
+        pub(super) ev_du: f64,
+        pub(super) ev_tw: f64,
+        pub(super) ev_w: f64,
+        pub(super) ev_base: Vec<f64>,
+        pub(super) ev_slope: Vec<f64>,
+        pub(super) ev_d1: Vec<f64>,
+        pub(super) ev_d2: Vec<f64>,
         /// The displacement after the first jump of an input.
-        disp_active: bool,
-        disp_input: usize,
-        disp_kb: usize,
-        disp_y0: Vec<f64>,
+        pub(super) disp_active: bool,
+        pub(super) disp_input: usize,
+        pub(super) disp_kb: usize,
+        pub(super) disp_y0: Vec<f64>,
         /// Smallest and largest displacement of y_j after input i's first jump ([j*m + i]).
-        disp_min: Vec<f64>,
-        disp_max: Vec<f64>,
+        pub(super) disp_min: Vec<f64>,
+        pub(super) disp_max: Vec<f64>,
         /// Sign of each input's first jump (0: none yet).
-        first_du: Vec<f64>,
+        pub(super) first_du: Vec<f64>,
         /// Σ ΔD1·Δu at one and two windows after each jump ([j*m + i]).
-        s1: Vec<f64>,
-        s2: Vec<f64>,
+        pub(super) s1: Vec<f64>,
+        pub(super) s2: Vec<f64>,
         /// Σ Δu² times the ratio of the two measurements' ages after the jump ([j*m + i]).
-        bsum: Vec<f64>,
+        pub(super) bsum: Vec<f64>,
         /// Σ Δu² and the number of jumps measured, per input.
-        uu: Vec<f64>,
-        events: Vec<usize>,
+        pub(super) uu: Vec<f64>,
+        pub(super) events: Vec<usize>,
+        /// The same sums measured after the dead time: each pair's measurement moved by the lag
+        /// of its response's onset after the input's first jump ([j*m + i]).
+        pub(super) s1d: Vec<f64>,
+        pub(super) s2d: Vec<f64>,
+        /// Σ Δu² of the jumps measured after the dead time ([j*m + i]).
+        pub(super) uud: Vec<f64>,
+        /// Σ Δu² times the samples from the jump's mean time to the end of its ramp, per input.
+        pub(super) lead: Vec<f64>,
+        /// After input i's first jump: when |dy_j − its mean before| first passed the threshold
+        /// (samples after the jump, fractional; infinite:
+        /// never), the threshold, the lag from the end
+        /// of the jump the measurements of pair [j*m + i] move by, and the jump's size.
+        pub(super) cross: Vec<f64>,
+        pub(super) thr: Vec<f64>,
+        pub(super) shift: Vec<usize>,
+        pub(super) first_amp: Vec<f64>,
+        /// Samples from input i's first jump to the next change of u.
+        pub(super) first_len: Vec<usize>,
+        /// Jumps whose measurement after the dead time was still due at the next change of u.
+        pub(super) late: Vec<usize>,
+        /// The jump being measured: is it its input's first, each channel's dy mean before it,
+        /// its detection threshold, where it crossed (absolute sample, fractional; infinite:
+        /// not yet), the lag its measurement after the dead time is due at, whether that was taken,
+        /// the values taken, and whether the fixed measurement (three windows) was reached.
+        pub(super) ev_first: bool,
+        pub(super) ev_mean: Vec<f64>,
+        pub(super) ev_h: Vec<f64>,
+        pub(super) ev_cross: Vec<f64>,
+        pub(super) ev_shift: Vec<usize>,
+        pub(super) ev_shift_done: Vec<bool>,
+        pub(super) ev_d1d: Vec<f64>,
+        pub(super) ev_d2d: Vec<f64>,
+        pub(super) ev_fixed_done: bool,
     }
+}
+
+/// A pair's response after its dead time (see [`Analysis::onset`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Onset {
+    /// Samples from the input's first jump to dy's crossing of the threshold (fractional).
+    pub cross: f64,
+    /// The threshold (units of dy).
+    pub threshold: f64,
+    /// |Δu| of the first jump.
+    pub amplitude: f64,
+    /// The lag (samples from the end of each jump) the measurements moved by.
+    pub shift: usize,
+    /// Jumps whose moved measurement was still due at the next change of u.
+    pub late: usize,
+    /// Change of dy per unit Δu one and three windows after the onset (NaN: none measured).
+    pub r1: f64,
+    /// See `r1`.
+    pub r2: f64,
+    /// Σ Δu² of the jumps measured after the onset.
+    pub jumps_uu: f64,
+    /// Mean samples from a jump's time to the end of its ramp.
+    pub lead: f64,
 }
 
 impl Analysis {
@@ -146,6 +212,7 @@ impl Analysis {
             m,
             k: 0,
             hist: vec![0.0; m * ring],
+            hist_f: vec![0.0; m * ring],
             ring,
             pos: 0,
             last_u: vec![0.0; m],
@@ -181,6 +248,25 @@ impl Analysis {
             bsum: vec![0.0; mm],
             uu: vec![0.0; m],
             events: vec![0; m],
+            s1d: vec![0.0; mm],
+            s2d: vec![0.0; mm],
+            uud: vec![0.0; mm],
+            lead: vec![0.0; m],
+            cross: vec![f64::INFINITY; mm],
+            thr: vec![0.0; mm],
+            shift: vec![0; mm],
+            first_amp: vec![0.0; m],
+            first_len: vec![0; m],
+            late: vec![0; mm],
+            ev_first: false,
+            ev_mean: vec![0.0; m],
+            ev_h: vec![f64::INFINITY; m],
+            ev_cross: vec![f64::INFINITY; m],
+            ev_shift: vec![0; m],
+            ev_shift_done: vec![false; m],
+            ev_d1d: vec![0.0; m],
+            ev_d2d: vec![0.0; m],
+            ev_fixed_done: false,
         }
     }
 
@@ -190,6 +276,7 @@ impl Analysis {
         self.m == m
             && self.ring == ring
             && self.hist.len() == m * ring
+            && self.hist_f.len() == m * ring
             && self.pos < ring.max(1)
             && [
                 &self.last_u,
@@ -205,20 +292,37 @@ impl Analysis {
                 &self.disp_y0,
                 &self.first_du,
                 &self.uu,
+                &self.lead,
+                &self.first_amp,
+                &self.ev_mean,
+                &self.ev_h,
+                &self.ev_cross,
+                &self.ev_d1d,
+                &self.ev_d2d,
             ]
             .iter()
             .all(|v| v.len() == m)
             && self.noise_n.len() == m
             && self.events.len() == m
+            && self.ev_shift.len() == m
+            && self.first_len.len() == m
+            && self.ev_shift_done.len() == m
             && [
                 &self.disp_min,
                 &self.disp_max,
                 &self.s1,
                 &self.s2,
                 &self.bsum,
+                &self.s1d,
+                &self.s2d,
+                &self.uud,
+                &self.cross,
+                &self.thr,
             ]
             .iter()
             .all(|v| v.len() == mm)
+            && self.shift.len() == mm
+            && self.late.len() == mm
             && self.ev_input < m.max(1)
             && self.disp_input < m.max(1)
     }
@@ -233,6 +337,7 @@ impl Analysis {
         self.disp_active = false;
         for v in [
             &mut self.hist,
+            &mut self.hist_f,
             &mut self.noise_sum,
             &mut self.vs1,
             &mut self.vs2,
@@ -243,11 +348,63 @@ impl Analysis {
             &mut self.s2,
             &mut self.bsum,
             &mut self.uu,
+            &mut self.s1d,
+            &mut self.s2d,
+            &mut self.uud,
+            &mut self.lead,
+            &mut self.thr,
+            &mut self.first_amp,
         ] {
             v.iter_mut().for_each(|x| *x = 0.0);
         }
+        self.cross.iter_mut().for_each(|x| *x = f64::INFINITY);
         self.noise_n.iter_mut().for_each(|x| *x = 0);
         self.events.iter_mut().for_each(|x| *x = 0);
+        self.shift.iter_mut().for_each(|x| *x = 0);
+        self.first_len.iter_mut().for_each(|x| *x = 0);
+        self.late.iter_mut().for_each(|x| *x = 0);
+        self.ev_first = false;
+        self.ev_fixed_done = false;
+    }
+
+    /// y_f of channel j `age` samples ago.
+    fn f(&self, j: usize, age: usize) -> f64 {
+        self.hist_f[j * self.ring + (self.pos + age) % self.ring]
+    }
+
+    /// Mean of channel j's y_f over ages `first..=last`.
+    fn mean_f(&self, j: usize, first: usize, last: usize) -> f64 {
+        (first..=last).map(|age| self.f(j, age)).sum::<f64>() / (last - first + 1) as f64
+    }
+
+    /// The onset of the pair (channel j, input i) after input i's first jump, or None when its
+    /// dy never passed the threshold.
+    pub fn onset(&self, j: usize, i: usize) -> Option<Onset> {
+        let c = j * self.m + i;
+        let q = *self.cross.get(c)?;
+        q.is_finite().then(|| Onset {
+            cross: q,
+            threshold: self.thr[c],
+            amplitude: self.first_amp[i],
+            shift: self.shift[c],
+            late: self.late[c],
+            r1: if self.uud[c] > 0.0 {
+                self.s1d[c] / self.uud[c]
+            } else {
+                f64::NAN
+            },
+            r2: if self.uud[c] > 0.0 {
+                self.s2d[c] / self.uud[c]
+            } else {
+                f64::NAN
+            },
+            jumps_uu: self.uud[c],
+            lead: if self.uu[i] > 0.0 {
+                self.lead[i] / self.uu[i]
+            } else {
+                0.0
+            },
+        })
     }
 
     /// y_f of channel j when the analysis started.
@@ -295,6 +452,7 @@ impl Design {
         a.pos = (a.pos + ring - 1) % ring;
         for j in 0..m {
             a.hist[j * ring + a.pos] = est[j][1];
+            a.hist_f[j * ring + a.pos] = est[j][0];
         }
         let k = a.k;
         if k == 0 {
@@ -345,6 +503,7 @@ impl Design {
                 a.ev_tw += du.abs() * (k - 1) as f64;
                 a.ev_w += du.abs();
             } else {
+                self.finish(a);
                 a.changes += 1;
                 a.disp_active = false;
                 a.ev_active = true;
@@ -355,14 +514,34 @@ impl Design {
                 a.ev_du = du;
                 a.ev_tw = du.abs() * (k - 1) as f64;
                 a.ev_w = du.abs();
+                a.ev_fixed_done = false;
+                a.ev_first = a.ev_valid && a.first_du[which] == 0.0;
                 // The trend before the jump: a line through dy over the last two windows
                 // (value at this sample, slope per sample).
                 for j in 0..m {
-                    let (v, sl) = a.line(j, 1, 2 * self.len[j], 0);
+                    let l = self.len[j];
+                    let (v, sl) = a.line(j, 1, 2 * l, 0);
                     a.ev_base[j] = v;
                     a.ev_slope[j] = sl;
+                    // The onset is looked for after a first jump, from rest, on y_f (which
+                    // sums the response, so that a small one shows too): against its mean over
+                    // the two windows before, at DETECT times its noise at rest.
+                    a.ev_mean[j] = a.mean_f(j, 1, 2 * l);
+                    a.ev_h[j] = if a.noise_n[j] > 0 {
+                        let sigma_d = libm::sqrt(a.noise_sum[j] / a.noise_n[j] as f64 / 6.0);
+                        DETECT * sigma_d / self.gain1[j] * self.gain0[j]
+                    } else {
+                        f64::INFINITY
+                    };
+                    a.ev_cross[j] = f64::INFINITY;
+                    a.ev_shift[j] = if a.ev_first {
+                        0
+                    } else {
+                        a.shift[j * m + which]
+                    };
+                    a.ev_shift_done[j] = false;
                 }
-                if a.ev_valid && a.first_du[which] == 0.0 {
+                if a.ev_first {
                     a.first_du[which] = du.signum();
                     a.disp_active = true;
                     a.disp_input = which;
@@ -387,21 +566,39 @@ impl Design {
         }
         if a.ev_active {
             let lag = k - a.ev_kend;
-            // One and three windows after the jump, from a line through dy over the last two
-            // windows.
             for j in 0..m {
                 let l = self.len[j];
+                if a.ev_first && a.ev_cross[j].is_infinite() {
+                    let (now, before) = (
+                        (a.f(j, 0) - a.ev_mean[j]).abs(),
+                        (a.f(j, 1) - a.ev_mean[j]).abs(),
+                    );
+                    if now > a.ev_h[j] {
+                        let frac = if now > before && before < a.ev_h[j] {
+                            (a.ev_h[j] - before) / (now - before)
+                        } else {
+                            1.0
+                        };
+                        a.ev_cross[j] = (k - 1) as f64 + frac;
+                        a.ev_shift[j] = lag;
+                    }
+                }
+                // One and three windows after the jump (and after the onset), from a line
+                // through dy over the last two windows.
                 if lag == 3 * l {
                     let (v, sl) = a.line(j, 0, 2 * l, 0);
                     a.ev_d1[j] = v - 2.0 * l as f64 * sl;
                     a.ev_d2[j] = v;
                 }
+                if lag == 3 * l + a.ev_shift[j] {
+                    let (v, sl) = a.line(j, 0, 2 * l, 0);
+                    a.ev_d1d[j] = v - 2.0 * l as f64 * sl;
+                    a.ev_d2d[j] = v;
+                    a.ev_shift_done[j] = true;
+                }
             }
             if lag == 3 * lmax {
-                a.ev_active = false;
-                if a.ev_valid {
-                    self.accumulate(a);
-                }
+                a.ev_fixed_done = true;
             }
         }
         a.last_u.copy_from_slice(u_prev);
@@ -411,12 +608,47 @@ impl Design {
         a.k += 1;
     }
 
-    /// Add the completed jump to the sums.
-    fn accumulate(&self, a: &mut Analysis) {
-        let (m, i, du) = (self.m, a.ev_input, a.ev_du);
-        // The jump happened (on average over a rate-limited ramp) at sample ts_k: u_prev of
-        // sample k is applied from t_{k-1}.
+    /// The jump being measured is over (the next change of u, or the end of the record): its
+    /// measurements join the sums if its fixed ones were reached; the first jump of an input
+    /// also fixes each pair's onset. No allocation.
+    pub fn finish(&self, a: &mut Analysis) {
+        if !a.ev_active {
+            return;
+        }
+        a.ev_active = false;
+        if !(a.ev_valid && a.ev_fixed_done) {
+            return;
+        }
+        let (m, i) = (self.m, a.ev_input);
         let t_step = a.ev_tw / a.ev_w;
+        for j in 0..m {
+            let c = j * m + i;
+            if a.ev_first {
+                a.cross[c] = a.ev_cross[j] - t_step;
+                a.thr[c] = a.ev_h[j];
+                a.shift[c] = if a.ev_cross[j].is_finite() {
+                    a.ev_shift[j]
+                } else {
+                    0
+                };
+            }
+            if !a.ev_shift_done[j] {
+                // Still due: this jump does not count after the dead time.
+                a.late[c] += 1;
+            }
+        }
+        if a.ev_first {
+            a.first_amp[i] = a.ev_du.abs();
+            a.first_len[i] = a.k.saturating_sub(a.ev_kb);
+        }
+        self.accumulate(a, t_step);
+    }
+
+    /// Add the completed jump to the sums.
+    fn accumulate(&self, a: &mut Analysis, t_step: f64) {
+        let (m, i, du) = (self.m, a.ev_input, a.ev_du);
+        // The jump happened (on average over a rate-limited ramp) at sample t_step: u_prev of
+        // sample k is applied from t_{k-1}.
         // The detection sample, where the trend line's value was taken.
         let kd = (a.ev_kb + 1) as f64;
         for j in 0..m {
@@ -430,246 +662,17 @@ impl Design {
             a.s1[c] += d1 * du;
             a.s2[c] += d2 * du;
             a.bsum[c] += du * du * (age2 / age1.max(1e-9));
+            if a.ev_shift_done[j] {
+                let sh = a.ev_shift[j] as f64;
+                let d1d = a.ev_d1d[j] - a.ev_base[j] - a.ev_slope[j] * (k1 + sh - kd);
+                let d2d = a.ev_d2d[j] - a.ev_base[j] - a.ev_slope[j] * (k2 + sh - kd);
+                a.s1d[c] += d1d * du;
+                a.s2d[c] += d2d * du;
+                a.uud[c] += du * du;
+            }
         }
+        a.lead[i] += du * du * (a.ev_kend as f64 - t_step);
         a.uu[i] += du * du;
         a.events[i] += 1;
-    }
-
-    /// The proposal from the measurements, or why there is none. Uses `margins` for r_max at
-    /// the configured windows. No allocation (but a frequency sweep per channel).
-    pub fn conclude(
-        &self,
-        settings: &Settings,
-        a: &Analysis,
-        margins: &Margins,
-        p: &mut Proposal,
-    ) -> Result<(), Failure> {
-        let m = self.m;
-        let lmax = self.len.iter().copied().max().unwrap_or(1);
-        for j in 0..m {
-            if a.noise_n[j] < NOISE_SAMPLES {
-                return Err(Failure::NoRest {
-                    samples: a.noise_n[j],
-                    needed: 6 * lmax + NOISE_SAMPLES,
-                });
-            }
-        }
-        // The relative degree of each response (0: none measured).
-        let mut degrees = [0usize; 256];
-        for j in 0..m {
-            let n_rest = a.noise_n[j] as f64;
-            let sigma_d = libm::sqrt(a.noise_sum[j] / n_rest / 6.0);
-            let (noise1, noise2) = (libm::sqrt(a.vs1[j] / n_rest), libm::sqrt(a.vs2[j] / n_rest));
-            p.noise[j] = sigma_d / self.gain1[j];
-            let (mut order, mut best_snr) = (usize::MAX, 0.0f64);
-            for i in 0..m {
-                let c = j * m + i;
-                p.alpha_measured[c] = 0.0;
-                if a.uu[i] <= 0.0 {
-                    continue;
-                }
-                let (r1, r2) = (a.s1[c] / a.uu[i], a.s2[c] / a.uu[i]);
-                let sr1 = noise1 / libm::sqrt(a.uu[i]);
-                let sr2 = noise2 / libm::sqrt(a.uu[i]);
-                let (snr1, snr2) = (r1.abs() / sr1.max(1e-300), r2.abs() / sr2.max(1e-300));
-                best_snr = best_snr.max(snr1).max(snr2);
-                if snr1.max(snr2) < MIN_SNR {
-                    continue;
-                }
-                let degree = relative_degree(r1, r2, a.bsum[c] / a.uu[i], snr1);
-                // Keep the entry's estimate for its own degree; the row keeps the lowest.
-                p.alpha_measured[c] = match degree {
-                    1 => r1,
-                    2 => (r2 - r1) / (2.0 * self.len[j] as f64 * self.ts),
-                    _ => 0.0,
-                };
-                order = order.min(degree);
-                degrees[c] = degree;
-            }
-            if order == usize::MAX {
-                return Err(Failure::NoResponse {
-                    channel: j,
-                    snr: best_snr,
-                });
-            }
-            if order > 2 {
-                return Err(Failure::RelativeDegree { channel: j });
-            }
-            p.order[j] = order;
-            for i in 0..m {
-                let c = j * m + i;
-                if degrees[c] != order {
-                    p.alpha_measured[c] = 0.0;
-                }
-            }
-        }
-        // Non-minimum phase: after the first jump of u_i, y_j went against its initial response.
-        for j in 0..m {
-            let sigma_f = p.noise[j] * self.gain0[j];
-            for i in 0..m {
-                let c = j * m + i;
-                let dir = p.alpha_measured[c] * a.first_du[i];
-                if dir == 0.0 {
-                    continue;
-                }
-                let (wrong, right) = if dir > 0.0 {
-                    (-a.disp_min[c], a.disp_max[c])
-                } else {
-                    (a.disp_max[c], -a.disp_min[c])
-                };
-                if wrong > (6.0 * sigma_f).max(0.25 * right) {
-                    return Err(Failure::WrongDirection {
-                        channel: j,
-                        input: i,
-                        wrong,
-                        right,
-                    });
-                }
-            }
-        }
-        if !well_conditioned(&p.alpha_measured, m) {
-            return Err(Failure::Singular);
-        }
-        for j in 0..m {
-            let n = p.order[j];
-            let r_max = margins.r_max(j, n).filter(|r| r.is_finite() && *r > 0.0);
-            let Some(r_max) = r_max else {
-                return Err(Failure::Settings(alloc::format!(
-                    "channel {}: the configured window is too short for an order-{n} estimator; lengthen it",
-                    j + 1
-                )));
-            };
-            let scale = self.margin_rule / r_max;
-            for i in 0..m {
-                p.alpha[j * m + i] = p.alpha_measured[j * m + i] * scale;
-            }
-            p.r_max[j] = r_max;
-            p.window[j] = self.window[j];
-            let jj = j * m + j;
-            p.margin[j] = if p.alpha_measured[jj] != 0.0 {
-                r_max * (p.alpha[jj] / p.alpha_measured[jj]).abs()
-            } else {
-                self.margin_rule
-            };
-            // The dominant input of the channel: the largest response to its amplitude.
-            let dom = (0..m)
-                .max_by(|&x, &y| {
-                    let fx = (p.alpha_measured[j * m + x] * settings.amplitude[x]).abs();
-                    let fy = (p.alpha_measured[j * m + y] * settings.amplitude[y]).abs();
-                    fx.total_cmp(&fy)
-                })
-                .unwrap_or(j);
-            let gain = margins.noise_gain(j, n).unwrap_or(self.gain1[j]);
-            let u_noise = p.noise[j] * gain / p.alpha[j * m + dom].abs();
-            p.u_noise[j] = u_noise;
-            // u's noise through F falls like L^-(n + 3/2) with the window L (noise gain
-            // L^-(n + 1/2), r_max and hence 1/α like 1/L): the shortest window that keeps it
-            // below the amplitude.
-            let l0 = self.len[j] as f64;
-            let grow = libm::pow(u_noise / settings.amplitude[dom], 1.0 / (n as f64 + 1.5));
-            let l_min = (2 * n + 3) as f64;
-            let l = libm::ceil((l0 * grow).max(l_min));
-            if l > MAX_WINDOW_GROWTH * l0 {
-                return Err(Failure::NoiseTooLarge {
-                    channel: j,
-                    noise: p.noise[j],
-                    window: l * self.ts,
-                });
-            }
-            p.window_advice[j] = seconds(l, self.ts);
-            let (kp, ki, kd) = gains_for(n, settings.time_constant[j]);
-            p.kp[j] = kp;
-            p.ki[j] = ki;
-            p.kd[j] = kd;
-        }
-        Ok(())
-    }
-}
-
-/// The relative degree of one response from the change of dy one window (r1) and two windows
-/// (r2) after the jump; `b` is the ratio of their ages since the jump. A jump of y' keeps dy
-/// constant (r2/r1 ≈ 1), a jump of y'' makes it grow like the age (≈ b), of y''' like its
-/// square (≈ b²).
-fn relative_degree(r1: f64, r2: f64, b: f64, snr1: f64) -> usize {
-    let rho = r2 / r1;
-    if rho > 0.0 && rho.is_finite() && b > 1.0 {
-        let q = libm::log(rho) / libm::log(b);
-        if q < 0.5 {
-            1
-        } else if q < 1.5 {
-            2
-        } else {
-            3
-        }
-    } else if snr1 >= MIN_SNR {
-        1
-    } else {
-        3
-    }
-}
-
-/// LU with partial pivoting on a copy (stack storage, m <= 16): the smallest pivot over the
-/// largest must exceed 1e-8.
-fn well_conditioned(a: &[f64], m: usize) -> bool {
-    let mut lu = [0.0f64; 256];
-    if m == 0 || m > 16 || a.len() != m * m {
-        return false;
-    }
-    lu[..m * m].copy_from_slice(a);
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-    for k in 0..m {
-        let mut piv = k;
-        for r in k + 1..m {
-            if lu[r * m + k].abs() > lu[piv * m + k].abs() {
-                piv = r;
-            }
-        }
-        if piv != k {
-            for c in 0..m {
-                lu.swap(k * m + c, piv * m + c);
-            }
-        }
-        let d = lu[k * m + k];
-        lo = lo.min(d.abs());
-        hi = hi.max(d.abs());
-        if d == 0.0 {
-            return false;
-        }
-        for r in k + 1..m {
-            let f = lu[r * m + k] / d;
-            for c in k..m {
-                lu[r * m + c] -= f * lu[k * m + c];
-            }
-        }
-    }
-    hi > 0.0 && lo / hi > 1e-8
-}
-
-/// `l` samples of `ts` as a user writes the time (14 × 0.1 s is 1.4 s, not
-/// 1.4000000000000001 s): rounded to 12 significant digits, far below a sample.
-fn seconds(l: f64, ts: f64) -> f64 {
-    let t = l * ts;
-    if !(t.is_finite() && t > 0.0) {
-        return t;
-    }
-    let scale = libm::pow(10.0, 12.0 - libm::ceil(libm::log10(t)));
-    libm::round(t * scale) / scale
-}
-
-#[cfg(test)]
-mod tests {
-    use super::seconds;
-
-    #[test]
-    fn an_advised_window_is_a_whole_number_of_samples_written_as_a_user_would() {
-        assert_eq!(seconds(14.0, 0.1), 1.4);
-        assert_eq!(seconds(7.0, 0.01), 0.07);
-        assert_eq!(seconds(3.0, 0.1), 0.3);
-        assert_eq!(seconds(123.0, 1e-4), 0.0123);
-        assert_ne!(14.0 * 0.1, 1.4); // what it replaces
-                                     // The taps are unchanged: the rounding is far below a sample.
-        for (l, ts) in [(14.0, 0.1), (7.0, 0.01), (1001.0, 1e-3), (9.0, 0.0333)] {
-            assert_eq!(libm::round(seconds(l, ts) / ts), l);
-        }
     }
 }

@@ -26,7 +26,13 @@
 //! per sample.
 
 pub mod analysis;
+pub mod deadtime;
+mod failure;
 pub mod offline;
+mod propose;
+pub mod verify;
+
+pub use failure::Failure;
 
 pub use analysis::{Analysis, Margins};
 
@@ -170,148 +176,6 @@ pub fn gains_for(n: usize, tau: f64) -> (f64, f64, f64) {
     }
 }
 
-/// Why an experiment could not conclude. Nothing was changed.
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub enum Failure {
-    /// Not failed.
-    #[default]
-    None,
-    /// Input i has no room for ±a around u0 inside its limits, or its actuator saturated.
-    Saturated {
-        /// Input (0-based).
-        input: usize,
-        /// u0 at the start.
-        u0: f64,
-        /// The amplitude asked for.
-        amplitude: f64,
-    },
-    /// No measurable response of channel j to any input.
-    NoResponse {
-        /// Channel (0-based).
-        channel: usize,
-        /// The best signal-to-noise ratio seen.
-        snr: f64,
-    },
-    /// The noise needs a window so long that the proposal would be meaningless.
-    NoiseTooLarge {
-        /// Channel (0-based).
-        channel: usize,
-        /// Noise std of y_j.
-        noise: f64,
-        /// The window (s) the noise would need.
-        window: f64,
-    },
-    /// y_j moved against the direction its high-frequency gain predicts (non-minimum phase).
-    WrongDirection {
-        /// Channel (0-based).
-        channel: usize,
-        /// Input (0-based).
-        input: usize,
-        /// Excursion in the wrong direction (units of y).
-        wrong: f64,
-        /// Excursion in the predicted direction.
-        right: f64,
-    },
-    /// y_j responds to no input before its third derivative: n_j ≤ 2 cannot model it.
-    RelativeDegree {
-        /// Channel (0-based).
-        channel: usize,
-    },
-    /// The measured α is singular or ill-conditioned.
-    Singular,
-    /// A measurement was NaN or infinite during the experiment.
-    BadSample,
-    /// The mode was changed before the end.
-    Aborted,
-    /// Too little rest before the first excitation (recorded data) to measure the noise.
-    NoRest {
-        /// Samples of rest found.
-        samples: usize,
-        /// Samples needed.
-        needed: usize,
-    },
-    /// The settings were refused.
-    Settings(String),
-    /// y_j moved past `tune_deviation_limit[j]`: stopped there, u back at its held value.
-    DeviationLimit {
-        /// Channel (0-based).
-        channel: usize,
-        /// How far the denoised y_j had moved from its start (units of y).
-        deviation: f64,
-        /// The limit.
-        limit: f64,
-    },
-}
-
-impl Failure {
-    /// The integer code the FMU's `tune_status` shows for this failure (negative).
-    pub fn code(&self) -> i32 {
-        match self {
-            Failure::None => 0,
-            Failure::Saturated { .. } => -1,
-            Failure::NoResponse { .. } => -2,
-            Failure::NoiseTooLarge { .. } => -3,
-            Failure::WrongDirection { .. } => -4,
-            Failure::RelativeDegree { .. } => -5,
-            Failure::Singular => -6,
-            Failure::BadSample => -7,
-            Failure::Aborted => -8,
-            Failure::NoRest { .. } => -9,
-            Failure::Settings(_) => -10,
-            Failure::DeviationLimit { .. } => -11,
-        }
-    }
-}
-
-impl fmt::Display for Failure {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Failure::None => f.write_str("no failure"),
-            Failure::Saturated { input, u0, amplitude } => write!(
-                f,
-                "input {}: the experiment needs u0 ± tune_amplitude = {u0} ± {amplitude} inside [u_min, u_max] and an actuator that follows; move the operating point or lower tune_amplitude[{}]",
-                input + 1,
-                input + 1
-            ),
-            Failure::NoResponse { channel, snr } => write!(
-                f,
-                "channel {}: no measurable response to any input (best signal/noise {snr:.2} < {MIN_SNR}); raise tune_amplitude",
-                channel + 1
-            ),
-            Failure::NoiseTooLarge { channel, noise, window } => write!(
-                f,
-                "channel {}: noise too large for the amplitude: with noise std {noise:.3e} the estimator would need a window of {window:.3e} s (over 8 times the configured one) to keep u's noise below tune_amplitude; raise tune_amplitude or reduce the noise",
-                channel + 1
-            ),
-            Failure::WrongDirection { channel, input, wrong, right } => write!(
-                f,
-                "channel {}: after the first jump of input {} it moved {wrong:.3e} against the direction of its initial response ({right:.3e} with it): a non-minimum-phase (right-half-plane zero) response, which model-free control cannot invert",
-                channel + 1,
-                input + 1
-            ),
-            Failure::RelativeDegree { channel } => write!(
-                f,
-                "channel {}: no input moves its first or second derivative at once (relative degree > 2): the ultra-local model needs n <= 2",
-                channel + 1
-            ),
-            Failure::Singular => f.write_str("the measured alpha matrix is singular or ill-conditioned: the inputs do not act independently on the outputs"),
-            Failure::BadSample => f.write_str("a measurement was NaN or infinite during the experiment"),
-            Failure::Aborted => f.write_str("the mode was changed before the experiment ended"),
-            Failure::NoRest { samples, needed } => write!(
-                f,
-                "only {samples} samples of rest before the first change of u: the noise measurement needs {needed}"
-            ),
-            Failure::Settings(why) => f.write_str(why),
-            Failure::DeviationLimit { channel, deviation, limit } => write!(
-                f,
-                "channel {}: y moved {deviation:.3e} from its start, past tune_deviation_limit[{}] = {limit:.3e}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
-                channel + 1,
-                channel + 1
-            ),
-        }
-    }
-}
-
 /// Where an experiment is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Status {
@@ -370,6 +234,36 @@ crate::plain_data! {
         pub kd: Vec<f64>,
         /// Noise std the proposal puts on each u (units of u), through F.
         pub u_noise: Vec<f64>,
+        /// θ_j: the dead time measured on each channel (s; 0: none measurable).
+        pub dead_time: Vec<f64>,
+        /// The standard uncertainty of θ_j (s).
+        pub dead_time_sd: Vec<f64>,
+        /// τ_j the gains are placed at (s): the requested one, or slower when the dead time
+        /// asks for it.
+        pub time_constant: Vec<f64>,
+        /// τ_j the experiment was asked for (s).
+        pub time_constant_asked: Vec<f64>,
+    }
+}
+
+impl Proposal {
+    /// Place channel j's gains at τ (s).
+    pub fn set_time_constant(&mut self, j: usize, tau: f64) {
+        let (kp, ki, kd) = gains_for(self.order[j], tau);
+        self.time_constant[j] = tau;
+        self.kp[j] = kp;
+        self.ki[j] = ki;
+        self.kd[j] = kd;
+    }
+
+    /// The dead time the F-loop margin and the checks take for channel j (s): the measured one
+    /// plus twice its uncertainty, 0 when none was measured.
+    pub fn dead_time_high(&self, j: usize) -> f64 {
+        if self.dead_time[j] > 0.0 {
+            self.dead_time[j] + 2.0 * self.dead_time_sd[j]
+        } else {
+            0.0
+        }
     }
 }
 
@@ -448,6 +342,10 @@ pub struct Design {
     /// Configured window (s) of each channel.
     window: Vec<f64>,
     margin_rule: f64,
+    /// Undelayed responses of each channel's dy, to time the onset against.
+    templates: Vec<deadtime::Templates>,
+    /// The configuration, for the closed-loop check of a proposal.
+    cfg: ControllerConfig,
 }
 
 impl Design {
@@ -472,6 +370,11 @@ impl Design {
             orders: cfg.channel.iter().map(|c| c.order).collect(),
             window: cfg.channel.iter().map(|c| c.estimator.window).collect(),
             margin_rule: cfg.tuner_margin(),
+            templates: est
+                .iter()
+                .map(|e| deadtime::Templates::new(e.taps(0).taps(), ts, 8 * e.len() + 2))
+                .collect(),
+            cfg: cfg.clone(),
         }
     }
 
@@ -507,6 +410,10 @@ impl Design {
                 ki: vec![0.0; m],
                 kd: vec![0.0; m],
                 u_noise: vec![0.0; m],
+                dead_time: vec![0.0; m],
+                dead_time_sd: vec![0.0; m],
+                time_constant: vec![0.0; m],
+                time_constant_asked: vec![0.0; m],
             },
             deviation: vec![0.0; m],
         }
@@ -536,6 +443,10 @@ impl Design {
                 &s.proposal.ki,
                 &s.proposal.kd,
                 &s.proposal.u_noise,
+                &s.proposal.dead_time,
+                &s.proposal.dead_time_sd,
+                &s.proposal.time_constant,
+                &s.proposal.time_constant_asked,
             ]
             .iter()
             .all(|v| v.len() == m)
@@ -556,6 +467,7 @@ impl Design {
         // before the second measurement, then a window of trend for the next jump; at least τ
         // long, so that a wrong-direction response has time to show.
         let tau_samples = libm::ceil(tau_max / self.ts);
+        let mut room = 0;
         for i in 0..self.m {
             let (a, l) = (settings.amplitude[i], limits[i]);
             let fits = |s: f64| {
@@ -576,11 +488,15 @@ impl Design {
             } else {
                 1.0
             };
-            let p = (3.0 * lmax as f64 + ramp + 3.0).max(tau_samples).min(1e7);
+            let base = 3.0 * lmax as f64 + ramp + 3.0;
+            let p = base.max(tau_samples).min(1e7);
             plan.block[i] = p as usize;
+            room = room.max((p - base) as usize);
         }
         plan.rest = 6 * lmax + REST_SAMPLES;
-        plan.settle = 3 * lmax + 3;
+        // The last jump's response is measured after its dead time too: the settling is as long
+        // as a block's room beyond its three windows.
+        plan.settle = 3 * lmax + 3 + room;
         for j in 0..self.m {
             let (g, p) = (self.predict_gain[j], plan.block[j] as f64 * self.ts);
             let a = settings.amplitude[j];
@@ -660,6 +576,7 @@ impl Design {
         s.k += 1;
         if s.k >= s.plan.samples() {
             s.offset.iter_mut().for_each(|v| *v = 0.0);
+            self.finish(&mut s.analysis);
             match self.conclude(settings, &s.analysis, &self.margins, &mut s.proposal) {
                 Ok(()) => s.status = Status::Done,
                 Err(f) => {
@@ -701,7 +618,15 @@ impl Design {
         }
         (0..self.m).find_map(|j| {
             let band = DEVIATION_NOISE_BAND * s.proposal.noise.get(j)? * self.gain0[j];
-            let (measured, declared) = (*s.deviation.get(j)?, *s.plan.deviation.get(j)?);
+            // The declaration was made with the gain expected before; the plant's own measured
+            // gain may be larger (a stable lag settles below what its initial slope predicts).
+            let measured_gain = s.proposal.alpha_measured.get(j * self.m + j)?.abs();
+            let scale = if self.predict_gain[j] > 0.0 {
+                (measured_gain / self.predict_gain[j]).max(1.0)
+            } else {
+                1.0
+            };
+            let (measured, declared) = (*s.deviation.get(j)?, scale * *s.plan.deviation.get(j)?);
             (measured > declared + band).then_some(Exceeded {
                 channel: j,
                 measured,
@@ -751,7 +676,8 @@ pub struct Exceeded {
     pub channel: usize,
     /// Worst |y_f − y_f(start)| measured (units of y).
     pub measured: f64,
-    /// The declared worst deviation (units of y).
+    /// The worst deviation predicted with the larger of the expected and the measured gain
+    /// (units of y).
     pub declared: f64,
     /// The noise allowance on top of it (units of y).
     pub band: f64,
@@ -761,7 +687,7 @@ impl fmt::Display for Exceeded {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "channel {}: y moved {:.3e} from its start, past the declared worst deviation {:.3e} (+ {:.3e} for the noise): the plant is not its ultra-local model at rest (open-loop unstable, not at rest, or a larger gain than expected_plant_gain); check the proposal before applying it",
+            "channel {}: y moved {:.3e} from its start, past the worst deviation {:.3e} its ultra-local model with the larger of the expected and the measured gain predicts (+ {:.3e} for the noise): the plant is not that model at rest (open-loop unstable, or not at rest); check the proposal before applying it",
             self.channel + 1,
             self.measured,
             self.declared,
@@ -838,11 +764,23 @@ pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
                         p.alpha[j * m + i]
                     )?;
                 }
-                writeln!(
+                write!(
                     out,
-                    "], noise {:.3e}, window {} s (advice {} s), r_max {:.4}, margin x{:.2}, Kp {:.4e}, Ki {:.4e}, Kd {:.4e}, u noise {:.3e}, deviation {:.3e} (predicted {:.3e})",
-                    p.noise[j], p.window[j], p.window_advice[j], p.r_max[j], p.margin[j], p.kp[j], p.ki[j], p.kd[j], p.u_noise[j], s.deviation[j], s.plan.deviation[j]
+                    "], noise {:.3e}, window {} s (advice {} s), r_max {:.4}, margin x{:.2}, Kp {:.4e}, Ki {:.4e}, Kd {:.4e}, u noise {:.3e}, deviation {:.3e} (predicted {:.3e}), dead time {:.3e} s (sd {:.1e})",
+                    p.noise[j], p.window[j], p.window_advice[j], p.r_max[j], p.margin[j], p.kp[j], p.ki[j], p.kd[j], p.u_noise[j], s.deviation[j], s.plan.deviation[j], p.dead_time[j], p.dead_time_sd[j]
                 )?;
+                if p.time_constant[j] > p.time_constant_asked[j] {
+                    write!(
+                        out,
+                        ", tau slowed down from {} s to {:.4e} s (x{:.2}) for the dead time",
+                        p.time_constant_asked[j],
+                        p.time_constant[j],
+                        p.time_constant[j] / p.time_constant_asked[j]
+                    )?;
+                } else {
+                    write!(out, ", tau {} s", p.time_constant[j])?;
+                }
+                writeln!(out)?;
             }
             Ok(())
         }

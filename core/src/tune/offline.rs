@@ -77,6 +77,7 @@ pub fn analyze(
         }
         state.k = k + 1;
     }
+    design.finish(&mut state.analysis);
     if result.is_ok() {
         let margins: &Margins = &Margins::at_configured_windows(cfg);
         result = design.conclude(settings, &state.analysis, margins, &mut state.proposal);
@@ -118,8 +119,11 @@ pub fn tuned_config(
         c.ki = p.ki[j];
         c.kd = p.kd[j];
         c.expected_plant_gain = Some(p.alpha_measured[j * m + j]);
+        let theta = p.dead_time_high(j);
+        c.dead_time = (theta > 0.0).then_some(theta);
         let spec = c.estimator.spec(c.order)?;
-        let r_max = stability::channel_margin(cfg.f_form, &spec, ts).ok_or_else(|| {
+        let dead = stability::dead_samples(theta, ts);
+        let r_max = stability::channel_margin(cfg.f_form, &spec, ts, dead).ok_or_else(|| {
             crate::controller::config::ConfigError::new(
                 alloc::format!("channel[{}].estimator.window", j + 1),
                 c.estimator.window,
