@@ -524,9 +524,10 @@ class DeadTimeCase:
     case: Case
     theta: float
     ratio: float | None
-    #: SIMC (Skogestad 2003): Kc, tau_I, and how they were obtained.
+    #: SIMC (Skogestad 2003): Kc, tau_I, the closed-loop tau_c they were computed for, and how.
     kc: float
     tau_i: float
+    tau_c: float
     simc_note: str
 
 
@@ -583,12 +584,17 @@ def dead_time_cases(plants: Path) -> list:
         note += " (0.1 tau, as theta = 0)" if theta == 0 else " (= theta)"
         case = Case(f"fopdt_{r:g}", f"first order, theta/tau = {r:g}", DEAD_TIME_START, fopdt,
                     {"dead_time": theta}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True)
-        out.append(DeadTimeCase(case, theta, r, kc, ti, note))
+        out.append(DeadTimeCase(case, theta, r, kc, ti, tau_c, note))
     theta = INTEGRATING_DEAD_TIME.dead_time
     kc, ti = simc_integrating(0.5, theta, theta)
     note = "integrating k = 0.5, theta = 0.2 s, tau_c = theta"
     out.append(DeadTimeCase(Case("integrating", "integrating, theta = 0.2 s", DEAD_TIME_START, integ, {}, {}, 24.0, sched,
-                                 simc_config(kc, ti, note), "SIMC PI", python_plant=True), theta, None, kc, ti, note))
+                                 simc_config(kc, ti, note), "SIMC PI", python_plant=True), theta, None, kc, ti, theta, note))
+    # The same with twice the excitation: at 0.5, y' moves by 0.25/s only (the first-order
+    # plant's by 1/s), and a refusal for the signal/noise asks to raise tune_amplitude.
+    out.append(DeadTimeCase(Case("integrating_a1", "integrating, theta = 0.2 s, tune_amplitude 1", DEAD_TIME_START, integ, {},
+                                 {"tune_amplitude[1]": 1.0}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI",
+                                 python_plant=True), theta, None, kc, ti, theta, note))
     # SIMC's half rule: half of the smaller lag (0.3 s) goes to tau, half to theta.
     theta = SECOND_ORDER_DEAD_TIME.dead_time
     tau1, theta_eff = 1.0 + 0.3 / 2, theta + 0.3 / 2
@@ -596,7 +602,7 @@ def dead_time_cases(plants: Path) -> list:
     note = f"second order, half rule: tau = {tau1:g} s, theta = {theta_eff:g} s, tau_c = theta"
     out.append(DeadTimeCase(Case("second_order", "second order (s + 1)(0.3 s + 1), theta = 0.2 s", DEAD_TIME_START,
                                  second, {}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True),
-                            theta, None, kc, ti, note))
+                            theta, None, kc, ti, theta_eff, note))
     return out
 
 
@@ -634,3 +640,29 @@ def tuned_tau(text: str) -> float | None:
     if n == 1:
         return (2.0 if ki else 1.0) / ch["Kp"]
     return (3.0 if ki else 2.0) / ch["Kd"]
+
+
+def tracks_step(case: Case, config_text: str, work: Path, ref_at: float = 1.0, step: float = 1.0,
+                tau: float | None = None) -> tuple:
+    """Whether the closed loop of a configuration (`modelfree simulate`, a setpoint step at ref_at
+    through the reference generator) is stable and tracks: after the step, |e| over the last 20 %
+    of the run below 5 % of the step, and its max over the second half below the first half's.
+    The run lasts max(15, 10 tau + 5) s after the step (whole seconds: a plant with dead time
+    takes one step size), tau = the loop's time constant (default: what an iPID configuration's
+    gains place). Returns (tracks, a one-line summary)."""
+    import math
+
+    tau = tuned_tau(config_text) if tau is None else tau
+    stop = ref_at + math.ceil(max(15.0, 10.0 * tau + 5.0))
+    run = step_scenario(case, config_text, "step", work, stop, ref_at=ref_at, step=step)
+    t, e = run["t"], run["y_ref"] - run["y"]
+    if not (run["complete"] and np.all(np.isfinite(e))):
+        return False, f"{case.key}: the run stopped or diverged ({run['stderr'].strip()[-200:]})"
+    after = t >= ref_at
+    t, e = t[after], np.abs(e[after])
+    mid = ref_at + 0.5 * (stop - ref_at)
+    first, second = float(np.max(e[t < mid])), float(np.max(e[t >= mid]))
+    last = float(np.max(e[t >= ref_at + 0.8 * (stop - ref_at)]))
+    summary = (f"{case.key}: tau {tau:.3g} s, {stop - ref_at:g} s after the step: max |e| {first:.3g} then {second:.3g}, "
+               f"over the last 20 % {last:.3g}")
+    return last < 0.05 * step and second < first, summary

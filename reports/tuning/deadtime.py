@@ -55,22 +55,16 @@ def outcome(tuned) -> tuple:
     return "applied", ""
 
 
-def measure(run: dict) -> dict:
+def measure(run: dict, tracks: tuple) -> dict:
     """RMS of y_ref_used - y_true before and after the load step, the overshoot of the reference
-    step and the peak deviation after the load step; the loop's verdict on the reference step
-    (the criterion of tests/tuning/test_deadtime.py: |e| over the last 20 % of [REF_AT, LOAD_AT)
-    below 5 % of the step, its max in the second half below the first half's)."""
+    step and the peak deviation after the load step; and the verdict of T.tracks_step (the
+    criterion of tests/tuning/test_deadtime.py, on a run of its own)."""
     t, y, e = run["t"], run["y"], run["y_ref"] - run["y"]
     ref, load = t < LOAD_AT, t >= LOAD_AT
     finite = bool(np.all(np.isfinite(y)) and np.all(np.isfinite(e)))
     diverged = not run["complete"] or not finite or float(np.nanmax(np.abs(y))) > DIVERGED * STEP
     after = (t >= REF_AT) & ref
-    te, ee = t[after], np.abs(e[after])
-    last = ee[te >= REF_AT + 0.8 * (LOAD_AT - REF_AT)]
-    mid = REF_AT + 0.5 * (LOAD_AT - REF_AT)
-    tracks = finite and float(np.max(last)) < 0.05 * STEP
-    tracks = tracks and float(np.max(ee[te >= mid])) < float(np.max(ee[te < mid]))
-    out = dict(diverged=diverged, tracks=tracks and not diverged)
+    out = dict(diverged=diverged, tracks=tracks[0] and not diverged, summary=tracks[1])
     if diverged:
         return out
     out.update(rms_ref=float(np.sqrt(np.mean(e[ref] ** 2))), overshoot=max(0.0, float(np.max(y[after])) - STEP) / STEP,
@@ -85,7 +79,7 @@ def cells(m: dict) -> list:
 
 
 def verdict(m: dict) -> str:
-    return "diverged" if m["diverged"] else "tracks" if m["tracks"] else "**does not settle**"
+    return "diverged" if m["diverged"] else "tracks" if m["tracks"] else "**does not track**"
 
 
 def tuned_summary(tuned) -> tuple:
@@ -151,15 +145,18 @@ def main():
             # SIMC again at tau_c = the iPID's requested tau: the same speed asked of both.
             if dc.ratio is not None:
                 kc, ti = T.simc_fopdt(T.FOPDT_GAIN, T.FOPDT_TAU, dc.theta, T.REQUESTED_TAU)
-            elif case.key == "integrating":
+            elif case.key.startswith("integrating"):
                 kc, ti = T.simc_integrating(0.5, dc.theta, T.REQUESTED_TAU)
             else:
                 kc, ti = T.simc_fopdt(2.0, 1.15, dc.theta + 0.15, T.REQUESTED_TAU)
-            slow = T.step_scenario(case, T.simc_config(kc, ti, f"tau_c = {T.REQUESTED_TAU:g} s"), "simc_slow", work,
-                                   STOP, REF_AT, STEP, LOAD_AT, LOAD)
+            slow_text = T.simc_config(kc, ti, f"tau_c = {T.REQUESTED_TAU:g} s")
+            slow = T.step_scenario(case, slow_text, "simc_slow", work, STOP, REF_AT, STEP, LOAD_AT, LOAD)
+            # The loops' verdicts: the tests' criterion, on a setpoint step alone.
+            ipid = measure(ipid_run, T.tracks_step(case, tuned.config.read_text(), work)) if tuned.ok else None
+            simc = measure(simc_run, T.tracks_step(case, case.baseline, work, tau=dc.tau_c))
+            slow_m = measure(slow, T.tracks_step(case, slow_text, work, tau=T.REQUESTED_TAU))
             row = dict(dc=dc, tuned=tuned, outcome=label, said=said, ipid_run=ipid_run, simc_run=simc_run,
-                       ipid=measure(ipid_run) if ipid_run is not None else None, simc=measure(simc_run),
-                       slow=measure(slow), slow_gains=(kc, ti),
+                       ipid=ipid, simc=simc, slow=slow_m, slow_gains=(kc, ti),
                        tau=T.tuned_tau(tuned.text) if tuned.ok else None, read=tuned_summary(tuned))
             rows.append(row)
             print(case.key, label, row["tau"], row["ipid"] and cells(row["ipid"]), cells(row["simc"]), flush=True)
@@ -186,7 +183,7 @@ def write(rows: list) -> None:
         tau = f"{r['tau']:.3g} s" if r["tau"] is not None else "–"
         ipc = cells(ip) if ip is not None else ["–"] * 4
         said = r["said"].removeprefix("channel 1: ")
-        said = said if len(said) <= 100 else said[:99] + "…"
+        said = said if len(said) <= 240 else said[:239] + "…"
         label = f"{r['outcome']}: “{said}”" if said else r["outcome"]
         row = [dc.case.title, theta, label, *r["read"], tau, verdict(ip) if ip is not None else "–", *ipc,
                verdict(sm), *cells(sm), ratio]
@@ -198,6 +195,9 @@ def write(rows: list) -> None:
     for r in rows:
         dc, tuned = r["dc"], r["tuned"]
         notes += [f"### {dc.case.title}", "", f"SIMC: {dc.simc_note}: Kc = {dc.kc:.4g}, τI = {dc.tau_i:.4g} s.", ""]
+        for who, m in (("iPID", r["ipid"]), ("SIMC PI", r["simc"])):
+            if m is not None:
+                notes += [f"{who} on a setpoint step alone: {verdict(m)} ({m['summary'].split(': ', 1)[1]}).", ""]
         if tuned.ok:
             notes += ["The tuned configuration's evidence block:", "", "```", *evidence(tuned.text), "```", ""]
             warn = [ln for ln in tuned.stderr.splitlines() if ln.strip()]
@@ -229,9 +229,10 @@ def write(rows: list) -> None:
         "",
         f"RMS e: y_ref_used − y_true over [0, {LOAD_AT:g}) s (ref step) and [{LOAD_AT:g}, {STOP:g}] s (load). Overshoot: the",
         f"peak of y_true above the setpoint before the load step, in % of the step. Peak load deviation: max |y_true − {STEP:g}|",
-        f"after the load step. Loop: \"tracks\" when |e| over the last 20 % of [{REF_AT:g}, {LOAD_AT:g}) s is below 5 % of",
-        "the step and its max over the second half is below the first half's (the criterion of",
-        f"tests/tuning/test_deadtime.py); diverged: |y| > {DIVERGED:g} or the run stopped. Outcome: refused (nothing",
+        "after the load step. Loop: \"tracks\" by the criterion of tests/tuning/test_deadtime.py, on a run of its own",
+        "(a setpoint step at 1 s alone, max(15, 10 τ + 5) s after it, whole seconds; τ: the tuned one, SIMC's τc): |e| over the last",
+        "20 % of the run below 5 % of the step, and its max over the second half below the first half's; diverged:",
+        f"|y| > {DIVERGED:g} in the scenario or the run stopped. Outcome: refused (nothing",
         "written), slowed down (the tuner says so), applied. Tuned τ: what the tuned gains place (n = 1: Kp = 2/τ;",
         "n = 2: Kd = 3/τ). SIMC: τc = θ (tight tuning); for θ = 0, τc = 0.1 τ; second order: the half rule first.",
         "",

@@ -19,9 +19,6 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "python"))
 from modelfree_py import tuning as T  # noqa: E402
 
-REF_AT = 1.0
-STEP = 1.0
-
 
 @pytest.fixture(scope="session")
 def modelfree() -> Path:
@@ -37,7 +34,8 @@ def cases(tmp_path_factory) -> dict:
     return {dc.case.key: dc for dc in T.dead_time_cases(tmp_path_factory.mktemp("plants"))}
 
 
-@pytest.mark.parametrize("key", [f"fopdt_{r:g}" for r in T.FOPDT_RATIOS] + ["integrating"])
+# integrating_a1: the integrating plant with tune_amplitude 1 (0.5 in the others).
+@pytest.mark.parametrize("key", [f"fopdt_{r:g}" for r in T.FOPDT_RATIOS] + ["integrating", "integrating_a1"])
 def test_a_plant_with_dead_time_gets_a_loop_that_tracks_or_a_refusal_that_names_the_dead_time(modelfree, cases, tmp_path, key):
     case = cases[key].case
     tuned = T.tune(case, tmp_path)
@@ -48,20 +46,8 @@ def test_a_plant_with_dead_time_gets_a_loop_that_tracks_or_a_refusal_that_names_
         assert "dead time" in tuned.message.lower(), tuned.message
         return
     # (a) a tuned configuration: its closed loop on the plant is stable and tracks a setpoint step.
-    text = written.read_text()
-    tau = T.tuned_tau(text)
-    stop = REF_AT + max(15.0, 10.0 * tau + 5.0)
-    run = T.step_scenario(case, text, "step", tmp_path, stop, ref_at=REF_AT, step=STEP)
-    t, e = run["t"], run["y_ref"] - run["y"]
-    assert run["complete"] and np.all(np.isfinite(e)), (key, run["stderr"])
-    after = t >= REF_AT
-    t, e = t[after], np.abs(e[after])
-    mid = REF_AT + 0.5 * (stop - REF_AT)
-    first, second = float(np.max(e[t < mid])), float(np.max(e[t >= mid]))
-    last = float(np.max(e[t >= REF_AT + 0.8 * (stop - REF_AT)]))
-    summary = f"{key}: tau {tau:.3g} s, max |e| {first:.3g} then {second:.3g}, over the last 20 % {last:.3g}"
-    assert last < 0.05 * STEP, summary
-    assert second < first, summary
+    ok, summary = T.tracks_step(case, written.read_text(), tmp_path, ref_at=1.0, step=1.0)
+    assert ok, summary
 
 
 def test_the_plant_delays_its_input_by_its_dead_time_exactly(cases):
