@@ -75,3 +75,36 @@ def test_a_dead_time_that_is_not_whole_steps_stops_the_run_with_the_reason(model
                   "--output-file", tmp_path / "out.csv", "-q"], tmp_path, True)
     assert res.returncode == 8, res.stderr
     assert "dead_time = 0.015 s is not a whole number of communication steps (step 0.01 s)" in res.stderr, res.stderr
+
+
+def test_the_simc_baseline_is_the_textbook_pi(modelfree, cases, tmp_path):
+    """The report's SIMC PI runs as the controller FMU's classical mode (alpha = 1, Kp = Kc, Ki =
+    Kc/tau_I): it is u = Kc e + (Kc/tau_I) int e (e = y_ref_used - y, the integral summed before
+    u, clamped to +-10), bit for bit, as a Python loop on the same plant FMU and noise shows."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    dc = cases["fopdt_0.2"]
+    run = T.step_scenario(dc.case, dc.case.baseline, "simc", tmp_path, 24.0, 2.0, 1.0, 12.0, 0.5)
+    md = read_model_description(str(dc.case.plant))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    plant = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(dc.case.plant)), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="plant")
+    plant.instantiate()
+    plant.setupExperiment(startTime=0.0)
+    plant.enterInitializationMode()
+    plant.setReal([vr["noise_std"], vr["dead_time"]], [T.NOISE_STD, dc.theta])
+    plant.setInteger([vr["noise_seed"]], [1])
+    plant.exitInitializationMode()
+    h, ki, integ, y_true = 0.01, dc.kc / dc.tau_i, 0.0, []
+    for k, t in enumerate(run["t"]):
+        y = plant.getReal([vr["y[1]"]])[0]
+        y_true.append(plant.getReal([vr["y_true[1]"]])[0])
+        e = run["y_ref"][k] - y
+        integ += ki * e * h
+        plant.setReal([vr["u[1]"], vr["load[1]"]], [min(10.0, max(-10.0, dc.kc * e + integ)), 0.5 if t >= 12.0 else 0.0])
+        if k < len(run["t"]) - 1:
+            plant.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    plant.terminate()
+    plant.freeInstance()
+    assert np.array_equal(np.array(y_true), run["y"])
