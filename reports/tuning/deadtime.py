@@ -34,6 +34,8 @@ STEP = 1.0
 #: |y| beyond this many steps: the loop diverged.
 DIVERGED = 10.0
 DRAFT = "## Draft README section"
+#: The noise seeds of the robustness table (the main table's is 1).
+SEEDS = (2, 3, 4, 5, 6)
 
 
 def evidence(text: str) -> list:
@@ -125,6 +127,18 @@ def plot(rows: list, path: Path) -> None:
     plt.close(fig)
 
 
+def seed_cell(case, work: Path, seed: int) -> str:
+    """The tuner's outcome on the same plant with another noise seed (experiment and check), and
+    whether its loop tracks (T.tracks_step; the closed loop's own noise at seed 1)."""
+    tuned = T.tune(case, work, seed=seed)
+    if not tuned.ok:
+        sn = re.search(r"best signal/noise ([0-9.]+) < ([0-9.]+)", tuned.message)
+        return f"refused (signal/noise {sn.group(1)} < {sn.group(2)})" if sn else "refused: " + tuned.message.split("nothing written: ")[-1][:80]
+    tau = T.tuned_tau(tuned.text)
+    ok, _ = T.tracks_step(case, tuned.config.read_text(), work)
+    return f"τ {tau:.3g} s, " + ("tracks" if ok else "**does not track**")
+
+
 def main():
     started = time.monotonic()
     if "MODELFREE_EXE" not in os.environ:
@@ -158,8 +172,9 @@ def main():
             row = dict(dc=dc, tuned=tuned, outcome=label, said=said, ipid_run=ipid_run, simc_run=simc_run,
                        ipid=ipid, simc=simc, slow=slow_m, slow_gains=(kc, ti),
                        tau=T.tuned_tau(tuned.text) if tuned.ok else None, read=tuned_summary(tuned))
+            row["seeds"] = [seed_cell(case, work, seed) for seed in SEEDS]
             rows.append(row)
-            print(case.key, label, row["tau"], row["ipid"] and cells(row["ipid"]), cells(row["simc"]), flush=True)
+            print(case.key, label, row["tau"], row["ipid"] and cells(row["ipid"]), cells(row["simc"]), row["seeds"], flush=True)
     plot(rows, OUT / "deadtime.png")
     write(rows)
     print(f"deadtime.py: {time.monotonic() - started:.1f} s", flush=True)
@@ -191,6 +206,9 @@ def write(rows: list) -> None:
         kc, ti = r["slow_gains"]
         row = [dc.case.title, f"{dc.kc:.3g}, {dc.tau_i:.3g} s", f"{kc:.3g}, {ti:.3g} s", verdict(r["slow"]), *cells(r["slow"])]
         slow.append("| " + " | ".join(row) + " |")
+    cols = ["plant", *[f"seed {seed}" for seed in SEEDS]]
+    seeds = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    seeds += ["| " + " | ".join([r["dc"].case.title, *r["seeds"]]) + " |" for r in rows]
     notes = []
     for r in rows:
         dc, tuned = r["dc"], r["tuned"]
@@ -246,6 +264,13 @@ def write(rows: list) -> None:
         "same rule at τc = 1 s, on the same scenario, separates the method from the speed asked:",
         "",
         *slow,
+        "",
+        "## Across noise seeds",
+        "",
+        "The same experiments with the plant's noise seeded 2 to 6 (std 0.01): the tuned τ and whether the tuned loop",
+        "tracks a setpoint step (the criterion above, its closed-loop noise at seed 1).",
+        "",
+        *seeds,
         "",
         "## The tuner's words, case by case",
         "",
