@@ -463,7 +463,7 @@ fn the_controller_fmu_warns_when_the_plant_breaks_the_declared_deviation() {
     let log = c.log.all();
     let warned: Vec<_> = log
         .iter()
-        .filter(|r| r.status == 1 && r.message.contains("past the declared worst deviation"))
+        .filter(|r| r.status == 1 && r.message.contains("past the worst deviation"))
         .collect();
     assert_eq!(warned.len(), 1, "{log:#?}");
     assert!(

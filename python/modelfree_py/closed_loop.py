@@ -17,6 +17,7 @@ import math
 import shutil
 import tempfile
 import zipfile
+from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -31,7 +32,7 @@ Setpoints = Callable[[float], Sequence[float]]
 class FmuComponent:
     """An FMI 2.0 co-simulation FMU driven through fmpy's FMU2Slave, addressed by variable name."""
 
-    def __init__(self, path: Path | str, instance: str, start_values: dict | None = None, start_time: float = 0.0):
+    def __init__(self, path: Path | str, instance: str, start_values: dict | None = None, start_time: float = 0.0, log: list | None = None):
         self.path = Path(path)
         self.md = read_model_description(str(self.path))
         self._dir = tempfile.mkdtemp(prefix=f"mf_{instance}_")
@@ -39,7 +40,22 @@ class FmuComponent:
             z.extractall(self._dir)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir, modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
-        self.slave.instantiate()
+        if log is None:
+            self.slave.instantiate()
+        else:
+            # The FMU's log messages, as (status, category, text), into `log`.
+            from fmpy.fmi2 import calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
+            from fmpy.logging import addLoggerProxy
+
+            def keep(_c, _i, status, category, message):
+                log.append((status, category.decode(), message.decode()))
+
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(keep)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(self._callbacks))
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
         try:
             self.slave.setupExperiment(startTime=start_time)
             self.slave.enterInitializationMode()

@@ -104,6 +104,22 @@ pub fn evidence(
             margin.margin.unwrap_or(f64::NAN),
             tau_of(tuned, j)
         );
+        let asked = p.time_constant_asked[j];
+        let _ = writeln!(
+            s,
+            "#     dead time {:.3e} s (sd {:.1e} s){}",
+            p.dead_time[j],
+            p.dead_time_sd[j],
+            if p.time_constant[j] > asked {
+                format!(
+                    ": tau slowed down from {asked} s to {:.4e} s (x{:.2}) for it",
+                    p.time_constant[j],
+                    p.time_constant[j] / asked
+                )
+            } else {
+                String::new()
+            }
+        );
     }
     let _ = writeln!(
         s,
@@ -153,8 +169,12 @@ pub fn proposal(
         return Err(format!("{source}: tune refused, nothing written: {f}"));
     }
     println!("{block}");
-    offline::tuned_config(cfg, &outcome.state.proposal, !keep_window)
-        .map_err(|e| format!("tuned configuration: {e}"))
+    let (tuned, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
+        .map_err(|e| format!("tuned configuration: {e}"))?;
+    if let Some(note) = note {
+        eprintln!("warning: {note}");
+    }
+    Ok(tuned)
 }
 
 /// Writes a tuned configuration's text after checking that it reads back.

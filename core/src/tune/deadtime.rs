@@ -72,7 +72,8 @@ pub fn estimate(t: &Templates, n: usize, onset: &Onset, alpha: f64) -> (f64, f64
             // The threshold's crossing moves by noise/slope; the noise of |y_f − mean| is that of
             // y_f (the threshold's 1/DETECT) with its mean's on top, about 1.2 times.
             let noise = 1.2 * onset.threshold / super::analysis::DETECT;
-            let sd = libm::sqrt((noise / slope).powi(2) + 1.0 / 12.0);
+            let r = noise / slope;
+            let sd = libm::sqrt(r * r + 1.0 / 12.0);
             ((onset.cross - q).max(0.0), sd)
         }
         // The measured response never reaches the threshold undelayed: the crossing was

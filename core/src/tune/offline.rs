@@ -137,3 +137,31 @@ pub fn tuned_config(
     out.validate()?;
     Ok(out)
 }
+
+/// The configuration `modelfree tune` writes: [`tuned_config`] with the advised window when
+/// `advised`, provided its closed loop passes the same check on the identified model as the
+/// experiment's proposal did ([`super::verify`]); else the configured window's (the one the
+/// experiment checked), with the reason it was kept.
+pub fn checked_config(
+    cfg: &ControllerConfig,
+    p: &Proposal,
+    advised: bool,
+) -> Result<(ControllerConfig, Option<alloc::string::String>), crate::controller::config::ConfigError>
+{
+    let kept = tuned_config(cfg, p, false)?;
+    if !advised {
+        return Ok((kept, None));
+    }
+    let out = tuned_config(cfg, p, true)?;
+    let (model, high) = super::verify::Model::of(p, cfg.design_period());
+    match super::verify::verify(&out, &model, &high, &p.time_constant) {
+        Ok(()) => Ok((out, None)),
+        Err((j, why)) => Ok((
+            kept,
+            Some(alloc::format!(
+                "channel {}: the advised window fails the closed-loop check on the identified model ({why}): the configured windows kept",
+                j + 1
+            )),
+        )),
+    }
+}

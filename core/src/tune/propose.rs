@@ -8,8 +8,8 @@ use crate::controller::stability;
 
 /// How much slower each try of the closed-loop check makes a channel that failed it.
 pub const SLOWER: f64 = 1.5;
-/// Tries of the closed-loop check before the proposal is refused.
-pub const SLOW_STEPS: usize = 8;
+/// Times a channel may be slowed down before the proposal is refused (×1.5¹⁰ ≈ ×58).
+pub const SLOW_STEPS: usize = 10;
 
 impl Design {
     /// The proposal from the measurements, or why there is none. Uses `margins` for r_max at
@@ -259,26 +259,17 @@ impl Design {
 
     /// The proposal simulated in closed loop on the identified model ([`verify`]); a channel
     /// that is not stable and well damped there is slowed down by [`SLOWER`] at a time, up to
-    /// [`SLOW_STEPS`] times, else the proposal is refused.
+    /// [`SLOW_STEPS`] times, else the proposal is refused. (This also catches gains too fast for
+    /// the sampling period, dead time or not.)
     fn check_in_closed_loop(&self, p: &mut Proposal) -> Result<(), Failure> {
-        let m = self.m;
-        let model = verify::Model {
-            alpha: p.alpha_measured.clone(),
-            order: p.order.clone(),
-            dead: (0..m)
-                .map(|j| libm::round(p.dead_time[j] / self.ts) as usize)
-                .collect(),
-        };
-        let high: alloc::vec::Vec<usize> = (0..m)
-            .map(|j| stability::dead_samples(p.dead_time_high(j), self.ts))
-            .collect();
-        let mut tries = 0;
+        let (model, high) = verify::Model::of(p, self.ts);
+        let mut tries = alloc::vec![0usize; self.m];
         loop {
             let cfg = super::offline::tuned_config(&self.cfg, p, false)
                 .map_err(|e| Failure::Settings(alloc::format!("{e}")))?;
             match verify::verify(&cfg, &model, &high, &p.time_constant) {
                 Ok(()) => return Ok(()),
-                Err((j, why)) if tries >= SLOW_STEPS => {
+                Err((j, why)) if tries[j] >= SLOW_STEPS => {
                     return Err(Failure::NotShownStable {
                         channel: j,
                         dead_time: p.dead_time[j],
@@ -288,7 +279,7 @@ impl Design {
                 }
                 Err((j, _)) => {
                     p.set_time_constant(j, p.time_constant[j] * SLOWER);
-                    tries += 1;
+                    tries[j] += 1;
                 }
             }
         }

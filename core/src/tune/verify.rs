@@ -40,6 +40,26 @@ pub struct Model {
     pub dead: Vec<usize>,
 }
 
+impl Model {
+    /// The model a proposal identified, at period `ts`: α_measured, the orders, the measured
+    /// dead times rounded to samples; and the dead times with their uncertainty (θ + 2σ,
+    /// rounded up) the check with margin takes.
+    pub fn of(p: &super::Proposal, ts: f64) -> (Self, Vec<usize>) {
+        let m = p.order.len();
+        let model = Model {
+            alpha: p.alpha_measured.clone(),
+            order: p.order.clone(),
+            dead: (0..m)
+                .map(|j| libm::round(p.dead_time[j] / ts) as usize)
+                .collect(),
+        };
+        let high = (0..m)
+            .map(|j| crate::controller::stability::dead_samples(p.dead_time_high(j), ts))
+            .collect();
+        (model, high)
+    }
+}
+
 /// What one simulated channel did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Channel {

@@ -11,7 +11,7 @@ use crate::sampling::{Inputs, Sampling};
 use crate::ControllerFmu;
 
 /// Format of the payload; a state of another format is refused.
-pub const STATE_FORMAT: u32 = 4;
+pub const STATE_FORMAT: u32 = 5;
 
 /// The settings an instance's structure is built from (settable before initialisation): a
 /// state saved with others is restored by rebuilding for them.

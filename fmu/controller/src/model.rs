@@ -111,6 +111,8 @@ impl Model for ControllerFmu {
                 | Binding::TuneKp(_)
                 | Binding::TuneKi(_)
                 | Binding::TuneKd(_)
+                | Binding::TuneDeadTime(_)
+                | Binding::TuneTau(_)
         );
         if is_output {
             // A failed sample leaves the outputs holding; doStep reports the failure.

@@ -66,6 +66,8 @@ impl ControllerFmu {
             Binding::TuneKp(j) => prop(p.kp[j]),
             Binding::TuneKi(j) => prop(p.ki[j]),
             Binding::TuneKd(j) => prop(p.kd[j]),
+            Binding::TuneDeadTime(j) => prop(p.dead_time[j]),
+            Binding::TuneTau(j) => prop(p.time_constant[j]),
             Binding::TuneDuration => {
                 let samples = self.tune_plan().map_or(0, tune::Plan::samples);
                 samples as f64 * ts
@@ -126,12 +128,23 @@ impl ControllerFmu {
         Ok(())
     }
 
-    /// After a step: the experiment's outcome logged once, and its mode change committed
-    /// (the samples are final).
+    /// After a step: the experiment's outcome logged once (its block and any warning when it
+    /// ends, one line when its proposal is applied later), and its mode change committed (the
+    /// samples are final).
     pub(crate) fn tune_after_step(&mut self) {
         let s = self.ctrl.tune_state();
         let key = (s.started, s.status);
         if key != self.tune_logged
+            && s.status == Status::Applied
+            && self.tune_logged == (s.started, Status::Done)
+        {
+            self.logger.log_fmt(
+                LogStatus::Ok,
+                "logController",
+                format_args!("tune: the proposal of experiment {} applied", s.started),
+            );
+            self.tune_logged = key;
+        } else if key != self.tune_logged
             && matches!(s.status, Status::Done | Status::Failed | Status::Applied)
         {
             let status = if s.status == Status::Failed {

@@ -99,6 +99,10 @@ pub enum Binding {
     TuneKi(usize),
     /// Output `tune_Kd[j]`: proposed K_D.
     TuneKd(usize),
+    /// Output `tune_dead_time[j]`: measured dead time θ_j (s).
+    TuneDeadTime(usize),
+    /// Output `tune_tau[j]`: the closed-loop τ the proposed gains are placed at (s).
+    TuneTau(usize),
 }
 
 /// Model info, variable table and bindings of one controller configuration.
@@ -715,6 +719,24 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
             ),
         );
         for (bind, name, what) in [
+            (
+                Binding::TuneDeadTime(j),
+                "tune_dead_time",
+                "Dead time the tune experiment measured on",
+            ),
+            (
+                Binding::TuneTau(j),
+                "tune_tau",
+                "Closed-loop time constant the proposed gains are placed at (tune_time_constant, or slower for the dead time) for",
+            ),
+        ] {
+            b.add(
+                bind,
+                real(format!("{name}[{}]", j + 1), out, disc, None, format!("{what} {}", ch(j)))
+                    .with_unit("s"),
+            );
+        }
+        for (bind, name, what) in [
             (Binding::TuneKp(j), "tune_Kp", "K_P"),
             (Binding::TuneKi(j), "tune_Ki", "K_I"),
             (Binding::TuneKd(j), "tune_Kd", "K_D"),
@@ -726,10 +748,7 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
                     out,
                     disc,
                     None,
-                    format!(
-                        "Proposed {what} of {} (pole placement at tune_time_constant)",
-                        ch(j)
-                    ),
+                    format!("Proposed {what} of {} (pole placement at tune_tau)", ch(j)),
                 ),
             );
         }
