@@ -64,10 +64,14 @@ impl Plant {
 }
 
 fn config(tau: f64, order: usize) -> ControllerConfig {
+    config_amp(tau, order, 2.0)
+}
+
+fn config_amp(tau: f64, order: usize, amplitude: f64) -> ControllerConfig {
     ControllerConfig::from_toml(&format!(
         "name = \"dt\"\nsample_period = {TS}\nalpha = [[1.0]]\nreference = \"external\"\nmode = \"manual\"\n\
          [[channel]]\norder = {order}\nKp = 2.0\ntune_time_constant = {tau}\n[channel.estimator]\nwindow = 0.1\n\
-         [[input]]\nu_min = -10.0\nu_max = 10.0\ntune_amplitude = 2.0\n"
+         [[input]]\nu_min = -10.0\nu_max = 10.0\ntune_amplitude = {amplitude}\n"
     ))
     .unwrap()
 }
@@ -95,7 +99,12 @@ fn run(plant: &mut Plant, tau: f64) -> Outcome {
 }
 
 fn run_order(plant: &mut Plant, tau: f64, order: usize) -> Outcome {
-    let mut ctrl = Controller::new(&config(tau, order)).unwrap();
+    run_cfg(plant, &config(tau, order))
+}
+
+fn run_cfg(plant: &mut Plant, cfg: &ControllerConfig) -> Outcome {
+    let order = cfg.channel[0].order;
+    let mut ctrl = Controller::new(cfg).unwrap();
     ctrl.set_tune_apply(true);
     ctrl.set_mode(Mode::Tune);
     let zero = [0.0];
@@ -226,6 +235,19 @@ fn an_integrating_plant_and_a_second_order_plant_with_dead_time() {
     let out = run_order(&mut second, 1.0, order);
     let what = format!("second order, dead time 0.2 s, order {order}");
     check(&out, &what);
+    // With a small excitation the same plant reads as order 1 with a lag after its dead time:
+    // the applied loop must still be stable.
+    for seed in 1..4 {
+        let mut second = Plant::new(2.0, Some(1.0), Some(0.3), 0.2);
+        second.noise = Gaussian::new(seed);
+        let out = run_cfg(&mut second, &config_amp(1.0, 1, 0.5));
+        if !matches!(out, Outcome::OtherOrder(_)) {
+            check(
+                &out,
+                &format!("second order, small excitation, seed {seed}"),
+            );
+        }
+    }
 }
 
 #[test]

@@ -107,9 +107,10 @@ pub fn evidence(
         let asked = p.time_constant_asked[j];
         let _ = writeln!(
             s,
-            "#     dead time {:.3e} s (sd {:.1e} s){}",
+            "#     dead time {:.3e} s (sd {:.1e} s), lag after it {:.3e} s{}",
             p.dead_time[j],
             p.dead_time_sd[j],
+            p.lag[j],
             if p.time_constant[j] > asked {
                 format!(
                     ": tau slowed down from {asked} s to {:.4e} s (x{:.2}) for it",

@@ -238,6 +238,9 @@ crate::plain_data! {
         pub dead_time: Vec<f64>,
         /// The standard uncertainty of θ_j (s).
         pub dead_time_sd: Vec<f64>,
+        /// The lag (s) an order-1 channel's response still shows after its dead time (dy still
+        /// rising a window after the onset), counted with the dead time where it matters.
+        pub lag: Vec<f64>,
         /// τ_j the gains are placed at (s): the requested one, or slower when the dead time
         /// asks for it.
         pub time_constant: Vec<f64>,
@@ -256,11 +259,11 @@ impl Proposal {
         self.kd[j] = kd;
     }
 
-    /// The dead time the F-loop margin and the checks take for channel j (s): the measured one
-    /// plus twice its uncertainty, 0 when none was measured.
+    /// The dead time the F-loop margin and the checks with margin take for channel j (s): the
+    /// measured one plus twice its uncertainty and the lag after it, 0 when none was measured.
     pub fn dead_time_high(&self, j: usize) -> f64 {
         if self.dead_time[j] > 0.0 {
-            self.dead_time[j] + 2.0 * self.dead_time_sd[j]
+            self.dead_time[j] + 2.0 * self.dead_time_sd[j] + self.lag[j]
         } else {
             0.0
         }
@@ -412,6 +415,7 @@ impl Design {
                 u_noise: vec![0.0; m],
                 dead_time: vec![0.0; m],
                 dead_time_sd: vec![0.0; m],
+                lag: vec![0.0; m],
                 time_constant: vec![0.0; m],
                 time_constant_asked: vec![0.0; m],
             },
@@ -445,6 +449,7 @@ impl Design {
                 &s.proposal.u_noise,
                 &s.proposal.dead_time,
                 &s.proposal.dead_time_sd,
+                &s.proposal.lag,
                 &s.proposal.time_constant,
                 &s.proposal.time_constant_asked,
             ]
@@ -766,8 +771,8 @@ pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
                 }
                 write!(
                     out,
-                    "], noise {:.3e}, window {} s (advice {} s), r_max {:.4}, margin x{:.2}, Kp {:.4e}, Ki {:.4e}, Kd {:.4e}, u noise {:.3e}, deviation {:.3e} (predicted {:.3e}), dead time {:.3e} s (sd {:.1e})",
-                    p.noise[j], p.window[j], p.window_advice[j], p.r_max[j], p.margin[j], p.kp[j], p.ki[j], p.kd[j], p.u_noise[j], s.deviation[j], s.plan.deviation[j], p.dead_time[j], p.dead_time_sd[j]
+                    "], noise {:.3e}, window {} s (advice {} s), r_max {:.4}, margin x{:.2}, Kp {:.4e}, Ki {:.4e}, Kd {:.4e}, u noise {:.3e}, deviation {:.3e} (predicted {:.3e}), dead time {:.3e} s (sd {:.1e}, lag {:.3e} s)",
+                    p.noise[j], p.window[j], p.window_advice[j], p.r_max[j], p.margin[j], p.kp[j], p.ki[j], p.kd[j], p.u_noise[j], s.deviation[j], s.plan.deviation[j], p.dead_time[j], p.dead_time_sd[j], p.lag[j]
                 )?;
                 if p.time_constant[j] > p.time_constant_asked[j] {
                     write!(

@@ -43,7 +43,7 @@ impl Design {
                 (r1.abs() / sr1.max(1e-300), r2.abs() / sr2.max(1e-300))
             };
             // The channel's dead time: the earliest onset of a response measured after it.
-            let (mut dead, mut too_late) = (None::<(f64, f64)>, None::<(usize, f64)>);
+            let (mut dead, mut too_late) = (None::<(f64, f64, f64)>, None::<(usize, f64)>);
             for i in 0..m {
                 let Some(o) = a.onset(j, i) else { continue };
                 if o.jumps_uu <= 0.0 {
@@ -58,9 +58,14 @@ impl Design {
                 let n = degree.min(2);
                 let (theta, sd) =
                     deadtime::estimate(&self.templates[j], n, &o, self.alpha_of(j, n, o.r1, o.r2));
+                let lag = if n == 1 {
+                    self.onset_lag(j, &o, theta)
+                } else {
+                    0.0
+                };
                 match dead {
-                    Some((t, _)) if t <= theta => {}
-                    _ => dead = Some((theta, sd)),
+                    Some((t, ..)) if t <= theta => {}
+                    _ => dead = Some((theta, sd, lag)),
                 }
             }
             if let (None, Some((i, cross))) = (dead, too_late) {
@@ -74,8 +79,8 @@ impl Design {
             }
             // Below a sample, or within twice its uncertainty, there is no dead time to speak
             // of: the measurements one and three windows after each jump stand as they are.
-            let delayed = dead.filter(|(t, sd)| *t >= 1.0 && *t > 2.0 * sd);
-            let (theta, sd) = delayed.unwrap_or((0.0, 0.0));
+            let delayed = dead.filter(|(t, sd, _)| *t >= 1.0 && *t > 2.0 * sd);
+            let (theta, sd, lag) = delayed.unwrap_or((0.0, 0.0, 0.0));
             p.dead_time[j] = theta * self.ts;
             p.dead_time_sd[j] = sd * self.ts;
             let (mut order, mut best_snr) = (usize::MAX, 0.0f64);
@@ -121,6 +126,7 @@ impl Design {
                 return Err(Failure::RelativeDegree { channel: j });
             }
             p.order[j] = order;
+            p.lag[j] = if order == 1 { lag * self.ts } else { 0.0 };
             for i in 0..m {
                 let c = j * m + i;
                 if degrees[c] != order {
@@ -255,6 +261,32 @@ impl Design {
             deadtime::estimate(&self.templates[j], 2, o, self.alpha_of(j, 2, o.r1, o.r2));
         let age1 = o.lead + o.shift as f64 + l - self.delay1[j] / self.ts - theta;
         (age1 + 2.0 * l) / age1.max(1e-9)
+    }
+
+    /// The time constant (samples) of the lag an order-1 response after its onset shows: dy
+    /// still rising between its two measurements, (1 − e^(−a₂/T)) / (1 − e^(−a₁/T)) = r2/r1 at
+    /// their ages a₁, a₂ since the onset θ (0 when it does not rise).
+    fn onset_lag(&self, j: usize, o: &Onset, theta: f64) -> f64 {
+        let l = self.len[j] as f64;
+        let a1 = o.lead + o.shift as f64 + l - self.delay1[j] / self.ts - theta;
+        let (a2, rho) = (a1 + 2.0 * l, o.r2 / o.r1);
+        if !(a1 > 0.0 && rho > 1.0 && rho.is_finite()) {
+            return 0.0;
+        }
+        if rho >= a2 / a1 {
+            return a2;
+        }
+        let ratio = |t: f64| (1.0 - libm::exp(-a2 / t)) / (1.0 - libm::exp(-a1 / t));
+        let (mut lo, mut hi) = (1e-3 * a1, 1e4 * a2);
+        for _ in 0..100 {
+            let mid = libm::sqrt(lo * hi);
+            if ratio(mid) < rho {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        libm::sqrt(lo * hi)
     }
 
     /// The proposal simulated in closed loop on the identified model ([`verify`]); a channel

@@ -1,7 +1,7 @@
 //! Before a proposal is applied or written: its closed loop simulated on the identified model.
 //!
 //! The model is what the experiment measured: y_j^(n_j) = Σ_i α_measured[j][i]·u_i(t − θ_j),
-//! each input held over a sample (exact), with the controller itself (estimators, F loop,
+//! y' behind the lag an order-1 response showed after its onset, each input held over a sample, with the controller itself (estimators, F loop,
 //! gains) as configured by the proposal, without input limits (the loop's own stability, not
 //! its saturation). From rest, every reference steps by 1 at once, then every channel takes a
 //! load step (a jump of F). Two runs:
@@ -38,6 +38,8 @@ pub struct Model {
     pub order: Vec<usize>,
     /// θ_j (samples).
     pub dead: Vec<usize>,
+    /// The lag after it (samples; order-1 channels).
+    pub lag: Vec<f64>,
 }
 
 impl Model {
@@ -52,6 +54,7 @@ impl Model {
             dead: (0..m)
                 .map(|j| libm::round(p.dead_time[j] / ts) as usize)
                 .collect(),
+            lag: p.lag.iter().map(|l| l / ts).collect(),
         };
         let high = (0..m)
             .map(|j| crate::controller::stability::dead_samples(p.dead_time_high(j), ts))
@@ -173,6 +176,11 @@ pub fn simulate(
                 v += 1.0 / libm::pow(tau[j].max(ts), model.order[j] as f64);
             }
             if model.order[j] == 1 {
+                // y' lags v by the identified lag (dy holds y' here).
+                if model.lag[j] > 0.0 {
+                    dy[j] += (v - dy[j]) * (1.0 - libm::exp(-1.0 / model.lag[j]));
+                    v = dy[j];
+                }
                 y[j] += ts * v;
             } else {
                 y[j] += ts * dy[j] + 0.5 * ts * ts * v;
