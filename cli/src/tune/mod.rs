@@ -111,11 +111,11 @@ pub fn evidence(
             p.dead_time[j],
             p.dead_time_sd[j],
             p.lag[j],
-            if p.time_constant[j] > asked {
+            if tau_of(tuned, j) > asked * (1.0 + 1e-9) {
                 format!(
                     ": tau slowed down from {asked} s to {:.4e} s (x{:.2}) for it",
-                    p.time_constant[j],
-                    p.time_constant[j] / asked
+                    tau_of(tuned, j),
+                    tau_of(tuned, j) / asked
                 )
             } else {
                 String::new()
@@ -170,7 +170,7 @@ pub fn proposal(
         return Err(format!("{source}: tune refused, nothing written: {f}"));
     }
     println!("{block}");
-    let (tuned, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
+    let (tuned, _, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
         .map_err(|e| format!("tuned configuration: {e}"))?;
     if let Some(note) = note {
         eprintln!("warning: {note}");

@@ -29,7 +29,7 @@ pub mod analysis;
 pub mod deadtime;
 mod failure;
 pub mod offline;
-mod propose;
+pub mod propose;
 pub mod verify;
 
 pub use failure::Failure;
@@ -472,7 +472,6 @@ impl Design {
         // before the second measurement, then a window of trend for the next jump; at least τ
         // long, so that a wrong-direction response has time to show.
         let tau_samples = libm::ceil(tau_max / self.ts);
-        let mut room = 0;
         for i in 0..self.m {
             let (a, l) = (settings.amplitude[i], limits[i]);
             let fits = |s: f64| {
@@ -493,15 +492,11 @@ impl Design {
             } else {
                 1.0
             };
-            let base = 3.0 * lmax as f64 + ramp + 3.0;
-            let p = base.max(tau_samples).min(1e7);
+            let p = (3.0 * lmax as f64 + ramp + 3.0).max(tau_samples).min(1e7);
             plan.block[i] = p as usize;
-            room = room.max((p - base) as usize);
         }
         plan.rest = 6 * lmax + REST_SAMPLES;
-        // The last jump's response is measured after its dead time too: the settling is as long
-        // as a block's room beyond its three windows.
-        plan.settle = 3 * lmax + 3 + room;
+        plan.settle = 3 * lmax + 3;
         for j in 0..self.m {
             let (g, p) = (self.predict_gain[j], plan.block[j] as f64 * self.ts);
             let a = settings.amplitude[j];

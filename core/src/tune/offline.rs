@@ -138,29 +138,31 @@ pub fn tuned_config(
     Ok(out)
 }
 
-/// The configuration `modelfree tune` writes: [`tuned_config`] with the advised window when
-/// `advised`, provided its closed loop passes the same check on the identified model as the
-/// experiment's proposal did ([`super::verify`]); else the configured window's (the one the
-/// experiment checked), with the reason it was kept.
+/// The configuration `modelfree tune` writes: with the advised windows when `advised`, its
+/// gains slowed down for them as the experiment's were for the configured ones
+/// ([`super::propose::slowed_down`], from the requested τ again, since a shorter window lags
+/// less); else, or when that fails, the configured windows' (the one the experiment checked),
+/// with the reason. Returns the configuration, the proposal it holds, and that reason.
 pub fn checked_config(
     cfg: &ControllerConfig,
     p: &Proposal,
     advised: bool,
-) -> Result<(ControllerConfig, Option<alloc::string::String>), crate::controller::config::ConfigError>
-{
+) -> Result<
+    (ControllerConfig, Proposal, Option<alloc::string::String>),
+    crate::controller::config::ConfigError,
+> {
     let kept = tuned_config(cfg, p, false)?;
     if !advised {
-        return Ok((kept, None));
+        return Ok((kept, p.clone(), None));
     }
-    let out = tuned_config(cfg, p, true)?;
-    let (model, high) = super::verify::Model::of(p, cfg.design_period());
-    match super::verify::verify(&out, &model, &high, &p.time_constant) {
-        Ok(()) => Ok((out, None)),
-        Err((j, why)) => Ok((
+    let mut q = p.clone();
+    match super::propose::slowed_down(cfg, &mut q, true) {
+        Ok(out) => Ok((out, q, None)),
+        Err(f) => Ok((
             kept,
+            p.clone(),
             Some(alloc::format!(
-                "channel {}: the advised window fails the closed-loop check on the identified model ({why}): the configured windows kept",
-                j + 1
+                "the advised windows fail the closed-loop check on the identified model ({f}): the configured windows kept"
             )),
         )),
     }

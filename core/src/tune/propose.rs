@@ -8,8 +8,8 @@ use crate::controller::stability;
 
 /// How much slower each try of the closed-loop check makes a channel that failed it.
 pub const SLOWER: f64 = 1.5;
-/// Times a channel may be slowed down before the proposal is refused (×1.5¹⁰ ≈ ×58).
-pub const SLOW_STEPS: usize = 10;
+/// Times a channel may be slowed down before the proposal is refused (×1.5¹⁴ ≈ ×290).
+pub const SLOW_STEPS: usize = 14;
 
 impl Design {
     /// The proposal from the measurements, or why there is none. Uses `margins` for r_max at
@@ -235,12 +235,9 @@ impl Design {
                 });
             }
             p.window_advice[j] = seconds(l, self.ts);
-            // Never faster than the dead time allows (module deadtime).
-            let tau = settings.time_constant[j].max(deadtime::fastest_tau(n, p.dead_time_high(j)));
             p.time_constant_asked[j] = settings.time_constant[j];
-            p.set_time_constant(j, tau);
         }
-        self.check_in_closed_loop(p)
+        slowed_down(&self.cfg, p, false).map(|_| ())
     }
 
     /// dy's change per unit u one and three windows after a jump (r1, r2) as the high-frequency
@@ -288,31 +285,43 @@ impl Design {
         }
         libm::sqrt(lo * hi)
     }
+}
 
-    /// The proposal simulated in closed loop on the identified model ([`verify`]); a channel
-    /// that is not stable and well damped there is slowed down by [`SLOWER`] at a time, up to
-    /// [`SLOW_STEPS`] times, else the proposal is refused. (This also catches gains too fast for
-    /// the sampling period, dead time or not.)
-    fn check_in_closed_loop(&self, p: &mut Proposal) -> Result<(), Failure> {
-        let (model, high) = verify::Model::of(p, self.ts);
-        let mut tries = alloc::vec![0usize; self.m];
-        loop {
-            let cfg = super::offline::tuned_config(&self.cfg, p, false)
-                .map_err(|e| Failure::Settings(alloc::format!("{e}")))?;
-            match verify::verify(&cfg, &model, &high, &p.time_constant) {
-                Ok(()) => return Ok(()),
-                Err((j, why)) if tries[j] >= SLOW_STEPS => {
-                    return Err(Failure::NotShownStable {
-                        channel: j,
-                        dead_time: p.dead_time[j],
-                        tau: p.time_constant[j],
-                        why,
-                    })
-                }
-                Err((j, _)) => {
-                    p.set_time_constant(j, p.time_constant[j] * SLOWER);
-                    tries[j] += 1;
-                }
+/// The configuration `cfg` with proposal `p` in it ([`super::offline::tuned_config`], the advised
+/// windows when `advised`), simulated in closed loop on the identified model ([`verify`]) from
+/// the requested τ (or the dead time's, if slower); a channel that is not stable and well damped
+/// there is slowed down by [`SLOWER`] at a time, up to [`SLOW_STEPS`] times, else refused. This
+/// also catches gains too fast for the sampling period or for the estimator's lag, dead time or
+/// not. `p`'s gains and τ are those of the configuration returned.
+pub fn slowed_down(
+    cfg: &crate::controller::ControllerConfig,
+    p: &mut Proposal,
+    advised: bool,
+) -> Result<crate::controller::ControllerConfig, Failure> {
+    let ts = cfg.design_period();
+    for j in 0..p.order.len() {
+        let tau =
+            p.time_constant_asked[j].max(deadtime::fastest_tau(p.order[j], p.dead_time_high(j)));
+        p.set_time_constant(j, tau);
+    }
+    let (model, high) = verify::Model::of(p, ts);
+    let mut tries = alloc::vec![0usize; p.order.len()];
+    loop {
+        let tuned = super::offline::tuned_config(cfg, p, advised)
+            .map_err(|e| Failure::Settings(alloc::format!("{e}")))?;
+        match verify::verify(&tuned, &model, &high, &p.time_constant) {
+            Ok(()) => return Ok(tuned),
+            Err((j, why)) if tries[j] >= SLOW_STEPS => {
+                return Err(Failure::NotShownStable {
+                    channel: j,
+                    dead_time: p.dead_time[j],
+                    tau: p.time_constant[j],
+                    why,
+                })
+            }
+            Err((j, _)) => {
+                p.set_time_constant(j, p.time_constant[j] * SLOWER);
+                tries[j] += 1;
             }
         }
     }
