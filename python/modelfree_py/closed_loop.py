@@ -29,6 +29,36 @@ from fmpy.fmi2 import FMU2Slave
 Setpoints = Callable[[float], Sequence[float]]
 
 
+#: Where the FMU instances that asked for their log put it, by instance name.
+_LOGS: dict[str, list] = {}
+_CALLBACKS = []
+
+
+def _log_callbacks():
+    """One set of FMI callbacks for the process, made once: fmpy's native logger proxy keeps the
+    last logger it was given for every instance, so it must never be freed. Messages of an
+    instance in _LOGS go there as (status, category, text), the others are printed as fmpy's
+    default logger prints them."""
+    if not _CALLBACKS:
+        from fmpy.fmi2 import calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
+        from fmpy.logging import addLoggerProxy
+
+        def dispatch(_c, instance, status, category, message):
+            log = _LOGS.get(instance.decode())
+            if log is None:
+                print(f"[{status}] {message.decode()}")
+            else:
+                log.append((status, category.decode(), message.decode()))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(dispatch)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        _CALLBACKS.append((cb, dispatch))
+    return _CALLBACKS[0][0]
+
+
 class FmuComponent:
     """An FMI 2.0 co-simulation FMU driven through fmpy's FMU2Slave, addressed by variable name."""
 
@@ -40,22 +70,12 @@ class FmuComponent:
             z.extractall(self._dir)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir, modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+        self._instance = instance if log is not None else None
         if log is None:
             self.slave.instantiate()
         else:
-            # The FMU's log messages, as (status, category, text), into `log`.
-            from fmpy.fmi2 import calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
-            from fmpy.logging import addLoggerProxy
-
-            def keep(_c, _i, status, category, message):
-                log.append((status, category.decode(), message.decode()))
-
-            self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = fmi2CallbackLoggerTYPE(keep)
-            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(self._callbacks))
-            self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
+            _LOGS[instance] = log
+            self.slave.instantiate(callbacks=_log_callbacks(), loggingOn=True)
         try:
             self.slave.setupExperiment(startTime=start_time)
             self.slave.enterInitializationMode()
@@ -98,6 +118,8 @@ class FmuComponent:
         finally:
             self.slave.freeInstance()
             shutil.rmtree(self._dir, ignore_errors=True)
+            if self._instance is not None:
+                _LOGS.pop(self._instance, None)
 
 
 class ControllerFmu:

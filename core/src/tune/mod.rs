@@ -238,8 +238,9 @@ crate::plain_data! {
         pub dead_time: Vec<f64>,
         /// The standard uncertainty of θ_j (s).
         pub dead_time_sd: Vec<f64>,
-        /// The lag (s) an order-1 channel's response still shows after its dead time (dy still
-        /// rising a window after the onset), counted with the dead time where it matters.
+        /// T_j (s) of what follows y^(n)'s jump after the dead time: n = 1, a lag behind y'
+        /// (counted with the dead time where it matters); n = 2, the damping y'' = α u − y'/T.
+        /// 0: none.
         pub lag: Vec<f64>,
         /// τ_j the gains are placed at (s): the requested one, or slower when the dead time
         /// asks for it.
@@ -260,10 +261,12 @@ impl Proposal {
     }
 
     /// The dead time the F-loop margin and the checks with margin take for channel j (s): the
-    /// measured one plus twice its uncertainty and the lag after it, 0 when none was measured.
+    /// measured one plus twice its uncertainty and an order-1 lag after it, 0 when none was
+    /// measured.
     pub fn dead_time_high(&self, j: usize) -> f64 {
         if self.dead_time[j] > 0.0 {
-            self.dead_time[j] + 2.0 * self.dead_time_sd[j] + self.lag[j]
+            let lag = if self.order[j] == 1 { self.lag[j] } else { 0.0 };
+            self.dead_time[j] + 2.0 * self.dead_time_sd[j] + lag
         } else {
             0.0
         }

@@ -43,7 +43,7 @@ impl Design {
                 (r1.abs() / sr1.max(1e-300), r2.abs() / sr2.max(1e-300))
             };
             // The channel's dead time: the earliest onset of a response measured after it.
-            let (mut dead, mut too_late) = (None::<(f64, f64, f64)>, None::<(usize, f64)>);
+            let (mut dead, mut too_late) = (None::<(f64, f64, f64, usize)>, None::<(usize, f64)>);
             for i in 0..m {
                 let Some(o) = a.onset(j, i) else { continue };
                 if o.jumps_uu <= 0.0 {
@@ -58,14 +58,10 @@ impl Design {
                 let n = degree.min(2);
                 let (theta, sd) =
                     deadtime::estimate(&self.templates[j], n, &o, self.alpha_of(j, n, o.r1, o.r2));
-                let lag = if n == 1 {
-                    self.onset_lag(j, &o, theta)
-                } else {
-                    0.0
-                };
+                let lag = self.onset_lag(j, &o, theta, n);
                 match dead {
                     Some((t, ..)) if t <= theta => {}
-                    _ => dead = Some((theta, sd, lag)),
+                    _ => dead = Some((theta, sd, lag, n)),
                 }
             }
             if let (None, Some((i, cross))) = (dead, too_late) {
@@ -79,8 +75,8 @@ impl Design {
             }
             // Below a sample, or within twice its uncertainty, there is no dead time to speak
             // of: the measurements one and three windows after each jump stand as they are.
-            let delayed = dead.filter(|(t, sd, _)| *t >= 1.0 && *t > 2.0 * sd);
-            let (theta, sd, lag) = delayed.unwrap_or((0.0, 0.0, 0.0));
+            let delayed = dead.filter(|(t, sd, ..)| *t >= 1.0 && *t > 2.0 * sd);
+            let (theta, sd, lag, n_dead) = delayed.unwrap_or((0.0, 0.0, 0.0, 0));
             p.dead_time[j] = theta * self.ts;
             p.dead_time_sd[j] = sd * self.ts;
             let (mut order, mut best_snr) = (usize::MAX, 0.0f64);
@@ -126,7 +122,7 @@ impl Design {
                 return Err(Failure::RelativeDegree { channel: j });
             }
             p.order[j] = order;
-            p.lag[j] = if order == 1 { lag * self.ts } else { 0.0 };
+            p.lag[j] = if order == n_dead { lag * self.ts } else { 0.0 };
             for i in 0..m {
                 let c = j * m + i;
                 if degrees[c] != order {
@@ -260,10 +256,11 @@ impl Design {
         (age1 + 2.0 * l) / age1.max(1e-9)
     }
 
-    /// The time constant (samples) of the lag an order-1 response after its onset shows: dy
-    /// still rising between its two measurements, (1 − e^(−a₂/T)) / (1 − e^(−a₁/T)) = r2/r1 at
-    /// their ages a₁, a₂ since the onset θ (0 when it does not rise).
-    fn onset_lag(&self, j: usize, o: &Onset, theta: f64) -> f64 {
+    /// The time constant T (samples) of what follows the jump of y^(n) after the onset θ, from
+    /// dy between its two measurements, (1 − e^(−a₂/T)) / (1 − e^(−a₁/T)) = r2/r1 at their ages
+    /// a₁, a₂ since θ: n = 1, a lag behind y' (dy still rising; 0: none); n = 2, the damping
+    /// y'' = α u − y'/T (dy growing slower than its age; 0: none).
+    fn onset_lag(&self, j: usize, o: &Onset, theta: f64, n: usize) -> f64 {
         let l = self.len[j] as f64;
         let a1 = o.lead + o.shift as f64 + l - self.delay1[j] / self.ts - theta;
         let (a2, rho) = (a1 + 2.0 * l, o.r2 / o.r1);
@@ -271,7 +268,7 @@ impl Design {
             return 0.0;
         }
         if rho >= a2 / a1 {
-            return a2;
+            return if n == 1 { a2 } else { 0.0 };
         }
         let ratio = |t: f64| (1.0 - libm::exp(-a2 / t)) / (1.0 - libm::exp(-a1 / t));
         let (mut lo, mut hi) = (1e-3 * a1, 1e4 * a2);
@@ -311,7 +308,11 @@ pub fn slowed_down(
             .map_err(|e| Failure::Settings(alloc::format!("{e}")))?;
         match verify::verify(&tuned, &model, &high, &p.time_constant) {
             Ok(()) => return Ok(tuned),
-            Err((j, why)) if tries[j] >= SLOW_STEPS => {
+            // Beyond the check's horizon (10 τ within MAX_SAMPLES) slowing down cannot show more.
+            Err((j, why))
+                if tries[j] >= SLOW_STEPS
+                    || 10.0 * p.time_constant[j] * SLOWER / ts > verify::MAX_SAMPLES as f64 =>
+            {
                 return Err(Failure::NotShownStable {
                     channel: j,
                     dead_time: p.dead_time[j],

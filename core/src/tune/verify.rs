@@ -1,7 +1,8 @@
 //! Before a proposal is applied or written: its closed loop simulated on the identified model.
 //!
 //! The model is what the experiment measured: y_j^(n_j) = Σ_i α_measured[j][i]·u_i(t − θ_j),
-//! y' behind the lag an order-1 response showed after its onset, each input held over a sample, with the controller itself (estimators, F loop,
+//! with what followed the jump of y^(n) after the onset (an order-1 lag behind y', an order-2
+//! damping of y'), each input held over a sample, with the controller itself (estimators, F loop,
 //! gains) as configured by the proposal, without input limits (the loop's own stability, not
 //! its saturation). From rest, every reference steps by 1 at once, then every channel takes a
 //! load step (a jump of F). Two runs:
@@ -21,6 +22,8 @@ use alloc::string::String;
 use alloc::vec;
 use alloc::vec::Vec;
 
+/// Longest phase of a simulated run (samples).
+pub const MAX_SAMPLES: usize = 100_000;
 /// Largest |e| allowed over the last fifth of each phase, as a fraction of the step (nominal).
 pub const SETTLED: f64 = 0.05;
 /// Overshoot allowed beyond the ideal placed loop's.
@@ -38,7 +41,7 @@ pub struct Model {
     pub order: Vec<usize>,
     /// θ_j (samples).
     pub dead: Vec<usize>,
-    /// The lag after it (samples; order-1 channels).
+    /// T_j after it (samples; 0: none): order 1, y' lags behind; order 2, y'' = α u − y'/T.
     pub lag: Vec<f64>,
 }
 
@@ -183,6 +186,9 @@ pub fn simulate(
                 }
                 y[j] += ts * v;
             } else {
+                if model.lag[j] > 0.0 {
+                    v -= dy[j] / (model.lag[j] * ts);
+                }
                 y[j] += ts * dy[j] + 0.5 * ts * ts * v;
                 dy[j] += ts * v;
             }
