@@ -351,8 +351,10 @@ pub fn from_plant(
             &plant_start,
             &y_op,
             &steps,
+            &p.noise,
             args.record_check.as_deref(),
-        );
+        )
+        .map_err(|e| format!("{source}: tune refused, nothing written: {e}"))?;
         text.push_str(&lines);
         print!("{}", lines.replace("# ", ""));
     }
@@ -373,6 +375,8 @@ pub struct StepCheck {
     pub rms: (f64, f64),
     /// Worst |e| of the other outputs during the segment.
     pub cross: f64,
+    /// Worst |e| over the segment's last fifth (units of y).
+    pub settled: f64,
     /// Length of the segment (s).
     pub len: f64,
 }
@@ -409,8 +413,14 @@ fn ideal_t_e(n: usize, poles: usize, tau: f64) -> f64 {
     0.5 * (lo + hi) * tau
 }
 
+/// Worst |e| over the last fifth of a check's segment that still counts as settled: a quarter of
+/// the step, above three noise std.
+const SETTLED_PART: f64 = 0.25;
+
 /// Runs the tuned configuration in closed loop on the plant, its external reference stepped
-/// on one output at a time, and returns the evidence lines.
+/// on one output at a time, and returns the evidence lines, or why the loop is not to be
+/// written: it diverged, or a channel's error had not settled by the end of its segment
+/// (`noise`: each output's noise std).
 #[allow(clippy::too_many_arguments)]
 fn check(
     tuned: &ControllerConfig,
@@ -419,11 +429,26 @@ fn check(
     plant_start: &[(String, f64)],
     y_op: &[f64],
     steps: &[f64],
+    noise: &[f64],
     record: Option<&Path>,
-) -> String {
+) -> Result<String, String> {
     let mut s = String::new();
     match check_run(tuned, plant, connect, plant_start, y_op, steps, record) {
         Ok((checks, what)) => {
+            for (j, c) in checks.iter().enumerate() {
+                let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
+                if !(c.settled <= limit) {
+                    return Err(format!(
+                        "the closed-loop check on {}: {} has not settled {} s after its step of {:+.4e} (|e| {:.3e} over the last fifth, more than {:.3e}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
+                        plant.display(),
+                        channel_label(tuned, j),
+                        secs(c.len),
+                        c.step,
+                        c.settled,
+                        limit
+                    ));
+                }
+            }
             let _ = writeln!(
                 s,
                 "# Closed-loop check, simulated on {} with these settings (external reference: one output's step at a time, the others held at the operating point; e from {what}):",
@@ -450,12 +475,15 @@ fn check(
                 );
             }
         }
+        Err(e) if e.contains("diverged") => {
+            return Err(format!("the closed-loop check on {}: {e}", plant.display()))
+        }
         Err(e) => {
             eprintln!("warning: the closed-loop check failed: {e}");
             let _ = writeln!(s, "# Closed-loop check FAILED: {e}");
         }
     }
-    s
+    Ok(s)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -533,7 +561,7 @@ fn check_run(
     let mut checks = Vec::new();
     for j in 0..m {
         let (mut sum, mut sum_p, mut count) = (0.0, 0.0, 0usize);
-        let (mut t_e, mut cross) = (f64::NAN, 0.0f64);
+        let (mut t_e, mut cross, mut settled) = (f64::NAN, 0.0f64, 0.0f64);
         let n = cfg.channel[j].order;
         for k in 0..trace.len() {
             let t = trace.time[k];
@@ -557,6 +585,9 @@ fn check_run(
             );
             sum += e * e;
             sum_p += ep * ep;
+            if t >= at[j] + 0.8 * len {
+                settled = settled.max(e.abs());
+            }
             count += 1;
             if t_e.is_nan()
                 && t > at[j] + 0.5 * ts
@@ -578,6 +609,7 @@ fn check_run(
             ),
             rms: ((sum_p / c).sqrt(), (sum / c).sqrt()),
             cross,
+            settled,
             len,
         });
     }

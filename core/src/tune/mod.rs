@@ -242,6 +242,9 @@ crate::plain_data! {
         /// (counted with the dead time where it matters); n = 2, the damping y'' = α u − y'/T.
         /// 0: none.
         pub lag: Vec<f64>,
+        /// How much larger than α_measured the jump of y^(n) itself was, by what followed it
+        /// (≥ 1; the closed-loop check's model takes it).
+        pub lag_gain: Vec<f64>,
         /// τ_j the gains are placed at (s): the requested one, or slower when the dead time
         /// asks for it.
         pub time_constant: Vec<f64>,
@@ -419,6 +422,7 @@ impl Design {
                 dead_time: vec![0.0; m],
                 dead_time_sd: vec![0.0; m],
                 lag: vec![0.0; m],
+                lag_gain: vec![1.0; m],
                 time_constant: vec![0.0; m],
                 time_constant_asked: vec![0.0; m],
             },
@@ -453,6 +457,7 @@ impl Design {
                 &s.proposal.dead_time,
                 &s.proposal.dead_time_sd,
                 &s.proposal.lag,
+                &s.proposal.lag_gain,
                 &s.proposal.time_constant,
                 &s.proposal.time_constant_asked,
             ]

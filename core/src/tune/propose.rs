@@ -43,7 +43,8 @@ impl Design {
                 (r1.abs() / sr1.max(1e-300), r2.abs() / sr2.max(1e-300))
             };
             // The channel's dead time: the earliest onset of a response measured after it.
-            let (mut dead, mut too_late) = (None::<(f64, f64, f64, usize)>, None::<(usize, f64)>);
+            let (mut dead, mut too_late) =
+                (None::<(f64, f64, f64, f64, usize)>, None::<(usize, f64)>);
             for i in 0..m {
                 let Some(o) = a.onset(j, i) else { continue };
                 if o.jumps_uu <= 0.0 {
@@ -56,12 +57,19 @@ impl Design {
                 }
                 let degree = relative_degree(o.r1, o.r2, self.onset_age_ratio(j, &o), snr1);
                 let n = degree.min(2);
-                let (theta, sd) =
-                    deadtime::estimate(&self.templates[j], n, &o, self.alpha_of(j, n, o.r1, o.r2));
-                let lag = self.onset_lag(j, &o, theta, n);
+                let alpha = self.alpha_of(j, n, o.r1, o.r2);
+                let (theta, sd) = deadtime::estimate(&self.templates[j], n, &o, alpha);
+                // What followed the onset (a lag, a damping) made the measured gain smaller than
+                // the jump's own, which times the onset: timed again with the jump's gain.
+                let (lag, gain) = self.onset_lag(j, &o, theta, n);
+                let (theta, sd) = if gain > 1.0 {
+                    deadtime::estimate(&self.templates[j], n, &o, alpha * gain)
+                } else {
+                    (theta, sd)
+                };
                 match dead {
                     Some((t, ..)) if t <= theta => {}
-                    _ => dead = Some((theta, sd, lag, n)),
+                    _ => dead = Some((theta, sd, lag, gain, n)),
                 }
             }
             if let (None, Some((i, cross))) = (dead, too_late) {
@@ -76,7 +84,7 @@ impl Design {
             // Below a sample, or within twice its uncertainty, there is no dead time to speak
             // of: the measurements one and three windows after each jump stand as they are.
             let delayed = dead.filter(|(t, sd, ..)| *t >= 1.0 && *t > 2.0 * sd);
-            let (theta, sd, lag, n_dead) = delayed.unwrap_or((0.0, 0.0, 0.0, 0));
+            let (theta, sd, lag, gain, n_dead) = delayed.unwrap_or((0.0, 0.0, 0.0, 1.0, 0));
             p.dead_time[j] = theta * self.ts;
             p.dead_time_sd[j] = sd * self.ts;
             let (mut order, mut best_snr) = (usize::MAX, 0.0f64);
@@ -122,7 +130,11 @@ impl Design {
                 return Err(Failure::RelativeDegree { channel: j });
             }
             p.order[j] = order;
-            p.lag[j] = if order == n_dead { lag * self.ts } else { 0.0 };
+            (p.lag[j], p.lag_gain[j]) = if order == n_dead {
+                (lag * self.ts, gain)
+            } else {
+                (0.0, 1.0)
+            };
             for i in 0..m {
                 let c = j * m + i;
                 if degrees[c] != order {
@@ -257,18 +269,24 @@ impl Design {
     }
 
     /// The time constant T (samples) of what follows the jump of y^(n) after the onset θ, from
-    /// dy between its two measurements, (1 − e^(−a₂/T)) / (1 − e^(−a₁/T)) = r2/r1 at their ages
+    /// dy between its two measurements, (1 − e^(−a₁/T))⁻¹(1 − e^(−a₂/T)) = r2/r1 at their ages
     /// a₁, a₂ since θ: n = 1, a lag behind y' (dy still rising; 0: none); n = 2, the damping
-    /// y'' = α u − y'/T (dy growing slower than its age; 0: none).
-    fn onset_lag(&self, j: usize, o: &Onset, theta: f64, n: usize) -> f64 {
+    /// y'' = α u − y'/T (dy growing slower than its age; 0: none). With the factor the jump's own
+    /// gain exceeds the measured one by: n = 1, y' tends to r1/(1 − e^(−a₁/T)); n = 2, the slope
+    /// (r2 − r1)/2L is α T (e^(−a₁/T) − e^(−a₂/T))/2L.
+    fn onset_lag(&self, j: usize, o: &Onset, theta: f64, n: usize) -> (f64, f64) {
         let l = self.len[j] as f64;
         let a1 = o.lead + o.shift as f64 + l - self.delay1[j] / self.ts - theta;
         let (a2, rho) = (a1 + 2.0 * l, o.r2 / o.r1);
         if !(a1 > 0.0 && rho > 1.0 && rho.is_finite()) {
-            return 0.0;
+            return (0.0, 1.0);
         }
         if rho >= a2 / a1 {
-            return if n == 1 { a2 } else { 0.0 };
+            return if n == 1 {
+                (a2, 1.0 / (1.0 - libm::exp(-a1 / a2)))
+            } else {
+                (0.0, 1.0)
+            };
         }
         let ratio = |t: f64| (1.0 - libm::exp(-a2 / t)) / (1.0 - libm::exp(-a1 / t));
         let (mut lo, mut hi) = (1e-3 * a1, 1e4 * a2);
@@ -280,7 +298,13 @@ impl Design {
                 hi = mid;
             }
         }
-        libm::sqrt(lo * hi)
+        let t = libm::sqrt(lo * hi);
+        let gain = if n == 1 {
+            1.0 / (1.0 - libm::exp(-a1 / t))
+        } else {
+            2.0 * l / (t * (libm::exp(-a1 / t) - libm::exp(-a2 / t)))
+        };
+        (t, gain.clamp(1.0, 100.0))
     }
 }
 

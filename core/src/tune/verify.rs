@@ -35,7 +35,7 @@ pub const ROBUST_GAIN: f64 = 1.5;
 /// The identified model of the plant.
 #[derive(Clone, Debug)]
 pub struct Model {
-    /// α_measured, row-major m×m.
+    /// α_measured, row-major m×m (each row × the gain its lag or damping hid).
     pub alpha: Vec<f64>,
     /// n_j.
     pub order: Vec<usize>,
@@ -52,7 +52,9 @@ impl Model {
     pub fn of(p: &super::Proposal, ts: f64) -> (Self, Vec<usize>) {
         let m = p.order.len();
         let model = Model {
-            alpha: p.alpha_measured.clone(),
+            alpha: (0..m * m)
+                .map(|c| p.alpha_measured[c] * p.lag_gain[c / m])
+                .collect(),
             order: p.order.clone(),
             dead: (0..m)
                 .map(|j| libm::round(p.dead_time[j] / ts) as usize)
