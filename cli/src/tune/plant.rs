@@ -437,7 +437,7 @@ fn check(
         Ok((checks, what)) => {
             for (j, c) in checks.iter().enumerate() {
                 let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
-                if !(c.settled <= limit) {
+                if c.settled.is_nan() || c.settled > limit {
                     return Err(format!(
                         "the closed-loop check on {}: {} has not settled {} s after its step of {:+.4e} (|e| {:.3e} over the last fifth, more than {:.3e}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
                         plant.display(),
