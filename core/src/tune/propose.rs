@@ -81,9 +81,9 @@ impl Design {
                     tau_needed: 2.0 * (cross + 3.0 * l + 3.0) * self.ts,
                 });
             }
-            // Below a sample, or within twice its uncertainty, there is no dead time to speak
+            // Below a sample, or within three times its uncertainty, there is no dead time to speak
             // of: the measurements one and three windows after each jump stand as they are.
-            let delayed = dead.filter(|(t, sd, ..)| *t >= 1.0 && *t > 2.0 * sd);
+            let delayed = dead.filter(|(t, sd, ..)| *t >= 1.0 && *t > 3.0 * sd);
             let (theta, sd, lag, gain, n_dead) = delayed.unwrap_or((0.0, 0.0, 0.0, 1.0, 0));
             p.dead_time[j] = theta * self.ts;
             p.dead_time_sd[j] = sd * self.ts;
