@@ -133,7 +133,8 @@ def seed_cell(case, work: Path, seed: int) -> str:
     tuned = T.tune(case, work, seed=seed)
     if not tuned.ok:
         sn = re.search(r"best signal/noise ([0-9.]+) < ([0-9.]+)", tuned.message)
-        return f"refused (signal/noise {sn.group(1)} < {sn.group(2)})" if sn else "refused: " + tuned.message.split("nothing written: ")[-1][:80]
+        why = tuned.message.replace(str(work), "work").split("nothing written: ")[-1]
+        return f"refused (signal/noise {sn.group(1)} < {sn.group(2)})" if sn else "refused: " + why[:120]
     tau = T.tuned_tau(tuned.text)
     ok, _ = T.tracks_step(case, tuned.config.read_text(), work)
     return f"τ {tau:.3g} s, " + ("tracks" if ok else "**does not track**")
