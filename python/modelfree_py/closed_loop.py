@@ -40,13 +40,13 @@ def _log_callbacks():
     instance in _LOGS go there as (status, category, text), the others are printed as fmpy's
     default logger prints them."""
     if not _CALLBACKS:
-        from fmpy.fmi2 import calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free
+        from fmpy.fmi2 import calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free, printLogMessage
         from fmpy.logging import addLoggerProxy
 
-        def dispatch(_c, instance, status, category, message):
+        def dispatch(c, instance, status, category, message):
             log = _LOGS.get(instance.decode())
             if log is None:
-                print(f"[{status}] {message.decode()}")
+                printLogMessage(c, instance, status, category, message)
             else:
                 log.append((status, category.decode(), message.decode()))
 
