@@ -170,7 +170,7 @@ pub fn proposal(
         return Err(format!("{source}: tune refused, nothing written: {f}"));
     }
     println!("{block}");
-    let (tuned, _, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
+    let (tuned, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
         .map_err(|e| format!("tuned configuration: {e}"))?;
     if let Some(note) = note {
         eprintln!("warning: {note}");

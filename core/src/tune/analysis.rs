@@ -153,19 +153,16 @@ crate::plain_data! {
         pub(super) uud: Vec<f64>,
         /// Σ Δu² times the samples from the jump's mean time to the end of its ramp, per input.
         pub(super) lead: Vec<f64>,
-        /// After input i's first jump: when |dy_j − its mean before| first passed the threshold
-        /// (samples after the jump, fractional; infinite:
-        /// never), the threshold, the lag from the end
-        /// of the jump the measurements of pair [j*m + i] move by, and the jump's size.
+        /// After input i's first jump: when |y_f,j − its mean before| first passed the threshold
+        /// (samples after the jump, fractional; infinite: never), the threshold, the lag from the
+        /// end of the jump the measurements of pair [j*m + i] move by, and the jump's size.
         pub(super) cross: Vec<f64>,
         pub(super) thr: Vec<f64>,
         pub(super) shift: Vec<usize>,
         pub(super) first_amp: Vec<f64>,
         /// Samples from input i's first jump to the next change of u.
         pub(super) first_len: Vec<usize>,
-        /// Jumps whose measurement after the dead time was still due at the next change of u.
-        pub(super) late: Vec<usize>,
-        /// The jump being measured: is it its input's first, each channel's dy mean before it,
+        /// The jump being measured: is it its input's first, each channel's y_f mean before it,
         /// its detection threshold, where it crossed (absolute sample, fractional; infinite:
         /// not yet), the lag its measurement after the dead time is due at, whether that was taken,
         /// the values taken, and whether the fixed measurement (three windows) was reached.
@@ -184,16 +181,14 @@ crate::plain_data! {
 /// A pair's response after its dead time (see [`Analysis::onset`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Onset {
-    /// Samples from the input's first jump to dy's crossing of the threshold (fractional).
+    /// Samples from the input's first jump to y_f's crossing of the threshold (fractional).
     pub cross: f64,
-    /// The threshold (units of dy).
+    /// The threshold (units of y).
     pub threshold: f64,
     /// |Δu| of the first jump.
     pub amplitude: f64,
     /// The lag (samples from the end of each jump) the measurements moved by.
     pub shift: usize,
-    /// Jumps whose moved measurement was still due at the next change of u.
-    pub late: usize,
     /// Change of dy per unit Δu one and three windows after the onset (NaN: none measured).
     pub r1: f64,
     /// See `r1`.
@@ -257,7 +252,6 @@ impl Analysis {
             shift: vec![0; mm],
             first_amp: vec![0.0; m],
             first_len: vec![0; m],
-            late: vec![0; mm],
             ev_first: false,
             ev_mean: vec![0.0; m],
             ev_h: vec![f64::INFINITY; m],
@@ -322,7 +316,6 @@ impl Analysis {
             .iter()
             .all(|v| v.len() == mm)
             && self.shift.len() == mm
-            && self.late.len() == mm
             && self.ev_input < m.max(1)
             && self.disp_input < m.max(1)
     }
@@ -362,9 +355,18 @@ impl Analysis {
         self.events.iter_mut().for_each(|x| *x = 0);
         self.shift.iter_mut().for_each(|x| *x = 0);
         self.first_len.iter_mut().for_each(|x| *x = 0);
-        self.late.iter_mut().for_each(|x| *x = 0);
         self.ev_first = false;
         self.ev_fixed_done = false;
+    }
+
+    /// The noise std of channel j's dy at rest, from the second differences of the rest
+    /// (0 before any).
+    pub(super) fn dy_noise(&self, j: usize) -> f64 {
+        if self.noise_n[j] > 0 {
+            libm::sqrt(self.noise_sum[j] / self.noise_n[j] as f64 / 6.0)
+        } else {
+            0.0
+        }
     }
 
     /// y_f of channel j `age` samples ago.
@@ -378,7 +380,7 @@ impl Analysis {
     }
 
     /// The onset of the pair (channel j, input i) after input i's first jump, or None when its
-    /// dy never passed the threshold.
+    /// y_f never passed the threshold.
     pub fn onset(&self, j: usize, i: usize) -> Option<Onset> {
         let c = j * self.m + i;
         let q = *self.cross.get(c)?;
@@ -387,7 +389,6 @@ impl Analysis {
             threshold: self.thr[c],
             amplitude: self.first_amp[i],
             shift: self.shift[c],
-            late: self.late[c],
             r1: if self.uud[c] > 0.0 {
                 self.s1d[c] / self.uud[c]
             } else {
@@ -528,8 +529,7 @@ impl Design {
                     // the two windows before, at DETECT times its noise at rest.
                     a.ev_mean[j] = a.mean_f(j, 1, 2 * l);
                     a.ev_h[j] = if a.noise_n[j] > 0 {
-                        let sigma_d = libm::sqrt(a.noise_sum[j] / a.noise_n[j] as f64 / 6.0);
-                        DETECT * sigma_d / self.gain1[j] * self.gain0[j]
+                        DETECT * a.dy_noise(j) / self.gain1[j] * self.gain0[j]
                     } else {
                         f64::INFINITY
                     };
@@ -631,10 +631,6 @@ impl Design {
                 } else {
                     0
                 };
-            }
-            if !a.ev_shift_done[j] {
-                // Still due: this jump does not count after the dead time.
-                a.late[c] += 1;
             }
         }
         if a.ev_first {

@@ -117,7 +117,6 @@ mod tests {
             threshold: 0.05,
             amplitude: 1.0,
             shift: 0,
-            late: 0,
             r1: 2.0,
             r2: 2.0,
             jumps_uu: 1.0,

@@ -142,28 +142,25 @@ pub fn tuned_config(
 /// gains slowed down for them as the experiment's were for the configured ones
 /// ([`super::propose::slowed_down`], from the requested τ again, since a shorter window lags
 /// less); else, or when that fails, the configured windows' (the one the experiment checked),
-/// with the reason. Returns the configuration, the proposal it holds, and that reason.
+/// with the reason.
 pub fn checked_config(
     cfg: &ControllerConfig,
     p: &Proposal,
     advised: bool,
-) -> Result<
-    (ControllerConfig, Proposal, Option<alloc::string::String>),
-    crate::controller::config::ConfigError,
-> {
-    let kept = tuned_config(cfg, p, false)?;
-    if !advised {
-        return Ok((kept, p.clone(), None));
+) -> Result<(ControllerConfig, Option<alloc::string::String>), crate::controller::config::ConfigError>
+{
+    if advised {
+        match super::propose::slowed_down(cfg, &mut p.clone(), true) {
+            Ok(out) => return Ok((out, None)),
+            Err(f) => {
+                return Ok((
+                    tuned_config(cfg, p, false)?,
+                    Some(alloc::format!(
+                        "the advised windows fail the closed-loop check on the identified model ({f}): the configured windows kept"
+                    )),
+                ))
+            }
+        }
     }
-    let mut q = p.clone();
-    match super::propose::slowed_down(cfg, &mut q, true) {
-        Ok(out) => Ok((out, q, None)),
-        Err(f) => Ok((
-            kept,
-            p.clone(),
-            Some(alloc::format!(
-                "the advised windows fail the closed-loop check on the identified model ({f}): the configured windows kept"
-            )),
-        )),
-    }
+    Ok((tuned_config(cfg, p, false)?, None))
 }

@@ -11,9 +11,33 @@ pub const SLOWER: f64 = 1.5;
 /// Times a channel may be slowed down before the proposal is refused (×1.5¹⁴ ≈ ×290).
 pub const SLOW_STEPS: usize = 14;
 
+/// A channel's dead time, from its earliest onset (samples): θ, its uncertainty, the lag or
+/// damping T after it, the gain that hid, and the order it was timed for (0: none).
+#[derive(Clone, Copy, Debug)]
+struct RowDead {
+    theta: f64,
+    sd: f64,
+    lag: f64,
+    gain: f64,
+    order: usize,
+}
+
+impl Default for RowDead {
+    fn default() -> Self {
+        RowDead {
+            theta: 0.0,
+            sd: 0.0,
+            lag: 0.0,
+            gain: 1.0,
+            order: 0,
+        }
+    }
+}
+
 impl Design {
     /// The proposal from the measurements, or why there is none. Uses `margins` for r_max at
-    /// the configured windows. No allocation (but a frequency sweep per channel).
+    /// the configured windows. Allocates (the closed-loop check builds controllers): once per
+    /// experiment.
     pub fn conclude(
         &self,
         settings: &Settings,
@@ -35,16 +59,14 @@ impl Design {
         let mut degrees = [0usize; 256];
         for j in 0..m {
             let n_rest = a.noise_n[j] as f64;
-            let sigma_d = libm::sqrt(a.noise_sum[j] / n_rest / 6.0);
             let (noise1, noise2) = (libm::sqrt(a.vs1[j] / n_rest), libm::sqrt(a.vs2[j] / n_rest));
-            p.noise[j] = sigma_d / self.gain1[j];
+            p.noise[j] = a.dy_noise(j) / self.gain1[j];
             let snr = |r1: f64, r2: f64, uu: f64| {
                 let (sr1, sr2) = (noise1 / libm::sqrt(uu), noise2 / libm::sqrt(uu));
                 (r1.abs() / sr1.max(1e-300), r2.abs() / sr2.max(1e-300))
             };
             // The channel's dead time: the earliest onset of a response measured after it.
-            let (mut dead, mut too_late) =
-                (None::<(f64, f64, f64, f64, usize)>, None::<(usize, f64)>);
+            let (mut dead, mut too_late) = (None::<RowDead>, None::<(usize, f64)>);
             for i in 0..m {
                 let Some(o) = a.onset(j, i) else { continue };
                 if o.jumps_uu <= 0.0 {
@@ -68,8 +90,16 @@ impl Design {
                     (theta, sd)
                 };
                 match dead {
-                    Some((t, ..)) if t <= theta => {}
-                    _ => dead = Some((theta, sd, lag, gain, n)),
+                    Some(d) if d.theta <= theta => {}
+                    _ => {
+                        dead = Some(RowDead {
+                            theta,
+                            sd,
+                            lag,
+                            gain,
+                            order: n,
+                        })
+                    }
                 }
             }
             if let (None, Some((i, cross))) = (dead, too_late) {
@@ -83,10 +113,10 @@ impl Design {
             }
             // Below a sample, or within three times its uncertainty, there is no dead time to speak
             // of: the measurements one and three windows after each jump stand as they are.
-            let delayed = dead.filter(|(t, sd, ..)| *t >= 1.0 && *t > 3.0 * sd);
-            let (theta, sd, lag, gain, n_dead) = delayed.unwrap_or((0.0, 0.0, 0.0, 1.0, 0));
-            p.dead_time[j] = theta * self.ts;
-            p.dead_time_sd[j] = sd * self.ts;
+            let delayed = dead.filter(|d| d.theta >= 1.0 && d.theta > 3.0 * d.sd);
+            let d = delayed.unwrap_or_default();
+            p.dead_time[j] = d.theta * self.ts;
+            p.dead_time_sd[j] = d.sd * self.ts;
             let (mut order, mut best_snr) = (usize::MAX, 0.0f64);
             for i in 0..m {
                 let c = j * m + i;
@@ -130,8 +160,8 @@ impl Design {
                 return Err(Failure::RelativeDegree { channel: j });
             }
             p.order[j] = order;
-            (p.lag[j], p.lag_gain[j]) = if order == n_dead {
-                (lag * self.ts, gain)
+            (p.lag[j], p.lag_gain[j]) = if order == d.order {
+                (d.lag * self.ts, d.gain)
             } else {
                 (0.0, 1.0)
             };
