@@ -263,6 +263,7 @@ fn a_model_exchange_only_plant_is_named() {
             }],
             resources: &[],
             documentation_html: None,
+            documentation_files: &[],
         },
     )
     .unwrap();

@@ -37,6 +37,9 @@ pub struct FmuContents<'a> {
     /// `(relative path under resources/, bytes)`; sorted by the packager.
     pub resources: &'a [(&'a str, &'a [u8])],
     pub documentation_html: Option<&'a str>,
+    /// `(relative path under documentation/, bytes)`, e.g. `licenses/LICENSE-MIT` (the folder
+    /// FMI 3.0 names for licences); sorted by the packager.
+    pub documentation_files: &'a [(&'a str, &'a [u8])],
 }
 
 /// The file name extension FMI gives a shared library on a platform folder.
@@ -119,7 +122,9 @@ fn check_relative(name: &str) -> io::Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(invalid(format!("invalid resource path '{name}'")))
+        Err(invalid(format!(
+            "invalid resource path '{name}' (relative, with '/')"
+        )))
     }
 }
 
@@ -153,6 +158,30 @@ fn put(
     zip.write_all(data)
 }
 
+/// Writes `files` (sorted, relative paths) under `prefix` (a directory already written), each
+/// intermediate directory once.
+fn put_tree(
+    zip: &mut ZipWriter<Cursor<Vec<u8>>>,
+    prefix: &str,
+    files: &[(&str, &[u8])],
+    file: SimpleFileOptions,
+    dir: SimpleFileOptions,
+) -> io::Result<()> {
+    let mut dirs_done: Vec<String> = Vec::new();
+    for (name, bytes) in files {
+        let parts: Vec<&str> = name.split('/').collect();
+        for k in 1..parts.len() {
+            let d = format!("{prefix}{}/", parts[..k].join("/"));
+            if !dirs_done.contains(&d) {
+                zip.add_directory(d.as_str(), dir)?;
+                dirs_done.push(d);
+            }
+        }
+        put(zip, &format!("{prefix}{name}"), bytes, file)?;
+    }
+    Ok(())
+}
+
 /// The FMU archive as bytes (deterministic).
 pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
     let id = c.model_identifier;
@@ -160,8 +189,12 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
         return Err(invalid(format!("invalid model identifier '{id}'")));
     }
     let resources = sorted_unique(c.resources, "resource")?;
-    for (name, _) in &resources {
+    let docs = sorted_unique(c.documentation_files, "documentation file")?;
+    for (name, _) in resources.iter().chain(&docs) {
         check_relative(name)?;
+    }
+    if docs.iter().any(|(n, _)| *n == "index.html") {
+        return Err(invalid("documentation/index.html is documentation_html's"));
     }
     let platforms: Vec<(&str, &[u8])> = c.binaries.iter().map(|b| (b.platform, b.bytes)).collect();
     let platforms = sorted_unique(&platforms, "platform")?;
@@ -190,26 +223,17 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
         let name = format!("binaries/{p}/{id}.{}", library_extension(p));
         put(&mut zip, &name, bytes, exe)?;
     }
-    if let Some(doc) = c.documentation_html {
+    if c.documentation_html.is_some() || !docs.is_empty() {
         zip.add_directory("documentation/", dir)?;
+    }
+    if let Some(doc) = c.documentation_html {
         put(&mut zip, "documentation/index.html", doc.as_bytes(), file)?;
     }
+    put_tree(&mut zip, "documentation/", &docs, file, dir)?;
     if !resources.is_empty() {
         zip.add_directory("resources/", dir)?;
-        let mut dirs_done: Vec<String> = Vec::new();
-        for (name, bytes) in &resources {
-            // intermediate directories, each once
-            let parts: Vec<&str> = name.split('/').collect();
-            for k in 1..parts.len() {
-                let d = format!("resources/{}/", parts[..k].join("/"));
-                if !dirs_done.contains(&d) {
-                    zip.add_directory(d.as_str(), dir)?;
-                    dirs_done.push(d);
-                }
-            }
-            put(&mut zip, &format!("resources/{name}"), bytes, file)?;
-        }
     }
+    put_tree(&mut zip, "resources/", &resources, file, dir)?;
     Ok(zip.finish()?.into_inner())
 }
 
@@ -227,6 +251,7 @@ mod tests {
             binaries: bins,
             resources: res,
             documentation_html: Some("<html></html>"),
+            documentation_files: &[("licenses/LICENSE-MIT", b"MIT")],
         }
     }
 
@@ -275,6 +300,8 @@ mod tests {
                 "binaries/win64/m.dll",
                 "documentation/",
                 "documentation/index.html",
+                "documentation/licenses/",
+                "documentation/licenses/LICENSE-MIT",
                 "resources/",
                 "resources/a.txt",
                 "resources/z/",
@@ -338,5 +365,16 @@ mod tests {
             bytes: ELF,
         }];
         assert!(fmu_bytes(&contents(&[], &bad)).is_err());
+        // documentation files: relative paths, and index.html is documentation_html's
+        for (name, why) in [
+            ("../LICENSE", "invalid resource path"),
+            ("index.html", "documentation_html"),
+        ] {
+            let mut c = contents(&[], &LINUX);
+            let docs: [(&str, &[u8]); 1] = [(name, b"")];
+            c.documentation_files = &docs;
+            let e = fmu_bytes(&c).unwrap_err();
+            assert!(e.to_string().contains(why), "{name}: {e}");
+        }
     }
 }

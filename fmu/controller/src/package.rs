@@ -20,6 +20,7 @@ pub fn controller_fmu_bytes(
         binaries,
         resources: &[(CONFIG_FILE, config_text.as_bytes())],
         documentation_html: Some(&documentation_html(cfg, config_text)),
+        documentation_files: &modelfree_licenses::FILES,
     })
 }
 

@@ -31,6 +31,7 @@ fn main() -> std::process::ExitCode {
                 }],
                 resources: &[],
                 documentation_html: Some(&passthrough::documentation_html()),
+                documentation_files: &[],
             },
         )
     });

@@ -11,8 +11,45 @@ use std::path::{Path, PathBuf};
 /// File name of this crate's shared library on Linux.
 pub const SHARED_LIBRARY: &str = "libmodelfree_plant_fmu.so";
 
-/// Writes the FMU of `config` to `out` using the shared library at `so_path`.
-pub fn package(config: &PlantConfig, so_path: &Path, out: &Path) -> io::Result<()> {
+/// The plant's shared library for each platform folder under `binaries/` (`linux64`, `win64`,
+/// `aarch64-linux`): the path of the library to copy there.
+pub type Libraries = [(String, PathBuf)];
+
+/// The libraries to package: `linux64` at `so_path`, plus every platform folder of `cross`
+/// (a directory written by scripts/build-cross: one sub-folder per platform, holding exactly
+/// that platform's library) when given.
+pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(String, PathBuf)>> {
+    let mut v = vec![("linux64".to_string(), so_path.to_path_buf())];
+    let Some(dir) = cross else { return Ok(v) };
+    let read = |d: &Path| {
+        std::fs::read_dir(d).map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", d.display())))
+    };
+    for e in read(dir)? {
+        let e = e?;
+        let folder = e.file_name().to_string_lossy().into_owned();
+        // Hidden folders are scripts/build-cross's unfinished copies.
+        if folder.starts_with('.') || !e.path().is_dir() {
+            continue;
+        }
+        let files: Vec<PathBuf> = read(&e.path())?
+            .map(|f| f.map(|f| f.path()))
+            .collect::<io::Result<_>>()?;
+        match files.as_slice() {
+            [one] => v.push((folder, one.clone())),
+            _ => {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidData,
+                    format!("{}: expected exactly one library", e.path().display()),
+                ))
+            }
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// Writes the FMU of `config` to `out` with the shared libraries `libraries`.
+pub fn package(config: &PlantConfig, libraries: &Libraries, out: &Path) -> io::Result<()> {
     let err = |e: String| io::Error::new(io::ErrorKind::InvalidInput, e);
     // Refuse configurations that would not instantiate.
     config.build().map_err(|e| err(e.to_string()))?;
@@ -20,29 +57,34 @@ pub fn package(config: &PlantConfig, so_path: &Path, out: &Path) -> io::Result<(
     let (xml, _guid) = model_description::write_model_description_with_guid(&info, vars.table());
     let html = documentation(config).map_err(err)?;
     let toml = config.to_toml_string();
-    let bytes = model_description::read_binary(so_path)?;
+    let bytes: Vec<(&str, Vec<u8>)> = libraries
+        .iter()
+        .map(|(p, path)| Ok((p.as_str(), model_description::read_binary(path)?)))
+        .collect::<io::Result<_>>()?;
+    let binaries: Vec<model_description::Binary<'_>> = bytes
+        .iter()
+        .map(|(platform, bytes)| model_description::Binary { platform, bytes })
+        .collect();
     model_description::package_fmu(
         out,
         &model_description::FmuContents {
             model_identifier: model_identifier(config.plant),
             model_description_xml: &xml,
-            binaries: &[model_description::Binary {
-                platform: "linux64",
-                bytes: &bytes,
-            }],
+            binaries: &binaries,
             resources: &[(CONFIG_FILE, toml.as_bytes())],
             documentation_html: Some(&html),
+            documentation_files: &modelfree_licenses::FILES,
         },
     )
 }
 
 /// Writes `linear2x2.fmu` and `three_tanks.fmu` (default parameters, no noise) into `out_dir`;
 /// returns their paths.
-pub fn package_defaults(so_path: &Path, out_dir: &Path) -> io::Result<Vec<PathBuf>> {
+pub fn package_defaults(libraries: &Libraries, out_dir: &Path) -> io::Result<Vec<PathBuf>> {
     let mut paths = Vec::new();
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
         let path = out_dir.join(format!("{}.fmu", model_identifier(kind)));
-        package(&PlantConfig::new(kind), so_path, &path)?;
+        package(&PlantConfig::new(kind), libraries, &path)?;
         paths.push(path);
     }
     Ok(paths)

@@ -59,7 +59,8 @@ impl Gaussian {
             let b = 2.0 * next_f64(&mut self.rng) - 1.0;
             let q = a * a + b * b;
             if q > 0.0 && q < 1.0 {
-                let m = (-2.0 * q.ln() / q).sqrt();
+                // libm, not the platform's log: the same draws on every platform the FMU runs on.
+                let m = (-2.0 * libm::log(q) / q).sqrt();
                 self.spare = Some(b * m);
                 return a * m;
             }

@@ -392,7 +392,8 @@ impl Plant for ThreeTanks {
                 let fac = if err == 0.0 {
                     5.0
                 } else {
-                    (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+                    // libm: the same step sequence on every platform.
+                    (0.9 * libm::pow(err, -0.2)).clamp(0.2, 5.0)
                 };
                 let h_min = 1e-14 * (1.0 + (t0 + tau).abs());
                 if err <= 1.0 || hs <= h_min {

@@ -8,10 +8,12 @@
 //! Options:
 //! * `--out DIR`: output directory instead of `<target>/fmus`;
 //! * `--so PATH`: shared library to package instead of the one built next to this executable;
+//! * `--cross DIR`: also package the other platforms' libraries in DIR, one sub-folder per
+//!   platform (`scripts/fmu-binaries-dir plant`, filled by scripts/build-cross);
 //! * `--config FILE --output PATH`: package one FMU for a custom `plant.toml` (the model
 //!   identifier, hence the library name inside, follows the plant kind).
 
-use modelfree_plant_fmu::package::{package, package_defaults, SHARED_LIBRARY};
+use modelfree_plant_fmu::package::{libraries, package, package_defaults, SHARED_LIBRARY};
 use modelfree_plants::PlantConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,6 +28,9 @@ struct Args {
     /// Shared library to package instead of the one built next to this executable.
     #[arg(long)]
     so: Option<PathBuf>,
+    /// Also package the other platforms' libraries: one sub-folder per platform in DIR.
+    #[arg(long)]
+    cross: Option<PathBuf>,
     /// A custom plant.toml to package as one FMU (with --output).
     #[arg(long, requires = "output")]
     config: Option<PathBuf>,
@@ -61,15 +66,16 @@ fn run() -> Result<(), String> {
             so.display()
         ));
     }
+    let libs = libraries(&so, args.cross.as_deref()).map_err(|e| e.to_string())?;
     match (config, output) {
         (Some(c), Some(o)) => {
             let text = std::fs::read_to_string(&c).map_err(|e| format!("{}: {e}", c.display()))?;
             let cfg = PlantConfig::from_toml_str(&text).map_err(|e| e.to_string())?;
-            package(&cfg, &so, &o).map_err(|e| e.to_string())?;
+            package(&cfg, &libs, &o).map_err(|e| e.to_string())?;
             println!("{}", o.display());
         }
         (None, None) => {
-            for p in package_defaults(&so, &out_dir).map_err(|e| e.to_string())? {
+            for p in package_defaults(&libs, &out_dir).map_err(|e| e.to_string())? {
                 println!("{}", p.display());
             }
         }
