@@ -14,7 +14,7 @@ mod variable;
 mod xml;
 
 pub use declared::Declared;
-pub use doc::{write_documentation_html, DocSection};
+pub use doc::{write_documentation_html, write_documentation_page, DocSection, VariableGroup};
 pub use guid::guid_from;
 pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};
 pub use package::{

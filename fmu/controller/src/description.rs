@@ -2,12 +2,13 @@
 //! [`crate::variables`]), GUID, settings report and documentation page.
 
 use fmi2_slave::model_description::{
-    guid_for, write_documentation_html, write_model_description, DocSection,
+    guid_for, write_documentation_page, write_model_description, Causality, DocSection,
+    VariableGroup,
 };
 use modelfree_core::controller::config::channel_label;
 use modelfree_core::controller::{stability, ControllerConfig};
 
-use crate::variables::{controller_model, ControllerModel};
+use crate::variables::{controller_model, Binding, ControllerModel};
 use crate::ControllerFmu;
 
 /// Everything derived from one configuration that the FMU and the packager share.
@@ -107,26 +108,89 @@ pub fn settings_report(cfg: &ControllerConfig) -> String {
     o
 }
 
+/// A variable of the identification experiment (`tune_*`): its settings and what it measured
+/// and proposes, apart from the loop's own variables on the documentation page.
+fn is_tune(b: Binding) -> bool {
+    use Binding::*;
+    matches!(
+        b,
+        TuneAmplitude(_)
+            | TuneTimeConstant(_)
+            | TuneDeviationLimit(_)
+            | TuneApply
+            | TuneStatus
+            | TuneDuration
+            | TuneDeviation(_)
+            | TuneDeviationMeasured(_)
+            | TuneOrder(_)
+            | TuneAlphaMeasured(..)
+            | TuneAlpha(..)
+            | TuneWindow(_)
+            | TuneNoise(_)
+            | TuneKp(_)
+            | TuneKi(_)
+            | TuneKd(_)
+            | TuneDeadTime(_)
+            | TuneTau(_)
+    )
+}
+
+/// The documentation page's groups: the standard ones (inputs, outputs, tunable, fixed and
+/// calculated parameters) for the loop, then the tuning experiment's settings and outputs.
+fn doc_groups(model: &ControllerModel) -> Vec<VariableGroup> {
+    let table = model.vars.table();
+    let tune = |name: &str| {
+        table
+            .vr(name)
+            .and_then(|vr| model.vars.binding(vr))
+            .is_some_and(is_tune)
+    };
+    let mut groups = VariableGroup::standard(table);
+    for g in &mut groups {
+        g.names.retain(|n| !tune(n));
+    }
+    groups.retain(|g| !g.names.is_empty());
+    let tune_vars = |output: bool| -> Vec<String> {
+        table
+            .iter()
+            .filter(|v| tune(&v.name) && (v.causality == Causality::Output) == output)
+            .map(|v| v.name.clone())
+            .collect()
+    };
+    groups.push(VariableGroup::new(
+        "Tuning experiment: settings",
+        "Tunable parameters of the identification experiment that mode = 3 runs.",
+        tune_vars(false),
+    ));
+    groups.push(VariableGroup::new(
+        "Tuning experiment: outputs",
+        "What the experiment measured and proposes (tune_status says whether it concluded).",
+        tune_vars(true),
+    ));
+    groups
+}
+
 /// documentation/index.html for a configuration.
 pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
     let d = describe(cfg);
-    write_documentation_html(
+    write_documentation_page(
         &d.model.info,
         d.model.vars.table(),
+        &doc_groups(&d.model),
+        &[DocSection::text(
+            "What this FMU does",
+            "Model-free control (Fliess & Join): an intelligent PID on the ultra-local model y^(n) = F + alpha u + beta, \
+             F re-estimated at every sample from algebraic estimates of the derivatives of the measured outputs.\n\n\
+             Timing: u has direct feedthrough. At a sampling instant, reading an output takes the sample from the inputs set so far; \
+             setting inputs again at the same instant redoes the sample (never pushes it twice). fmi2DoStep takes the sample at its \
+             start if no output was read. With sample_period > 0 the instants strictly inside a step are sampled with the inputs \
+             held and u holds between instants; with sample_period = 0 every communication point is a sampling instant and the \
+             estimators are designed for the nominal step.\n\n\
+             Measurements y that are NaN or infinite are not pushed into the estimators: u is held, bad_samples counts them, and \
+             fmi2DoStep returns fmi2Error after bad_sample_limit consecutive ones. mode: 0 automatic, 1 manual (u = u_manual, \
+             bumpless both ways), 2 classical PID (F = 0, no feedforward).",
+        )],
         &[
-            DocSection::text(
-                "What this FMU does",
-                "Model-free control (Fliess & Join): an intelligent PID on the ultra-local model y^(n) = F + alpha u + beta, \
-                 F re-estimated at every sample from algebraic estimates of the derivatives of the measured outputs.\n\n\
-                 Timing: u has direct feedthrough. At a sampling instant, reading an output takes the sample from the inputs set so far; \
-                 setting inputs again at the same instant redoes the sample (never pushes it twice). fmi2DoStep takes the sample at its \
-                 start if no output was read. With sample_period > 0 the instants strictly inside a step are sampled with the inputs \
-                 held and u holds between instants; with sample_period = 0 every communication point is a sampling instant and the \
-                 estimators are designed for the nominal step.\n\n\
-                 Measurements y that are NaN or infinite are not pushed into the estimators: u is held, bad_samples counts them, and \
-                 fmi2DoStep returns fmi2Error after bad_sample_limit consecutive ones. mode: 0 automatic, 1 manual (u = u_manual, \
-                 bumpless both ways), 2 classical PID (F = 0, no feedforward).",
-            ),
             DocSection::preformatted("Settings", &settings_report(cfg)),
             DocSection::preformatted("Configuration (resources/config.toml)", config_text),
         ],
