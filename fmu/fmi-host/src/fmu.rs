@@ -82,6 +82,33 @@ impl From<LoadError> for String {
     }
 }
 
+/// What a host tells the user who runs a binary exported by PyPI's `pythonfmu`: it does not link
+/// libpython (a Python host such as fmpy has it loaded already), so a native host must preload
+/// it. The command finds the library of the `python3` on the PATH.
+pub const PRELOAD_LIBPYTHON: &str = "LD_PRELOAD=$(python3 -c 'import sysconfig as s; print(s.get_config_var(\"LIBDIR\") + \"/\" + s.get_config_var(\"LDLIBRARY\"))')";
+
+/// The one-line message for a binary `so` that would not load (`error`: the loader's), with
+/// the cure where the loader names one: a symbol of the Python C API left undefined (`Py...`,
+/// `_Py...`) means a binary that expects libpython in the process.
+pub fn library_error(so: &Path, error: &str) -> String {
+    // dlerror names the file already.
+    let shown = format!("{}: ", so.display());
+    let error = error.strip_prefix(&shown).unwrap_or(error);
+    let python = error
+        .split("undefined symbol: ")
+        .skip(1)
+        .any(|sym| sym.starts_with("Py") || sym.starts_with("_Py"));
+    if python {
+        format!(
+            "{shown}{error}: the binary needs libpython, which it does not link (pythonfmu exports \
+             expect a Python host): run the command again with libpython preloaded, \
+             {PRELOAD_LIBPYTHON} <command>"
+        )
+    } else {
+        format!("{shown}{error}")
+    }
+}
+
 /// An extracted and loaded FMU.
 pub struct Fmu {
     /// Where it was extracted.
@@ -165,7 +192,7 @@ impl Fmu {
         // SAFETY: loading a library runs its initialisers; an FMU's binary is code the user
         // chose to run, and FMI forbids initialisers with side effects on the host.
         let lib = unsafe { Library::new(&so) }.map_err(|e| {
-            LoadError::new(LoadErrorKind::Library, format!("{}: {e}", so.display()))
+            LoadError::new(LoadErrorKind::Library, library_error(&so, &e.to_string()))
         })?;
         // SAFETY: an FMI 2.0 co-simulation library exports the standard's signatures; the table
         // lives in `Fmu` beside the library.
@@ -506,6 +533,75 @@ mod tests {
     fn file_uris_are_percent_encoded() {
         assert_eq!(file_uri(Path::new("/tmp/a b/r")), "file:///tmp/a%20b/r");
         assert_eq!(file_uri(Path::new("/tmp/x%y")), "file:///tmp/x%25y");
+    }
+
+    #[test]
+    fn an_undefined_python_symbol_names_the_cure() {
+        let so = Path::new("/x/binaries/linux64/FirstOrder.so");
+        let e = library_error(
+            so,
+            "/x/binaries/linux64/FirstOrder.so: undefined symbol: _Py_NoneStruct",
+        );
+        // The file named once, then the loader's words, then the cure, on one line.
+        assert!(
+            e.starts_with("/x/binaries/linux64/FirstOrder.so: undefined symbol: _Py_NoneStruct: the binary needs libpython"),
+            "{e}"
+        );
+        assert!(
+            e.ends_with(&format!("preloaded, {PRELOAD_LIBPYTHON} <command>")),
+            "{e}"
+        );
+        assert!(!e.contains('\n'));
+        let e = library_error(so, "undefined symbol: PyLong_FromLong");
+        assert!(e.contains("LD_PRELOAD="), "{e}");
+        // Other failures are reported as the loader says them, without the advice.
+        for other in [
+            "undefined symbol: cblas_dgemm",
+            "cannot open shared object file: No such file or directory",
+            "libfoo_Py.so: wrong ELF class: ELFCLASS32",
+        ] {
+            let e = format!("/x/binaries/linux64/FirstOrder.so: {other}");
+            assert_eq!(library_error(so, &e), e);
+            assert_eq!(library_error(so, other), e);
+        }
+    }
+
+    /// A real binary with an undefined `_Py_NoneStruct` (what a pythonfmu export refers to),
+    /// compiled here with the C compiler this crate's build uses, fails to load with the cure.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_binary_that_expects_libpython_fails_to_load_with_the_cure() {
+        let d = std::env::temp_dir().join(format!("fmi-host-nopython-{}", std::process::id()));
+        let bin = d.join("binaries").join(platform_folder());
+        std::fs::create_dir_all(&bin).unwrap();
+        std::fs::write(
+            d.join("modelDescription.xml"),
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}"><CoSimulation modelIdentifier="m"/><ModelVariables/><ModelStructure/></fmiModelDescription>"#,
+        )
+        .unwrap();
+        let c = d.join("m.c");
+        std::fs::write(
+            &c,
+            "extern int _Py_NoneStruct;\nint *fmi2_none(void) { return &_Py_NoneStruct; }\n",
+        )
+        .unwrap();
+        let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+        let built = std::process::Command::new(cc)
+            .args(["-shared", "-fPIC", "-o"])
+            .arg(bin.join("m.so"))
+            .arg(&c)
+            .status()
+            .expect("a C compiler (the build of this crate needs one)");
+        assert!(built.success());
+        let e = Fmu::load_dir(&d).err().expect("libpython is not loaded");
+        assert_eq!(e.kind, LoadErrorKind::Library);
+        assert!(
+            e.message.contains("undefined symbol: _Py_NoneStruct"),
+            "{}",
+            e.message
+        );
+        assert!(e.message.contains(PRELOAD_LIBPYTHON), "{}", e.message);
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]
