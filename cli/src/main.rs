@@ -16,6 +16,7 @@ use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
 mod plot;
+mod progress;
 mod simulate;
 mod tune;
 

@@ -1,15 +1,19 @@
 //! `modelfree simulate`: the command line of the co-simulation master of the
 //! `modelfree-simulate` crate (options named as the Reference FMUs' `fmusim` names them).
 
-use std::io::Write as _;
+use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use model_description::{Binary, Platform};
 use modelfree_simulate::batch::{read_runs, run_batch};
-use modelfree_simulate::{parse_connection, Coupling, CsvWriter, InputTable, Run, SimError, Trace};
+use modelfree_simulate::progress::Reporting;
+use modelfree_simulate::{
+    parse_connection, Coupling, CsvWriter, InputTable, Observer, Outcome, Run, SimError, Trace,
+};
 
 use crate::plot::{Plot, Recorder};
+use crate::progress::Bar;
 
 /// The options of `modelfree simulate`.
 #[derive(Args, Debug)]
@@ -75,7 +79,8 @@ pub struct SimulateArgs {
     /// it).
     #[arg(long, value_name = "OUT.png", conflicts_with_all = ["batch"])]
     pub plot: Option<PathBuf>,
-    /// Print nothing but errors on standard error (no connection list, no FMU warnings).
+    /// Print nothing but errors on standard error (no connection list, no FMU warnings, no
+    /// progress bar; the bar shows on a terminal only, for runs longer than a second).
     #[arg(long, short)]
     pub quiet: bool,
 }
@@ -173,6 +178,24 @@ impl SimulateArgs {
     }
 }
 
+/// `coupling.run`, reporting to `bar` how far it has come.
+pub(crate) fn run_with_bar(
+    coupling: &Coupling,
+    run: &Run,
+    observer: &mut dyn Observer,
+    bar: &Bar,
+) -> Result<Outcome, SimError> {
+    match coupling.stop_time(run) {
+        Ok(stop) => {
+            let mut report = |f| bar.set(f);
+            let mut watched = Reporting::new(observer, run.start_time, stop, &mut report);
+            coupling.run(run, &mut watched)
+        }
+        // The run says why.
+        Err(_) => coupling.run(run, observer),
+    }
+}
+
 fn say(quiet: bool, line: impl AsRef<str>) {
     if !quiet {
         eprintln!("{}", line.as_ref());
@@ -213,14 +236,19 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
         let stdout = std::io::stdout();
         let mut out = stdout.lock();
         let mut failed = None;
-        run_batch(&coupling, &run, &runs, !args.fresh_instances, |r| {
+        let bar = Bar::new("batch", args.quiet);
+        let each = |r| {
             let line = serde_json::to_string(&r).expect("a result serialises");
             if failed.is_none() {
-                if let Err(e) = writeln!(out, "{line}") {
+                if let Err(e) = bar.suspend(|| writeln!(out, "{line}")) {
                     failed = Some(SimError::Io(format!("standard output: {e}")));
                 }
             }
+        };
+        run_batch(&coupling, &run, &runs, !args.fresh_instances, each, |f| {
+            bar.set(f)
         });
+        drop(bar);
         return match failed {
             Some(e) => Err(e),
             None => out
@@ -237,6 +265,9 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
         Some(path) => CsvWriter::create(path)?,
         None => CsvWriter::stdout(),
     };
+    // No bar over a CSV written to the same terminal.
+    let csv_on_screen = args.output_file.is_none() && std::io::stdout().is_terminal();
+    let bar = Bar::new("simulate", args.quiet || csv_on_screen);
     let result = match &plot {
         Some(plot) => {
             let mut run = run;
@@ -247,7 +278,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
                 shown,
                 trace: Trace::default(),
             };
-            let r = coupling.run(&run, &mut rec);
+            let r = run_with_bar(&coupling, &run, &mut rec, &bar);
             let trace = rec.trace;
             csv.finish()?;
             // A refused step still shows the points before it.
@@ -257,11 +288,12 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
             r
         }
         None => {
-            let r = coupling.run(&run, &mut csv);
+            let r = run_with_bar(&coupling, &run, &mut csv, &bar);
             csv.finish()?;
             r
         }
     };
+    drop(bar);
     match result {
         Ok(o) => {
             for (side, r) in &o.log {

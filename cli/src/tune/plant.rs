@@ -9,9 +9,12 @@ use clap::Args;
 use modelfree_core::controller::config::{channel_label, ReferenceSource};
 use modelfree_core::controller::ControllerConfig;
 use modelfree_core::tune::{self, offline};
+use modelfree_simulate::progress::{Pace, REPORT_EVERY};
 use modelfree_simulate::{
     parse_connection, Coupling, Flow, InputTable, Observer, Run, Side, SimError, Trace,
 };
+
+use crate::progress::Bar;
 
 /// The options of `modelfree tune --plant`.
 #[derive(Args, Debug, Default)]
@@ -49,20 +52,25 @@ pub struct PlantArgs {
     /// Do not run the closed-loop check.
     #[arg(long, requires = "plant")]
     pub no_check: bool,
+    /// No progress bar (drawn on a terminal only, for simulations over a second).
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Records the experiment and ends the run once the controller's `tune_status` leaves
 /// 0 / 1 (idle / running), or at twice the declared duration.
-struct Experiment {
+struct Experiment<'b> {
     trace: Trace,
     status: usize,
     duration: usize,
     ts: f64,
     declared: f64,
     concluded: bool,
+    /// The part of the declared duration done, told now and then.
+    bar: (&'b Bar, Pace),
 }
 
-impl Observer for Experiment {
+impl Observer for Experiment<'_> {
     fn start(&mut self, columns: &[String]) -> Result<(), SimError> {
         self.trace.start(columns)
     }
@@ -80,6 +88,9 @@ impl Observer for Experiment {
         }
         if k as f64 * self.ts > 2.0 * self.declared + 10.0 * self.ts {
             return Ok(Flow::Stop);
+        }
+        if self.bar.1.due() {
+            self.bar.0.set(k as f64 * self.ts / self.declared);
         }
         Ok(Flow::Continue)
     }
@@ -243,6 +254,7 @@ pub fn from_plant(
         inputs: None,
         outputs: columns,
     };
+    let bar = Bar::new("tune: experiment", args.quiet);
     let mut exp = Experiment {
         trace: Trace::default(),
         status: 0,
@@ -250,8 +262,10 @@ pub fn from_plant(
         ts,
         declared: 0.0,
         concluded: false,
+        bar: (&bar, Pace::new(REPORT_EVERY)),
     };
     coupling.run(&run, &mut exp).map_err(sim)?;
+    bar.clear();
     if let Some(p) = &args.record_experiment {
         exp.trace.write_csv(p).map_err(sim)?;
     }
@@ -344,6 +358,7 @@ pub fn from_plant(
                 })
                 .collect(),
         };
+        bar.stage("tune: closed-loop check");
         let lines = check(
             &tuned,
             plant,
@@ -353,6 +368,7 @@ pub fn from_plant(
             &steps,
             &p.noise,
             args.record_check.as_deref(),
+            &bar,
         )
         .map_err(|e| format!("{source}: tune refused, nothing written: {e}"))?;
         text.push_str(&lines);
@@ -431,9 +447,10 @@ fn check(
     steps: &[f64],
     noise: &[f64],
     record: Option<&Path>,
+    bar: &Bar,
 ) -> Result<String, String> {
     let mut s = String::new();
-    match check_run(tuned, plant, connect, plant_start, y_op, steps, record) {
+    match check_run(tuned, plant, connect, plant_start, y_op, steps, record, bar) {
         Ok((checks, what)) => {
             for (j, c) in checks.iter().enumerate() {
                 let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
@@ -495,6 +512,7 @@ fn check_run(
     y_op: &[f64],
     steps: &[f64],
     record: Option<&Path>,
+    bar: &Bar,
 ) -> Result<(Vec<StepCheck>, &'static str), String> {
     let m = tuned.m();
     let ts = tuned.design_period();
@@ -553,7 +571,8 @@ fn check_run(
         outputs,
     };
     let mut trace = Trace::default();
-    let result = coupling.run(&run, &mut trace);
+    let result = crate::simulate::run_with_bar(&coupling, &run, &mut trace, bar);
+    bar.clear();
     if let Some(p) = record {
         trace.write_csv(p).map_err(sim)?;
     }

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SimError;
 use crate::inputs::InputTable;
 use crate::master::{Coupling, Flow, Observer, Run, Session};
+use crate::progress::Reporting;
 use crate::trace::CsvWriter;
 
 /// One run of a batch, one JSON object per line. Every field is optional; the command line's
@@ -406,6 +407,17 @@ impl BatchRun {
     /// Simulates this run in `session`; never fails: a failure is a result with status
     /// `error`.
     pub fn simulate(&self, session: &mut Session<'_>, defaults: &Run) -> BatchResult {
+        self.simulate_reporting(session, defaults, &mut |_| {})
+    }
+
+    /// As [`BatchRun::simulate`], telling `report` now and then the part of the run done, in
+    /// [0, 1] ([`Reporting`]).
+    pub fn simulate_reporting(
+        &self,
+        session: &mut Session<'_>,
+        defaults: &Run,
+        report: &mut dyn FnMut(f64),
+    ) -> BatchResult {
         let c = session.coupling();
         let mut result = BatchResult {
             id: self.id.clone(),
@@ -427,7 +439,13 @@ impl BatchRun {
             }
         };
         result.step = c.step(&run).ok();
-        let outcome = session.run(&run, &mut obs);
+        let outcome = match c.stop_time(&run) {
+            Ok(stop) => session.run(
+                &run,
+                &mut Reporting::new(&mut obs, run.start_time, stop, report),
+            ),
+            Err(_) => session.run(&run, &mut obs),
+        };
         if let Some((w, _)) = &mut obs.csv {
             if let Err(e) = w.finish() {
                 result.error = e.to_string();
@@ -473,18 +491,24 @@ impl BatchRun {
 }
 
 /// Simulates every run of `runs` on `c`, calling `each` with each result in order; `reuse`:
-/// instances are reused through their saved state ([`Session`]).
+/// instances are reused through their saved state ([`Session`]). `progress` is told now and
+/// then the part of the batch done, in [0, 1], every run counting alike.
 pub fn run_batch(
     c: &Coupling,
     defaults: &Run,
     runs: &[BatchRun],
     reuse: bool,
     mut each: impl FnMut(BatchResult),
+    mut progress: impl FnMut(f64),
 ) {
     let mut session = c.session();
     session.reuse = reuse;
-    for r in runs {
-        each(r.simulate(&mut session, defaults));
+    let n = runs.len() as f64;
+    for (i, r) in runs.iter().enumerate() {
+        let mut report = |f: f64| progress((i as f64 + f) / n);
+        let result = r.simulate_reporting(&mut session, defaults, &mut report);
+        each(result);
+        progress((i + 1) as f64 / n);
     }
 }
 

@@ -9,7 +9,8 @@
 //!   [`CsvWriter`], or the summary metrics of a batch ([`batch`]);
 //! * [`run`] does it all for one [`Setup`] and returns the [`Trace`].
 //!
-//! The loop's call order is documented in [`master`]. Every error is a [`SimError`] with a
+//! The loop's call order is documented in [`master`]; [`progress`] tells a progress display how
+//! far a run has come. Every error is a [`SimError`] with a
 //! one-line message naming the variable or the file and an exit code ([`error::exit`]).
 
 pub mod batch;
@@ -18,6 +19,7 @@ pub mod inputs;
 pub mod master;
 pub mod names;
 mod plan;
+pub mod progress;
 pub mod trace;
 
 use std::path::PathBuf;
