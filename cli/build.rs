@@ -5,7 +5,11 @@
 //! - linux64: built here, by a nested `cargo build --release -p modelfree-fmu`
 //!   into its own target directory (`<target>/embedded-fmu`, shared by every
 //!   profile, so it is rebuilt only when its sources change). It cannot share
-//!   the outer build's directory, whose lock the outer cargo holds.
+//!   the outer build's directory, whose lock the outer cargo holds. A cross
+//!   build of `modelfree` (scripts/dist) names the host-built library in
+//!   `MODELFREE_FMU_LINUX64` instead, so that every platform's `modelfree`
+//!   embeds the very same bytes (the toolchain that cross-builds would make
+//!   different ones).
 //! - the other platforms: the cross-built libraries that `scripts/build-cross`
 //!   left in the cache directory for these very sources
 //!   (`scripts/fmu-binaries-dir`). They are never built here: a cross build
@@ -38,11 +42,37 @@ fn main() {
         "cargo:rerun-if-changed={}",
         root.join("scripts/fmu-binaries-dir").display()
     );
-    for v in ["MODELFREE_CACHE", "XDG_CACHE_HOME", "HOME"] {
+    for v in [
+        "MODELFREE_CACHE",
+        "XDG_CACHE_HOME",
+        "HOME",
+        "MODELFREE_FMU_LINUX64",
+    ] {
         println!("cargo:rerun-if-env-changed={v}");
     }
 
-    let mut binaries = vec![("linux64".to_string(), build_linux64(&root, &out))];
+    let linux64 = match env::var_os("MODELFREE_FMU_LINUX64") {
+        Some(p) => {
+            let p = PathBuf::from(p);
+            assert!(
+                p.is_file(),
+                "MODELFREE_FMU_LINUX64={} is not a file",
+                p.display()
+            );
+            println!("cargo:rerun-if-changed={}", p.display());
+            p
+        }
+        None => {
+            let (host, target) = (env::var("HOST"), env::var("TARGET"));
+            assert!(
+                host == target,
+                "cross-building modelfree for {target:?}: set MODELFREE_FMU_LINUX64 to the \
+                 host-built libmodelfree_fmu.so to embed (scripts/dist does)"
+            );
+            build_linux64(&root, &out)
+        }
+    };
+    let mut binaries = vec![("linux64".to_string(), linux64)];
     let cross = cross_built(&root);
     let note = match &cross {
         Ok((_, found)) if !found.is_empty() => None,
