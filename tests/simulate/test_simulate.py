@@ -159,20 +159,54 @@ u_max = 10.0
 '''
 
 
-def test_a_plant_exported_by_pythonfmu(built, tmp_path):
-    """A plant the project's exporter did not make: written in Python, exported in the test
-    with PyPI's pythonfmu. Its binary does not link libpython (fmpy, a Python host, has it
-    loaded already), so a native host preloads it."""
+def first_order_fmu(tmp_path: Path) -> Path:
+    """FIRST_ORDER exported with pythonfmu into ``tmp_path``, beside the SISO configuration."""
     import sys
-    import sysconfig
 
-    _, modelfree = built
     (tmp_path / "firstorder.py").write_text(FIRST_ORDER)
     res = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", "firstorder.py", "-d", str(tmp_path)],
                          cwd=tmp_path, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    fmu = tmp_path / "FirstOrder.fmu"
     (tmp_path / "siso.toml").write_text(SISO)
+    return tmp_path / "FirstOrder.fmu"
+
+
+def test_a_pythonfmu_plant_without_libpython_names_the_cure(built, tmp_path):
+    """Run without libpython preloaded, the pythonfmu plant's binary does not load: the error
+    is one line that says so and gives the command that preloads it, and that command works."""
+    import os
+    import sysconfig
+
+    _, modelfree = built
+    fmu = first_order_fmu(tmp_path)
+    args = [str(modelfree), "simulate", "siso.toml", "--plant", str(fmu), "--stop-time", "1", "--connect",
+            "plant.y=controller.y[1]", "--connect", "controller.u[1]=plant.u", "--output-file", "out.csv"]
+    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+    res = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 1, res.stderr
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith(f"error: {fmu}: ") and "binaries/linux64/FirstOrder.so: undefined symbol: " in line, line
+    assert "the binary needs libpython" in line, line
+    cure = line.split("run the command again with libpython preloaded, ", 1)[1]
+    assert cure.startswith("LD_PRELOAD=$(python3 -c 'import sysconfig") and cure.endswith(" <command>"), line
+    # The cure as the user types it, with the python3 this test runs under first on the PATH.
+    python_dir = str(Path(sysconfig.get_paths()["scripts"]))
+    env = dict(env, PATH=python_dir + os.pathsep + env.get("PATH", ""),
+               PYTHONPATH=str(Path(sysconfig.get_paths()["purelib"])))
+    command = cure.replace("<command>", " ".join(f"'{a}'" for a in args))
+    res = subprocess.run(["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    assert len((tmp_path / "out.csv").read_text().splitlines()) == 102
+
+
+def test_a_plant_exported_by_pythonfmu(built, tmp_path):
+    """A plant the project's exporter did not make: written in Python, exported in the test
+    with PyPI's pythonfmu. Its binary does not link libpython (fmpy, a Python host, has it
+    loaded already), so a native host preloads it."""
+    import sysconfig
+
+    _, modelfree = built
+    fmu = first_order_fmu(tmp_path)
     write_inputs(tmp_path / "ref.csv", {"time": [0.0, 0.5], "setpoint[1]": [0.0, 1.0]})
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
     env = dict(__import__("os").environ, LD_PRELOAD=str(libpython), PYTHONPATH=str(Path(sysconfig.get_paths()["purelib"])))
