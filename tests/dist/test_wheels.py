@@ -173,7 +173,8 @@ CASES = {
     "simulate_coupled": sim("coupled.toml", "linear2x2.fmu", "10", "simulate_coupled.out"),
     "simulate_integral": sim("integral.toml", "linear2x2.fmu", "10", "simulate_integral.out"),
     "simulate_tune": sim("linear2x2.toml", "linear2x2.fmu", "40", "simulate_tune.out", "--start-value", "controller.mode", "3",
-                         "--start-value", "plant.noise_std", "0.01"),
+                         "--start-value", "plant.noise_std", "0.01", "--start-value", "controller.tune_amplitude[1]", "6",
+                         "--start-value", "controller.tune_amplitude[2]", "6"),
 }
 
 
@@ -197,6 +198,13 @@ def reference(tmp_path_factory):
     return run_all([cli()], work, plants), plants
 
 
+def tune_status(csv: bytes) -> float:
+    """The last tune_status of a simulate CSV."""
+    rows = csv.decode().splitlines()
+    col = rows[0].split(",").index("controller.tune_status")
+    return float(rows[-1].split(",")[col])
+
+
 def compare(platform: str, got: dict[str, bytes], want: dict[str, bytes]):
     for name in want:
         assert got[name] == want[name], f"{platform}: {name} differs from the source-built modelfree's"
@@ -206,6 +214,8 @@ def compare(platform: str, got: dict[str, bytes], want: dict[str, bytes]):
         if name.startswith("simulate"):
             rows = got[name].decode().splitlines()
             assert len(rows) > 100 and all("inf" not in r and "NaN" not in r for r in rows), name
+    # the experiment ran to a proposal (2: ready), so the whole identification and its check ran
+    assert tune_status(got["simulate_tune"]) == 2.0
     print(f"{platform}: {len(want)} outputs equal the source-built modelfree's byte for byte")
 
 
