@@ -47,6 +47,7 @@ fn main() {
         "XDG_CACHE_HOME",
         "HOME",
         "MODELFREE_FMU_LINUX64",
+        "MODELFREE_EMBED_ALL",
     ] {
         println!("cargo:rerun-if-env-changed={v}");
     }
@@ -86,6 +87,12 @@ fn main() {
         binaries.extend(found);
     }
     if let Some(note) = note {
+        // scripts/dist builds the wheels with the cross-built binaries there: a wheel whose
+        // executable carried linux64 only would be a silent step back.
+        assert!(
+            env::var_os("MODELFREE_EMBED_ALL").is_none(),
+            "MODELFREE_EMBED_ALL is set, but {note}"
+        );
         println!("cargo:warning=modelfree embeds the linux64 FMU binary only: {note}");
     }
 
