@@ -16,7 +16,7 @@ use std::io::{self, Cursor, Write};
 use std::path::Path;
 
 use zip::write::SimpleFileOptions;
-use zip::{CompressionMethod, DateTime, ZipWriter};
+use zip::{CompressionMethod, DateTime, System, ZipWriter};
 
 /// One platform's shared library.
 #[derive(Debug, Clone, Copy)]
@@ -146,6 +146,9 @@ fn options(mode: u32) -> SimpleFileOptions {
         .compression_level(Some(6))
         .last_modified_time(DateTime::default())
         .unix_permissions(mode)
+        // Stated, not left to the zip crate's default, which is the platform it runs on (MS-DOS
+        // on Windows, with other attribute bits): the same bytes from every platform.
+        .system(System::Unix)
 }
 
 fn put(
@@ -316,11 +319,25 @@ mod tests {
             .find(|e| e.0 == "binaries/linux64/m.so")
             .unwrap();
         assert_eq!(so.3, ELF);
-        // Every entry carries the fixed 1980-01-01 timestamp.
+        // Every entry carries the fixed 1980-01-01 timestamp, and is made by "Unix" (the host
+        // byte of each central header's "version made by") with its permissions, whatever
+        // platform wrote it.
+        let hosts: Vec<u8> = a
+            .windows(6)
+            .filter(|w| w[..4] == *b"PK\x01\x02")
+            .map(|w| w[5])
+            .collect();
+        assert_eq!(hosts, vec![System::Unix as u8; entries.len()]);
         let mut z = zip::ZipArchive::new(Cursor::new(&a[..])).unwrap();
         for i in 0..z.len() {
             let f = z.by_index(i).unwrap();
             assert_eq!(f.last_modified(), Some(DateTime::default()), "{}", f.name());
+            let want = if f.is_dir() || f.name().ends_with(".so") || f.name().ends_with(".dll") {
+                0o755
+            } else {
+                0o644
+            };
+            assert_eq!(f.unix_mode().map(|m| m & 0o777), Some(want), "{}", f.name());
         }
     }
 
