@@ -5,11 +5,10 @@
 //! - linux64: built here, by a nested `cargo build --release -p modelfree-fmu`
 //!   into its own target directory (`<target>/embedded-fmu`, shared by every
 //!   profile, so it is rebuilt only when its sources change). It cannot share
-//!   the outer build's directory, whose lock the outer cargo holds. A cross
-//!   build of `modelfree` (scripts/dist) names the host-built library in
-//!   `MODELFREE_FMU_LINUX64` instead, so that every platform's `modelfree`
-//!   embeds the very same bytes (the toolchain that cross-builds would make
-//!   different ones).
+//!   the outer build's directory, whose lock the outer cargo holds. The
+//!   wheels' builds (scripts/dist) name that library in `MODELFREE_FMU_LINUX64`
+//!   instead, so that every platform's `modelfree` embeds the very same bytes
+//!   (a cross build would otherwise build it with the cross toolchain's rustc).
 //! - the other platforms: the cross-built libraries that `scripts/build-cross`
 //!   left in the cache directory for these very sources
 //!   (`scripts/fmu-binaries-dir`). They are never built here: a cross build
