@@ -1,6 +1,7 @@
 //! The progress bar of long work on a terminal (`indicatif`): shown on standard error once a
-//! piece of work has lasted [`SHOW_AFTER`], with the part done and the time left; never when
-//! standard error is not a terminal (a pipe, a file, CI) or with `--quiet`.
+//! piece of work has lasted [`SHOW_AFTER`] (or `MODELFREE_PROGRESS_AFTER` seconds), with the
+//! part done and the time left; never when standard error is not a terminal (a pipe, a file,
+//! CI) or with `--quiet`.
 
 use std::cell::{Cell, RefCell};
 use std::io::IsTerminal as _;
@@ -10,6 +11,16 @@ use indicatif::{HumanDuration, ProgressBar, ProgressDrawTarget, ProgressState, P
 
 /// Work that ends sooner shows no bar: a bar that flashes by is noise.
 pub const SHOW_AFTER: Duration = Duration::from_secs(1);
+
+/// [`SHOW_AFTER`], or the environment's `MODELFREE_PROGRESS_AFTER` (s, ≥ 0) where it is a
+/// number: 0 shows the bar from the first report (the tests, whatever the machine's speed).
+fn show_after() -> Duration {
+    std::env::var("MODELFREE_PROGRESS_AFTER")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .and_then(|s| Duration::try_from_secs_f64(s).ok())
+        .unwrap_or(SHOW_AFTER)
+}
 
 /// Positions of the bar: the part done in steps of 1/RESOLUTION.
 const RESOLUTION: u64 = 10_000;
@@ -33,6 +44,8 @@ fn time_left(since: Duration, from: f64, done: f64) -> Option<Duration> {
 /// Shared by reference: its reports come from inside the master's observers.
 pub struct Bar {
     enabled: bool,
+    /// How long a piece of work lasts before its bar appears.
+    after: Duration,
     label: RefCell<String>,
     start: Cell<Instant>,
     bar: RefCell<Option<ProgressBar>>,
@@ -48,6 +61,7 @@ impl Bar {
     pub fn with(label: &str, enabled: bool) -> Bar {
         Bar {
             enabled,
+            after: show_after(),
             label: RefCell::new(label.to_string()),
             start: Cell::new(Instant::now()),
             bar: RefCell::new(None),
@@ -61,7 +75,7 @@ impl Bar {
         self.start.set(Instant::now());
     }
 
-    /// The part done, in [0, 1]; the bar appears once the work has lasted [`SHOW_AFTER`].
+    /// The part done, in [0, 1]; the bar appears once the work has lasted `after`.
     pub fn set(&self, done: f64) {
         if !self.enabled {
             return;
@@ -71,7 +85,7 @@ impl Bar {
         let now = Instant::now();
         match slot.as_ref() {
             Some(b) => b.set_position(position(done)),
-            None if now.duration_since(self.start.get()) < SHOW_AFTER => {}
+            None if now.duration_since(self.start.get()) < self.after => {}
             None => *slot = Some(self.draw((now, done))),
         }
     }
@@ -141,7 +155,8 @@ mod tests {
 
     #[test]
     fn a_bar_shows_only_after_a_second_and_only_when_enabled() {
-        let on = Bar::with("work", true);
+        let mut on = Bar::with("work", true);
+        on.after = SHOW_AFTER;
         on.set(0.5);
         assert!(!on.shown(), "shown before SHOW_AFTER");
         on.start.set(Instant::now() - SHOW_AFTER);
@@ -152,7 +167,8 @@ mod tests {
         assert_eq!(position, Some(3 * RESOLUTION / 4));
         on.stage("next");
         assert!(!on.shown(), "a new stage starts without a bar");
-        let off = Bar::with("work", false);
+        let mut off = Bar::with("work", false);
+        off.after = SHOW_AFTER;
         off.start.set(Instant::now() - 10 * SHOW_AFTER);
         off.set(0.5);
         assert!(!off.shown());

@@ -13,9 +13,16 @@ use std::time::{Duration, Instant};
 use common::{examples, modelfree, plant_fmu, read_csv, temp_dir, text, MODELFREE};
 use modelfree_plants::PlantKind;
 
-/// `modelfree ARGS` in `dir` with standard output and error on a pseudo-terminal: whether it
-/// succeeded, what the terminal showed, and how long it took.
-fn on_a_terminal(dir: &Path, args: &[&str]) -> (bool, String, Duration) {
+/// `modelfree ARGS` in `dir` with standard output and error on a pseudo-terminal, the bar shown
+/// from the first report (`MODELFREE_PROGRESS_AFTER=0`: what the test sees does not depend on
+/// the machine's speed): whether it succeeded and what the terminal showed.
+fn on_a_terminal(dir: &Path, args: &[&str]) -> (bool, String) {
+    let (ok, screen, _) = on_a_terminal_after(dir, args, "0");
+    (ok, screen)
+}
+
+/// The same, with the bar shown after `after` seconds; also how long it took.
+fn on_a_terminal_after(dir: &Path, args: &[&str], after: &str) -> (bool, String, Duration) {
     let quote = |s: &str| format!("'{}'", s.replace('\'', r"'\''"));
     let mut line = quote(MODELFREE);
     for a in args {
@@ -26,6 +33,7 @@ fn on_a_terminal(dir: &Path, args: &[&str]) -> (bool, String, Duration) {
     // -e: script exits with the command's status.
     let o = Command::new("script")
         .current_dir(dir)
+        .env("MODELFREE_PROGRESS_AFTER", after)
         .args(["-q", "-e", "-c", &line, "/dev/null"])
         .stdin(std::process::Stdio::null())
         .output()
@@ -100,7 +108,7 @@ fn lasting(l: &Long, wall: f64) -> f64 {
 #[test]
 fn simulate_draws_the_bar_on_a_terminal_only_and_not_with_quiet() {
     let l = long("progress-simulate");
-    let stop = lasting(&l, 3.0).to_string();
+    let stop = lasting(&l, 1.0).to_string();
     let args = [
         "simulate",
         &l.controller,
@@ -111,12 +119,8 @@ fn simulate_draws_the_bar_on_a_terminal_only_and_not_with_quiet() {
         "--output-file",
         "out.csv",
     ];
-    let (ok, screen, took) = on_a_terminal(&l.dir, &args);
+    let (ok, screen) = on_a_terminal(&l.dir, &args);
     assert!(ok, "{screen}");
-    assert!(
-        took > Duration::from_millis(1500),
-        "{took:?}: too short to show a bar"
-    );
     assert!(bar_drawn(&screen, "simulate"), "{screen:?}");
     assert!(
         screen.contains("second"),
@@ -141,7 +145,7 @@ fn simulate_draws_the_bar_on_a_terminal_only_and_not_with_quiet() {
     // --quiet on a terminal: nothing at all.
     let mut quiet = args.to_vec();
     quiet.push("--quiet");
-    let (ok, screen, _) = on_a_terminal(&l.dir, &quiet);
+    let (ok, screen) = on_a_terminal(&l.dir, &quiet);
     assert!(ok);
     assert_eq!(screen, "", "{screen:?}");
 }
@@ -160,7 +164,8 @@ fn a_short_run_draws_no_bar() {
         "--output-file",
         "out.csv",
     ];
-    let (ok, screen, _) = on_a_terminal(&l.dir, &args);
+    // The default delay (1 s): the bar never appears.
+    let (ok, screen, _) = on_a_terminal_after(&l.dir, &args, "");
     assert!(
         ok && screen.contains("101 points, step 0.01 s: out.csv"),
         "{screen:?}"
@@ -184,7 +189,7 @@ fn a_batch_draws_one_bar_over_its_runs_and_keeps_its_results_whole() {
         "--batch",
         "runs.jsonl",
     ];
-    let (ok, screen, _) = on_a_terminal(&l.dir, &args);
+    let (ok, screen) = on_a_terminal(&l.dir, &args);
     assert!(ok && bar_drawn(&screen, "batch"), "{screen:?}");
     // Every result on a line of its own: the bar is taken off the screen to print one.
     for i in 0..3 {
@@ -203,7 +208,7 @@ fn a_batch_draws_one_bar_over_its_runs_and_keeps_its_results_whole() {
         "{}",
         text(&o.stderr)
     );
-    let (ok, screen, _) = on_a_terminal(&l.dir, &[&args[..], &["-q"]].concat());
+    let (ok, screen) = on_a_terminal(&l.dir, &[&args[..], &["-q"]].concat());
     assert!(
         ok && !screen.contains(" left") && screen.contains("\"id\":2"),
         "{screen:?}"
@@ -223,11 +228,7 @@ fn tune_draws_the_bar_of_its_experiment_on_a_terminal_only() {
         .replace("name = \"u2\"", "name = \"u2\"\ntune_amplitude = 10.0");
     std::fs::write(l.dir.join("slow.toml"), cfg).unwrap();
     let args = ["tune", "slow.toml", "--plant", &l.plant, "-o", "tuned.toml"];
-    let (_, screen, took) = on_a_terminal(&l.dir, &args);
-    assert!(
-        took > Duration::from_millis(1500),
-        "{took:?}: too short to show a bar"
-    );
+    let (_, screen) = on_a_terminal(&l.dir, &args);
     assert!(bar_drawn(&screen, "tune: experiment"), "{screen:?}");
     let last = last_line(&screen);
     assert!(
@@ -237,7 +238,7 @@ fn tune_draws_the_bar_of_its_experiment_on_a_terminal_only() {
     let o = modelfree(&l.dir, &args);
     let err = text(&o.stderr);
     assert!(err.starts_with("error: ") && no_bar(&err), "{err:?}");
-    let (_, screen, _) = on_a_terminal(&l.dir, &[&args[..], &["--quiet"]].concat());
+    let (_, screen) = on_a_terminal(&l.dir, &[&args[..], &["--quiet"]].concat());
     assert!(
         !screen.contains(" left") && screen.starts_with("error: "),
         "{screen:?}"
