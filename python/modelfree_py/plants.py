@@ -8,7 +8,8 @@ Fliess, Join, Mboup & Sira-Ramirez, *Vers une commande multivariable sans modele
   ``scipy.linalg.expm`` of the augmented matrix ``[[A, B], [0, 0]] h``.
 * :class:`ThreeTanks` -- the three tanks (Example 2): the same regularised flow law, limits and
   Dormand-Prince 5(4) integrator as the Rust crate, written with the same floating-point
-  operations in the same order, so that both agree to round-off (in practice bit for bit).
+  operations in the same order, so that both agree to round-off (the Rust side's ``log`` and
+  ``pow`` come from libm, the same on every platform; Python's from the platform's libm).
 * :class:`Gaussian` / :class:`Noisy` -- the same reproducible output noise (SplitMix64 seeding,
   xoshiro256++, Marsaglia polar method); see ``tools/plants/src/noise.rs`` for the specification.
 * :func:`make_plant` builds either plant from the same configuration document (dict or TOML

@@ -12,6 +12,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from fmubuild import values_differing_from_declared_starts
 from modelfree_py import plants as P
+from test_plants_vs_rust import twins  # the tolerance of the Rust and Python twins, defined once
 
 
 class Fmu:
@@ -111,7 +112,7 @@ def test_three_tanks_fmu_matches_python(plant_fmus):
         fmu.close()
     py = P.simulate(P.make_plant({"plant": "three_tanks"}), u, 0.1)
     assert np.max(np.abs(y - py["y"])) < 1e-6, "the required agreement"
-    assert np.array_equal(y, py["y"]), "bit-identical (see test_plants_vs_rust.py)"
+    twins(y, py["y"])
     assert np.max(y[:, 0]) > 0.05, "the tanks fill"
     assert applied == [min(max(v, 0.0), 1e-4) for v in u[-1]]
 
@@ -131,8 +132,8 @@ def test_parameters_and_noise_match_python(plant_fmus):
         "three_tanks": {"mu2": 0.4, "q_max": 8e-5, "x0": [0.3, 0.0, 0.1]},
     }
     py = P.simulate(P.make_plant(cfg), u, 0.2)
-    assert np.array_equal(yt, py["y_true"])
-    assert np.array_equal(y, py["y"])
+    twins(yt, py["y_true"])
+    twins(y, py["y"])
     assert np.std(y - yt) == pytest.approx(0.01, rel=0.1)
 
 

@@ -20,13 +20,20 @@ def max_rel_err(a, b):
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
 
 
+def twins(a, b):
+    """Equal but for the last bits of rare results: the Rust plants take log (noise) and pow
+    (step control) from libm, so that the FMU draws the same bits on every platform it runs on
+    (tests/dist), while Python takes them from the platform's libm."""
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
 def test_noise_sequence_identical(rust_simulate):
     # Linear plant at rest with std 1: the measured outputs are the raw normal draws.
     cfg = {"plant": "linear2x2", "noise": {"std": 1.0, "seed": 12345}}
     rs = rust_simulate(cfg, 0.1, np.zeros((500, 2)))
     g = P.Gaussian(12345)
     draws = np.array([[g.next_standard(), g.next_standard()] for _ in range(501)])
-    assert np.array_equal(rs["y"], draws)
+    twins(rs["y"], draws)
     assert np.all(rs["y_true"] == 0.0)
     # A different seed gives a different sequence.
     g2 = P.Gaussian(12346)
@@ -76,8 +83,8 @@ def test_three_tanks_matches_rust(rust_simulate, std):
     plant = P.make_plant(cfg)
     py = P.simulate(plant, u, 0.1)
     assert np.max(np.abs(py["x"] - rs["x"])) < 1e-6, "the required agreement"
-    assert np.array_equal(py["x"], rs["x"]), "bit-identical twins"
-    assert np.array_equal(py["y"], rs["y"])
+    twins(py["x"], rs["x"])
+    twins(py["y"], rs["y"])
     assert np.array_equal(py["y_true"], rs["y_true"])
     tanks = plant.plant
     assert list(rs["stats"]) == [tanks.accepted, tanks.rejected, tanks.forced, tanks.evaluations]
@@ -100,7 +107,7 @@ def test_three_tanks_limits_match_rust(rust_simulate):
     assert np.max(rs["y"][:, 0]) == 0.62, "tank 1 overflowed"
     assert np.min(rs["y"]) >= 0.0
     assert np.max(rs["y"][-1]) < 1e-9, "drained"
-    assert np.array_equal(py["y"], rs["y"])
+    twins(py["y"], rs["y"])
 
 
 def test_config_errors_agree(rust_simulate):
