@@ -1,0 +1,176 @@
+"""Results unchanged (issue #26): u and y of the shipped examples and of the plant cases that the
+tests record, against the record committed before the plants were moved into product and the
+Python twins (python/modelfree_py/plants.py) removed.
+
+The record (tests/records/results.json) holds, per run, the SHA-256 of every array (float64,
+little-endian, C order) and its shape: the Rust results (plant FMUs in closed loop with the
+controller FMU, under fmpy's master and under ``modelfree simulate``; the plant FMUs alone; the
+plant crate's own ``simulate`` example) are compared bit for bit. The Python twins' results
+(tests/records/python_twins.npz, every 10th row and the last) are compared with what replaces
+them, the plant FMU, at the twins' tolerance: rtol 1e-9, atol 1e-12 (the Rust plants take log
+and pow from libm, Python from the platform's C library).
+
+``MODELFREE_WRITE_RECORD=1 pytest tests/records`` rewrites the record from the current code.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
+RECORD = HERE / "results.json"
+TWINS = HERE / "python_twins.npz"
+WRITE = os.environ.get("MODELFREE_WRITE_RECORD") == "1"
+
+sys.path.insert(0, str(ROOT / "tests"))
+from fmubuild import cargo_build  # noqa: E402
+from modelfree_build import cli, controller_fmu  # noqa: E402
+from plant_cases import CASES, run_plant_fmu, run_rust_example  # noqa: E402
+
+from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run  # noqa: E402
+from modelfree_py.demo import LINEAR, NOISE_STD, TANKS  # noqa: E402
+
+
+def digest(a) -> dict:
+    a = np.ascontiguousarray(np.asarray(a, dtype="<f8"))
+    return {"shape": list(a.shape), "sha256": hashlib.sha256(a.tobytes()).hexdigest()}
+
+
+def _executable(messages, name):
+    for m in messages:
+        if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] == name:
+            return Path(m["executable"])
+    raise RuntimeError(f"cargo built no {name}")
+
+
+@pytest.fixture(scope="module")
+def plant_fmus() -> dict:
+    """target/fmus/{linear2x2,three_tanks}.fmu (linux64: the record does not need the others)."""
+    exe = _executable(cargo_build(["--release", "-p", "modelfree-plant-fmu", "--lib", "--bin", "package-plant-fmus"]),
+                      "package-plant-fmus")
+    out = subprocess.run([str(exe)], cwd=ROOT, check=True, capture_output=True, text=True)
+    return {Path(p).stem: Path(p) for p in out.stdout.split()}
+
+
+@pytest.fixture(scope="module")
+def rust_example() -> Path:
+    """The plant crate's `simulate` example (JSON in, trajectory out)."""
+    return _executable(cargo_build(["--release", "-p", PLANT_CRATE, "--example", "simulate"]), "simulate")
+
+
+#: The Rust crate that holds the plant models.
+PLANT_CRATE = "modelfree-plants"
+
+
+# ---------------------------------------------------------------------------------------------
+# The shipped examples in closed loop
+# ---------------------------------------------------------------------------------------------
+
+
+def closed_loop_fmpy(ex, plant_fmus, seed=1, mode=0) -> dict:
+    """The demo's loop (python/modelfree_py/closed_loop.run): controller FMU + plant FMU."""
+    ctrl = controller_fmu(ex.controller.removeprefix("controller_").removesuffix(".fmu"))
+    plant = PlantFmu(plant_fmus[ex.plant.removesuffix(".fmu")], dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed))
+    r = run(ex.key, ControllerFmu(ctrl, mode=mode), plant, ex.t_end, ex.h, ex.setpoints, limit=ex.limit)
+    return {"u": r.u, "y": r.y, "y_true": r.y_true}
+
+
+def closed_loop_simulate(ex, plant_fmus, tmp: Path, seed=1) -> dict:
+    """`modelfree simulate` (the Rust master) of the example's configuration on its plant FMU."""
+    ref = tmp / f"{ex.key}_ref.csv"
+    cols = ex.setpoint_columns()
+    names = [k for k in cols if k != "time"]
+    ref.write_text("time," + ",".join(f"controller.{n}" for n in names) + "\n" + "".join(
+        f"{t!r}," + ",".join(repr(cols[n][i]) for n in names) + "\n" for i, t in enumerate(cols["time"])))
+    out = tmp / f"{ex.key}.csv"
+    config = ROOT / "examples" / (ex.controller.removeprefix("controller_").removesuffix(".fmu") + ".toml")
+    args = [str(cli()), "simulate", str(config), "--plant", str(plant_fmus[ex.plant.removesuffix(".fmu")]),
+            "--stop-time", repr(ex.t_end), "--step", repr(ex.h), "--input-file", str(ref), "--output-file", str(out), "-q"]
+    for k, v in dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed).items():
+        args += ["--start-value", f"plant.{k}", repr(v)]
+    subprocess.run(args, check=True, capture_output=True, text=True)
+    with open(out, newline="") as f:
+        rows = list(csv.reader(f))
+    col = {n: np.array([float(r[i]) for r in rows[1:]]) for i, n in enumerate(rows[0])}
+    pick = lambda fmt, n: np.column_stack([col[fmt.format(k + 1)] for k in range(n)])  # noqa: E731
+    ny = 3 if ex.key == "tanks" else 2
+    return {"u": pick("controller.u[{}]", 2), "y": pick("plant.y[{}]", ny), "y_true": pick("plant.y_true[{}]", ny)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Computing everything, writing or comparing
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def current(plant_fmus, rust_example, tmp_path_factory) -> dict:
+    """Every recorded run, computed by the current code: {run: {array: ndarray}}."""
+    tmp = tmp_path_factory.mktemp("record")
+    out = {}
+    for ex in (LINEAR, TANKS):
+        out[f"closed_loop_fmpy/{ex.key}"] = closed_loop_fmpy(ex, plant_fmus)
+        out[f"closed_loop_simulate/{ex.key}"] = closed_loop_simulate(ex, plant_fmus, tmp)
+    out["closed_loop_fmpy/linear_classical_pid"] = closed_loop_fmpy(LINEAR, plant_fmus, mode=2)
+    out["closed_loop_fmpy/linear_seed3_5s"] = closed_loop_fmpy(
+        type(LINEAR)(**{**LINEAR.__dict__, "t_end": 5.0}), plant_fmus, seed=3)
+    for name, (cfg, h, u) in CASES.items():
+        out[f"plant_fmu/{name}"] = run_plant_fmu(plant_fmus[cfg["plant"]], cfg, h, u)
+        out[f"plant_crate/{name}"] = run_rust_example(rust_example, cfg, h, u)
+    return out
+
+
+def python_twins() -> dict:
+    """The Python twins' results of the same runs (before their removal): {run/array: rows}."""
+    from modelfree_py import plants as P
+    from modelfree_py.closed_loop import PythonPlant
+
+    out = {}
+    for name, (cfg, h, u) in CASES.items():
+        r = P.simulate(P.make_plant(cfg), u, h)
+        out[f"{name}/y"], out[f"{name}/y_true"] = r["y"], r["y_true"]
+    ctrl = controller_fmu("linear2x2")
+    r = run("py", ControllerFmu(ctrl), PythonPlant(P.Noisy(P.Linear2x2(), std=NOISE_STD, seed=3)), 5.0, LINEAR.h, LINEAR.setpoints)
+    out["linear_seed3_5s/u"], out["linear_seed3_5s/y"], out["linear_seed3_5s/y_true"] = r.u, r.y, r.y_true
+    return out
+
+
+def subsample(a: np.ndarray) -> np.ndarray:
+    """Every 10th row and the last."""
+    idx = sorted(set(range(0, len(a), 10)) | {len(a) - 1})
+    return a[idx]
+
+
+@pytest.mark.skipif(not WRITE, reason="MODELFREE_WRITE_RECORD=1 rewrites the record")
+def test_write_the_record(current):
+    RECORD.write_text(json.dumps({run: {k: digest(v) for k, v in arrays.items()} for run, arrays in current.items()},
+                                 indent=1, sort_keys=True) + "\n")
+    np.savez_compressed(TWINS, **{k: subsample(np.asarray(v, dtype=float)) for k, v in python_twins().items()})
+
+
+@pytest.mark.skipif(WRITE, reason="writing the record")
+def test_rust_results_are_bit_for_bit_the_record(current):
+    record = json.loads(RECORD.read_text())
+    assert sorted(current) == sorted(record)
+    differ = [f"{run}/{k}" for run, arrays in current.items() for k, v in arrays.items() if digest(v) != record[run][k]]
+    assert differ == [], f"results moved: {differ}"
+
+
+@pytest.mark.skipif(WRITE, reason="writing the record")
+def test_the_plant_fmu_gives_the_python_twins_results(current):
+    """What the Python twins computed, now computed by the plant FMU: equal to rtol 1e-9."""
+    twins = np.load(TWINS)
+    for key in twins.files:
+        case, array = key.rsplit("/", 1)
+        run_key = f"closed_loop_fmpy/{case}" if case == "linear_seed3_5s" else f"plant_fmu/{case}"
+        got = subsample(np.asarray(current[run_key][array], dtype=float))
+        np.testing.assert_allclose(got, twins[key], rtol=1e-9, atol=1e-12, err_msg=key)
