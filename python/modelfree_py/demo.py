@@ -172,6 +172,9 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
     for ex in (LINEAR, TANKS):
+        # Progress: which run the minutes go to (a plain line each, also in a log).
+        print(f"running the {ex.key} example: {ex.title}, {len(ADRC[ex.key]) + 2} controllers, "
+              f"{ex.t_end:g} s in steps of {ex.h:g} s", flush=True)
         results = run_example(ex, args.fmus)
         plot(ex, results, args.out / f"{ex.key}.png")
         rows += [(ex, r) for r in results]

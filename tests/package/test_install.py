@@ -25,15 +25,31 @@ def run_py(python: Path, code: str, cwd: Path) -> str:
     return res.stdout.strip()
 
 
-def pins() -> dict[str, str]:
+def pins(file: str = "requirements.txt") -> dict[str, str]:
+    """The pins of ``file`` and of the files it includes (``-r requirements-demo.txt``); each
+    package pinned once in all of them."""
     out = {}
-    for line in (ROOT / "requirements.txt").read_text().splitlines():
+    for line in (ROOT / file).read_text().splitlines():
         line = line.split("#", 1)[0].strip()
-        if line:
+        if line.startswith("-r "):
+            included = pins(line[3:].strip())
+            assert not included.keys() & out.keys(), f"{file}: pinned twice: {included.keys() & out.keys()}"
+            out.update(included)
+        elif line:
             name, _, version = line.partition("==")
-            assert version, f"requirements.txt: {line!r} is not pinned"
-            out[re.sub(r"[-_.]+", "-", name).lower()] = version
+            assert version, f"{file}: {line!r} is not pinned"
+            key = re.sub(r"[-_.]+", "-", name).lower()
+            assert key not in out, f"{file}: {name} pinned twice"
+            out[key] = version
     return out
+
+
+def test_the_demo_pins_are_part_of_the_full_set():
+    """scripts/setup --demo installs requirements-demo.txt; scripts/setup (the tests) installs
+    requirements.txt, which includes it: one version of each package for both."""
+    demo, full = pins("requirements-demo.txt"), pins()
+    assert demo and all(full[k] == v for k, v in demo.items())
+    assert "-r requirements-demo.txt" in (ROOT / "requirements.txt").read_text().splitlines()
 
 
 def test_editable_install_in_a_fresh_venv(tmp_path):
