@@ -85,12 +85,24 @@ def run_plant_fmu(path: Path, cfg: dict, h, u) -> dict:
     return {"y": np.array(y), "y_true": np.array(yt)}
 
 
+def _exact(v):
+    """Every float as its repr string (JSON object keys and other values unchanged)."""
+    if isinstance(v, dict):
+        return {k: _exact(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_exact(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return v
+
+
 def run_rust_example(exe: Path, cfg: dict, h, u) -> dict:
     """The crate's `simulate` example: t, y, y_true, x (rows at t = 0 and after every step) and
     the three tanks' integrator counters (stats). A negative seed is the FMU's Integer seed: the
-    crate reads it as the 64-bit word of the same bits."""
+    crate reads it as the 64-bit word of the same bits. Floats go as their repr strings, which
+    the example reads exactly (serde_json's number parser may miss the last bit)."""
     if (cfg.get("noise") or {}).get("seed", 0) < 0:
         cfg = dict(cfg, noise=dict(cfg["noise"], seed=cfg["noise"]["seed"] % 2**64))
-    req = {"config": cfg, "h": h, "u": [list(map(float, r)) for r in u]}
+    req = _exact({"config": cfg, "h": h, "u": [list(map(float, r)) for r in u]})
     res = subprocess.run([str(exe)], input=json.dumps(req), capture_output=True, text=True, check=True)
     return {k: np.array(v, dtype=float) for k, v in json.loads(res.stdout).items()}

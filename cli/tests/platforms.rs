@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use model_description::Platform;
-use modelfree_plants::linear::{continuous_realisation, zoh};
+use modelfree_plant_models::linear::{continuous_realisation, zoh};
 
 const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
 const HOST: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/host");

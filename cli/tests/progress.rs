@@ -11,7 +11,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{examples, modelfree, plant_fmu, read_csv, temp_dir, text, MODELFREE};
-use modelfree_plants::PlantKind;
+use modelfree_plant_models::PlantKind;
 
 /// `modelfree ARGS` in `dir` with standard output and error on a pseudo-terminal, the bar shown
 /// from the first report (`MODELFREE_PROGRESS_AFTER=0`: what the test sees does not depend on

@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{examples, modelfree, plant_fmu, read_csv, temp_dir, text, MODELFREE};
-use modelfree_plants::PlantKind;
+use modelfree_plant_models::PlantKind;
 
 use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample};
-use modelfree_plants::Gaussian;
+use modelfree_plant_models::Gaussian;
 
 const CONFIG: &str =
     "name = \"t\"\nsample_period = 0.01\nalpha = [[0.2]]\nreference = \"generator\"\n\

@@ -4,7 +4,7 @@
 use modelfree_core::controller::{
     AntiWindup, Controller, ControllerConfig, Mode, Reference, Sample,
 };
-use modelfree_plants::{
+use modelfree_plant_models::{
     Linear2x2, Linear2x2Params, NoiseParams, Noisy, Plant, ThreeTanks, ThreeTanksParams,
 };
 

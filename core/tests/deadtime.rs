@@ -6,7 +6,7 @@
 
 use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample};
 use modelfree_core::tune::{Failure, Status};
-use modelfree_plants::Gaussian;
+use modelfree_plant_models::Gaussian;
 
 const TS: f64 = 0.01;
 

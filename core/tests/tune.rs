@@ -4,7 +4,7 @@
 
 use modelfree_core::controller::{Controller, ControllerConfig, Mode, Reference, Sample, Undo};
 use modelfree_core::tune::{self, offline, Failure, Status};
-use modelfree_plants::{Gaussian, Linear2x2, NoiseParams, Noisy, Plant};
+use modelfree_plant_models::{Gaussian, Linear2x2, NoiseParams, Noisy, Plant};
 
 /// ẋ = A x + B u, y = C x (u held over each step, RK4 with 10 substeps), with Gaussian output
 /// noise.

@@ -1,5 +1,5 @@
 """Closed-loop runner: a real master loop coupling a controller (the controller FMU, or a Python
-peer such as ADRC) with a plant (a plant FMU, or a plain Python model).
+peer such as ADRC) with a plant FMU.
 
 At every communication point t_k (step h):
 
@@ -196,6 +196,14 @@ class Transition:
         return self.a + (self.b - self.a) * s
 
 
+def parameters(path: Path | str) -> dict[str, float]:
+    """The start values of an FMU's Real parameters, by name, as its modelDescription.xml
+    declares them: e.g. the three tanks' S and q_max, written once in the plant crate."""
+    md = read_model_description(str(path))
+    return {v.name: float(v.start) for v in md.modelVariables
+            if v.causality == "parameter" and v.type == "Real" and v.start is not None}
+
+
 class PlantFmu:
     """A plant FMU (inputs u[i], outputs y[j] measured and y_true[j] noise-free)."""
 
@@ -217,29 +225,6 @@ class PlantFmu:
 
     def close(self) -> None:
         self.fmu.close()
-
-
-class PythonPlant:
-    """A plain Python model of modelfree_py.plants wrapped in Noisy (or not)."""
-
-    def __init__(self, plant):
-        self.plant = plant
-        self.u = [0.0] * plant.n_inputs
-
-    def outputs(self):
-        p = self.plant
-        val = lambda name: (lambda v: v() if callable(v) else v)(getattr(p, name))  # noqa: E731
-        measured = val("outputs")
-        return list(measured), list(val("true_outputs") if hasattr(p, "true_outputs") else measured)
-
-    def set_inputs(self, u):
-        self.u = list(u)
-
-    def step(self, t, h):
-        self.plant.step(self.u, h)
-
-    def close(self):
-        pass
 
 
 @dataclass

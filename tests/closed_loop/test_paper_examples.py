@@ -11,9 +11,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
-from modelfree_py.closed_loop import ControllerFmu, PlantFmu, PythonPlant, run
+from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
 from modelfree_py.demo import LINEAR, TANKS, NOISE_STD
-from modelfree_py import plants
 
 
 @pytest.fixture(scope="session")
@@ -45,10 +44,3 @@ def test_three_tanks_track_with_pump_limits(fmus):
     settled = r.t > 300.0
     assert np.max(r.y_true[settled, 0] - r.extra["y_ref_used[1]"][settled]) < 4 * NOISE_STD
 
-
-def test_the_fmu_loop_and_the_python_plant_loop_agree(fmus):
-    """Same controller FMU, plant as FMU or as the plain Python model: same trajectory."""
-    a = run("fmu", ControllerFmu(fmus / LINEAR.controller), plant_fmu(fmus, LINEAR, 3), 5.0, LINEAR.h, LINEAR.setpoints)
-    b = run("py", ControllerFmu(fmus / LINEAR.controller), PythonPlant(plants.Noisy(plants.Linear2x2(), std=NOISE_STD, seed=3)), 5.0, LINEAR.h, LINEAR.setpoints)
-    assert np.max(np.abs(a.u - b.u)) <= 1e-6 * max(1.0, np.max(np.abs(a.u)))
-    assert np.max(np.abs(a.y_true - b.y_true)) <= 1e-6

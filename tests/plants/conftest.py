@@ -1,12 +1,13 @@
 """Fixtures for the plant tests: the Rust plants through the `simulate` example of the
-`modelfree-plants` crate, and the plant FMUs."""
+`modelfree-plant-models` crate, and the plant FMUs."""
 
 import json
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
+
+from plant_cases import run_rust_example
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -28,17 +29,8 @@ def cargo_build_executable(args: list[str], name: str) -> Path:
 @pytest.fixture(scope="session")
 def rust_simulate():
     """``run(config, h, u) -> dict`` of numpy arrays t, y, y_true, x from the Rust plants."""
-    exe = cargo_build_executable(["-p", "modelfree-plants", "--example", "simulate"], "simulate")
-
-    def run(config: dict, h, u) -> dict:
-        req = {"config": config, "h": h, "u": [list(map(float, r)) for r in u]}
-        res = subprocess.run(
-            [str(exe)], input=json.dumps(req), capture_output=True, text=True, check=True
-        )
-        data = json.loads(res.stdout)
-        return {k: np.array(v, dtype=float) for k, v in data.items()}
-
-    return run
+    exe = cargo_build_executable(["-p", "modelfree-plant-models", "--example", "simulate"], "simulate")
+    return lambda config, h, u: run_rust_example(exe, config, h, u)
 
 
 @pytest.fixture(scope="session")

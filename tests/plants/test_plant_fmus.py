@@ -1,5 +1,5 @@
-"""The plant FMUs (target/fmus/linear2x2.fmu, three_tanks.fmu) against fmpy's checks and the
-Python plant models."""
+"""The plant FMUs (target/fmus/linear2x2.fmu, three_tanks.fmu) against fmpy's checks; their
+results against the plant crate's are in test_plant_fmu_vs_crate.py."""
 
 import shutil
 
@@ -11,8 +11,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from fmubuild import values_differing_from_declared_starts
-from modelfree_py import plants as P
-from test_plants_vs_rust import twins  # the tolerance of the Rust and Python twins, defined once
 
 
 class Fmu:
@@ -87,7 +85,7 @@ def test_model_description_variables(plant_fmus, name):
         assert "x0[11]" in names
 
 
-def test_linear_fmu_matches_python(plant_fmus):
+def test_linear_fmu_moves_without_noise_by_default(plant_fmus):
     rng = np.random.default_rng(7)
     u = np.column_stack([0.05 * rng.standard_normal(800), 0.01 * rng.standard_normal(800)])
     fmu = Fmu(plant_fmus["linear2x2"])
@@ -95,13 +93,11 @@ def test_linear_fmu_matches_python(plant_fmus):
         y, yt = fmu.run(u, 0.01)
     finally:
         fmu.close()
-    py = P.simulate(P.make_plant({"plant": "linear2x2"}), u, 0.01)
-    assert np.max(np.abs(y - py["y"]) / np.maximum(1.0, np.abs(py["y"]))) < 1e-9
     assert np.array_equal(y, yt), "noise std 0"
     assert np.max(np.abs(y)) > 0.1
 
 
-def test_three_tanks_fmu_matches_python(plant_fmus):
+def test_three_tanks_fmu_fills_and_applies_the_clamped_flows(plant_fmus):
     rng = np.random.default_rng(8)
     u = rng.uniform(-2e-5, 1.3e-4, size=(2000, 2))
     fmu = Fmu(plant_fmus["three_tanks"])
@@ -110,30 +106,22 @@ def test_three_tanks_fmu_matches_python(plant_fmus):
         applied = fmu.slave.getReal([fmu.vr["u_applied[1]"], fmu.vr["u_applied[2]"]])
     finally:
         fmu.close()
-    py = P.simulate(P.make_plant({"plant": "three_tanks"}), u, 0.1)
-    assert np.max(np.abs(y - py["y"])) < 1e-6, "the required agreement"
-    twins(y, py["y"])
     assert np.max(y[:, 0]) > 0.05, "the tanks fill"
     assert applied == [min(max(v, 0.0), 1e-4) for v in u[-1]]
 
 
-def test_parameters_and_noise_match_python(plant_fmus):
+def test_parameters_and_noise_are_applied(plant_fmus):
     rng = np.random.default_rng(9)
     u = rng.uniform(0.0, 1e-4, size=(500, 2))
     real = {"mu2": 0.4, "q_max": 8e-5, "x0[1]": 0.3, "x0[3]": 0.1, "noise_std": 0.01}
     fmu = Fmu(plant_fmus["three_tanks"], real_params=real, int_params={"noise_seed": -17})
     try:
         y, yt = fmu.run(u, 0.2)
+        applied = fmu.slave.getReal([fmu.vr["u_applied[1]"], fmu.vr["u_applied[2]"]])
     finally:
         fmu.close()
-    cfg = {
-        "plant": "three_tanks",
-        "noise": {"std": 0.01, "seed": -17},
-        "three_tanks": {"mu2": 0.4, "q_max": 8e-5, "x0": [0.3, 0.0, 0.1]},
-    }
-    py = P.simulate(P.make_plant(cfg), u, 0.2)
-    twins(yt, py["y_true"])
-    twins(y, py["y"])
+    assert list(yt[0]) == [0.3, 0.0, 0.1]
+    assert applied == [min(v, 8e-5) for v in u[-1]], "q_max = 8e-5"
     assert np.std(y - yt) == pytest.approx(0.01, rel=0.1)
 
 

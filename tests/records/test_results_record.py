@@ -2,15 +2,20 @@
 tests record, against the record committed before the plants were moved into product and the
 Python twins (python/modelfree_py/plants.py) removed.
 
-The record (tests/records/results.json) holds, per run, the SHA-256 of every array (float64,
-little-endian, C order) and its shape: the Rust results (plant FMUs in closed loop with the
-controller FMU, under fmpy's master and under ``modelfree simulate``; the plant FMUs alone; the
-plant crate's own ``simulate`` example) are compared bit for bit. The Python twins' results
-(tests/records/python_twins.npz, every 10th row and the last) are compared with what replaces
-them, the plant FMU, at the twins' tolerance: rtol 1e-9, atol 1e-12 (the Rust plants take log
-and pow from libm, Python from the platform's C library).
+The record (tests/records/results.json, written at commit 36e5c47) holds, per run, the SHA-256
+of every array (float64, little-endian, C order) and its shape. The Rust results are compared
+bit for bit: the plant FMUs in closed loop with the controller FMU (fmpy's master and
+``modelfree simulate``), the plant FMUs alone, and the plant crate's own ``simulate`` example
+(against the FMU's recorded outputs). The Python twins' results (tests/records/python_twins.npz,
+every 10th row and the last, written at the same commit, the last that had the twins) are
+compared with what replaced them, the plant FMU, at the twins' tolerance: rtol 1e-9, atol 1e-12
+(the Rust plants take log and pow from libm, Python took them from the platform's C library).
+Measured when the record was written: the linear plant's outputs differ by at most 1e-11
+relative (2.3e-9 absolute on linear_x0, whose outputs grow to ~230), the tanks' by at most
+3.5e-13 relative (2 of the 5 tank runs are the same bits), the raw noise by 4.4e-16.
 
-``MODELFREE_WRITE_RECORD=1 pytest tests/records`` rewrites the record from the current code.
+``MODELFREE_WRITE_RECORD=1 pytest tests/records`` rewrites results.json from the current code
+(the twins' file cannot be rewritten: the twins are gone).
 """
 
 from __future__ import annotations
@@ -69,7 +74,7 @@ def rust_example() -> Path:
 
 
 #: The Rust crate that holds the plant models.
-PLANT_CRATE = "modelfree-plants"
+PLANT_CRATE = "modelfree-plant-models"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -129,21 +134,6 @@ def current(plant_fmus, rust_example, tmp_path_factory) -> dict:
     return out
 
 
-def python_twins() -> dict:
-    """The Python twins' results of the same runs (before their removal): {run/array: rows}."""
-    from modelfree_py import plants as P
-    from modelfree_py.closed_loop import PythonPlant
-
-    out = {}
-    for name, (cfg, h, u) in CASES.items():
-        r = P.simulate(P.make_plant(cfg), u, h)
-        out[f"{name}/y"], out[f"{name}/y_true"] = r["y"], r["y_true"]
-    ctrl = controller_fmu("linear2x2")
-    r = run("py", ControllerFmu(ctrl), PythonPlant(P.Noisy(P.Linear2x2(), std=NOISE_STD, seed=3)), 5.0, LINEAR.h, LINEAR.setpoints)
-    out["linear_seed3_5s/u"], out["linear_seed3_5s/y"], out["linear_seed3_5s/y_true"] = r.u, r.y, r.y_true
-    return out
-
-
 def subsample(a: np.ndarray) -> np.ndarray:
     """Every 10th row and the last."""
     idx = sorted(set(range(0, len(a), 10)) | {len(a) - 1})
@@ -154,15 +144,36 @@ def subsample(a: np.ndarray) -> np.ndarray:
 def test_write_the_record(current):
     RECORD.write_text(json.dumps({run: {k: digest(v) for k, v in arrays.items()} for run, arrays in current.items()},
                                  indent=1, sort_keys=True) + "\n")
-    np.savez_compressed(TWINS, **{k: subsample(np.asarray(v, dtype=float)) for k, v in python_twins().items()})
 
 
 @pytest.mark.skipif(WRITE, reason="writing the record")
 def test_rust_results_are_bit_for_bit_the_record(current):
+    """The closed loops and the plant FMUs: every array's bits as recorded."""
     record = json.loads(RECORD.read_text())
     assert sorted(current) == sorted(record)
-    differ = [f"{run}/{k}" for run, arrays in current.items() for k, v in arrays.items() if digest(v) != record[run][k]]
+    runs = [r for r in current if not r.startswith("plant_crate/")]
+    differ = [f"{run}/{k}" for run in runs for k, v in current[run].items() if digest(v) != record[run][k]]
     assert differ == [], f"results moved: {differ}"
+
+
+@pytest.mark.skipif(WRITE, reason="writing the record")
+def test_the_plant_crate_gives_the_recorded_fmu_results(current):
+    """The crate's `simulate` example gives the plant FMU's recorded y and y_true on every run.
+
+    When the record was written the example read its JSON input with serde_json's default
+    number parser, which missed the last bit of some 17-digit inputs: on 4 of the 9 runs
+    (linear_default, linear_variable_steps, linear_x0, tanks_default) the recorded crate
+    results are those of slightly other inputs. It now reads them exactly; on the other 5 runs,
+    whose inputs were read exactly then too, every recorded array (t, x, the integrator
+    counters) must still be the same bits."""
+    record = json.loads(RECORD.read_text())
+    for name in CASES:
+        got, fmu, crate = current[f"plant_crate/{name}"], record[f"plant_fmu/{name}"], record[f"plant_crate/{name}"]
+        for k in ("y", "y_true"):
+            assert digest(got[k]) == fmu[k], f"plant_crate/{name}/{k}"
+        if crate["y"] == fmu["y"] and crate["y_true"] == fmu["y_true"]:
+            for k, v in got.items():
+                assert digest(v) == crate[k], f"plant_crate/{name}/{k}"
 
 
 @pytest.mark.skipif(WRITE, reason="writing the record")

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use modelfree_plants::{PlantConfig, PlantKind};
+use modelfree_plant_models::{PlantConfig, PlantKind};
 
 /// The `modelfree` executable under test.
 pub const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");

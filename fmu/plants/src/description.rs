@@ -10,7 +10,7 @@ use model_description::{
     write_documentation_html, Causality, Declared, DefaultExperiment, DocSection, ModelInfo,
     ScalarType, Start, Unit, Variability, Variable,
 };
-use modelfree_plants::{PlantConfig, PlantKind, ThreeTanksParams};
+use modelfree_plant_models::{PlantConfig, PlantKind, ThreeTanksParams};
 
 /// What a value reference of a plant FMU stands for (indices 0-based, 1-based in names).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -421,8 +421,8 @@ pub fn documentation(config: &PlantConfig) -> Result<String, String> {
             "Noise",
             "y = y_true + noise_std * n, with n standard normal from SplitMix64-seeded \
              xoshiro256++ and the Marsaglia polar method, one draw per output per communication \
-             point (at initialisation and after every fmi2DoStep), in output order. The same \
-             generator is implemented in python/modelfree_py/plants.py.",
+             point (at initialisation and after every fmi2DoStep), in output order; log from \
+             libm, so that the draws are the same bits on every platform.",
         ),
         DocSection::preformatted("resources/plant.toml", &config.to_toml_string()),
     ];

@@ -26,7 +26,7 @@ use description::{
 use fmi2_slave::model::VariableTable;
 use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult};
 use model_description::Declared;
-use modelfree_plants::{AnyPlant, Plant, PlantConfig, PlantKind};
+use modelfree_plant_models::{AnyPlant, Plant, PlantConfig, PlantKind};
 
 /// Name of the configuration file in the FMU's `resources/`.
 pub const CONFIG_FILE: &str = "plant.toml";

@@ -4,7 +4,7 @@
 
 use crate::description::{description, documentation, model_identifier};
 use crate::CONFIG_FILE;
-use modelfree_plants::{PlantConfig, PlantKind};
+use modelfree_plant_models::{PlantConfig, PlantKind};
 use std::io;
 use std::path::{Path, PathBuf};
 

@@ -14,7 +14,7 @@
 //!   identifier, hence the library name inside, follows the plant kind).
 
 use modelfree_plant_fmu::package::{libraries, package, package_defaults, SHARED_LIBRARY};
-use modelfree_plants::PlantConfig;
+use modelfree_plant_models::PlantConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

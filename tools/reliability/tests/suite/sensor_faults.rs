@@ -1,12 +1,12 @@
 //! Sensor faults in closed loop on the three-tank example (examples/three_tanks.toml, the
-//! Rust plant of modelfree_plants with measurement noise σ = 0.01 m): dropouts (NaN samples,
+//! Rust plant of modelfree_plant_models with measurement noise σ = 0.01 m): dropouts (NaN samples,
 //! short bursts and one longer than bad_sample_limit), stuck sensors, and spikes of 100 σ.
 //! The controller must stay bounded (u always finite and in the pump range [0, 1e-4] m³/s,
 //! levels finite) and recover: 200 s after the faults end, the level error is back within a
 //! few mm. Modelled on core/tests/closed_loop.rs.
 
 use modelfree_core::controller::{Controller, ControllerConfig, Reference, Sample};
-use modelfree_plants::{NoiseParams, Noisy, Plant, ThreeTanks, ThreeTanksParams};
+use modelfree_plant_models::{NoiseParams, Noisy, Plant, ThreeTanks, ThreeTanksParams};
 
 const SIGMA: f64 = 0.01;
 const FAULT_START: f64 = 700.0;

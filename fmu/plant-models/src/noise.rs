@@ -1,7 +1,7 @@
 //! Reproducible additive Gaussian measurement noise.
 //!
-//! The generator is specified exactly so that other languages (the Python models in
-//! `python/modelfree_py/plants.py`) reproduce the same numbers bit for bit:
+//! The generator is specified exactly, so that the numbers are the same on every platform and
+//! could be reproduced bit for bit elsewhere:
 //!
 //! 1. **Seeding:** SplitMix64 (Steele, Lea & Flood 2014) started at the 64-bit seed produces the
 //!    four 64-bit words of the xoshiro256++ state, in order `s[0]..s[3]`.
@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 pub type Uniform = Xoshiro256PlusPlus;
 
 /// A uniform double in \[0, 1): the top 53 bits of the next output times 2^-53 (step 2; written
-/// out because the Python twin must reproduce it bit for bit).
+/// out so that the conversion is the documented one).
 pub fn next_f64(rng: &mut Uniform) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
@@ -181,7 +181,7 @@ mod tests {
 
     #[test]
     fn seeding_is_splitmix64_into_the_four_state_words() {
-        // Steps 1-2 of the module docs, which the Python twin implements: SplitMix64 from the
+        // Steps 1-2 of the module docs: SplitMix64 from the
         // seed gives s[0..3]; xoshiro256++'s first output is rotl(s0 + s3, 23) + s0.
         fn splitmix(state: &mut u64) -> u64 {
             *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);

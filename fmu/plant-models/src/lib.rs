@@ -10,10 +10,10 @@
 //! * [`AnyPlant`] / [`PlantConfig`]: either plant, chosen by a TOML file (used by the plant FMU).
 //!
 //! All plants implement [`Plant`]: inputs are held constant over each `step` (zero-order hold).
-//! Python twins of every plant live in `python/modelfree_py/plants.py`.
+//! Python reaches them through their FMUs (`fmu/plants`), not through a copy of their code.
 //!
 //! ```
-//! use modelfree_plants::{Linear2x2, NoiseParams, Noisy, Plant, ThreeTanks};
+//! use modelfree_plant_models::{Linear2x2, NoiseParams, Noisy, Plant, ThreeTanks};
 //!
 //! // The linear plant with the paper's noise (std 0.01), sampled at 10 ms.
 //! let mut lin = Noisy::new(Linear2x2::default(), NoiseParams { std: 0.01, seed: 1 });
