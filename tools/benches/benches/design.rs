@@ -165,7 +165,7 @@ fn main() {
     // `cargo bench` passes --bench; any other argument is ignored.
     println!("## Design time\n");
     println!(
-        "What a configuration costs before the first sample, measured by `cli/benches/design.rs` (`scripts/bench-design`, Ts = {TS} s, window = taps × Ts). \
+        "What a configuration costs before the first sample, measured by `tools/benches/benches/design.rs` (`scripts/bench-design`, Ts = {TS} s, window = taps × Ts). \
 Columns: the y estimator's taps (`Estimator::new`); the stability margin r_max (`stability::channel_margin`: its estimator, the order-0 smoother and the FFT sweep); \
 `modelfree check` (parse, validate, settings report with the margins, GUID; in-process, what the command runs); `fmi2Instantiate` + `fmi2FreeInstance` of the controller FMU on a `resources/config.toml` holding the configuration. \
 One channel of order 2, derivative form. Best of several runs (median in parentheses). Configurations beyond {MAX_TAPS} taps are refused by check and fmi2Instantiate (the refusal is what is timed there).\n"
