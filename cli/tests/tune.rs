@@ -81,9 +81,7 @@ fn a_recorded_experiment_gives_a_tuned_configuration_with_its_evidence() {
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.starts_with("# Tuned by `modelfree tune`"), "{text}");
     assert!(
-        text.contains("measured alpha")
-            && text.contains("noise std")
-            && text.contains("margin x3.00"),
+        text.contains("measured alpha") && text.contains("noise std") && text.contains("margin x3"),
         "{text}"
     );
     let tuned = ControllerConfig::from_toml(&text).unwrap();
@@ -246,7 +244,9 @@ fn tune_plant_identifies_the_linear_plant_from_alpha_x10_and_checks_the_proposal
     );
     // The FMU's own analysis and that of its record are one implementation.
     assert!(
-        t.contains("mode = 3 concluded alike: tune_status 2, tune_alpha_measured within 0.0e0"),
+        t.contains(
+            "mode = 3 concluded alike: tune_status 2, tune_alpha_measured within 0 (relative)"
+        ),
         "{t}"
     );
     // The declared duration is the measured one, sample for sample, and the record has it.
@@ -403,7 +403,7 @@ fn tune_plant_refusals_name_the_cause_and_write_nothing() {
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(
         e.contains("tune refused, nothing written: channel 1: y moved ")
-            && e.contains("past tune_deviation_limit[1] = 2.000e1"),
+            && e.contains("past tune_deviation_limit[1] = 20:"),
         "{e}"
     );
     assert!(!dir.join("t.toml").exists());

@@ -11,6 +11,7 @@ extern crate alloc;
 
 pub mod controller;
 pub mod estimator;
+pub mod numbers;
 pub mod tune;
 
 /// A struct of plain data: `Debug`, `Default`, `PartialEq` and serde derived, and a `Clone` whose

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use modelfree_core::controller::config::channel_label;
 use modelfree_core::controller::ControllerConfig;
+use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 
 pub mod plant;
@@ -63,7 +64,10 @@ pub fn read_record(path: &Path, m: usize, ts: f64) -> Result<(Rows, Rows), Strin
     Ok((u, y))
 }
 
-/// The evidence block written above the tuned configuration.
+/// The evidence block written above the tuned configuration, each line a comment; the
+/// terminal shows the same lines (see [`show`]), so that what a user reads is what the file
+/// holds. Settings are printed exactly as the configuration below holds them, estimates at
+/// four significant digits; a setting the tuner adjusted shows "measured -> applied".
 pub fn evidence(
     cfg: &ControllerConfig,
     source: &str,
@@ -77,61 +81,111 @@ pub fn evidence(
     let _ = writeln!(
         s,
         "# Tuned by `modelfree tune` from {source} ({samples} samples, Ts = {} s).",
-        cfg.design_period()
+        exact(cfg.design_period())
     );
     let _ = writeln!(s, "# Evidence (measured by the project's own estimators):");
     let margins = modelfree_core::controller::stability::report(tuned);
     for (j, margin) in margins.iter().enumerate() {
-        let row: Vec<String> = (0..m)
-            .map(|i| format!("{:.4e}", p.alpha_measured[j * m + i]))
-            .collect();
+        let row = |a: &[f64]| a[j * m..(j + 1) * m].to_vec();
         let _ = writeln!(
             s,
-            "#   {}: relative degree {} (order {} configured), measured alpha [{}], noise std {:.3e}",
+            "#   {}: relative degree {} (order {} configured), measured alpha {}, noise std {}, dead time {} s (sd {} s), lag after it {} s",
             channel_label(cfg, j),
             p.order[j],
             cfg.channel[j].order,
-            row.join(", "),
-            p.noise[j]
+            Nums(&row(&p.alpha_measured), ESTIMATE_DIGITS),
+            sig(p.noise[j]),
+            sig(p.dead_time[j]),
+            sig(p.dead_time_sd[j]),
+            sig(p.lag[j]),
         );
-        let _ = writeln!(
-            s,
-            "#     window {} s -> {} s; r_max there {:.4}, alpha_true/alpha {:.4}: margin x{:.2}; gains from tau = {} s",
+        let (w0, w1) = (
             cfg.channel[j].estimator.window,
             tuned.channel[j].estimator.window,
-            margin.r_max,
-            margin.expected_ratio.unwrap_or(f64::NAN),
-            margin.margin.unwrap_or(f64::NAN),
-            tau_of(tuned, j)
         );
-        let asked = p.time_constant_asked[j];
+        let window = if w0 == w1 {
+            format!("window {} s", exact(w1))
+        } else {
+            format!(
+                "window {} s -> {} s (the noise's advice)",
+                exact(w0),
+                exact(w1)
+            )
+        };
+        let applied: Vec<f64> = tuned.alpha[j].clone();
+        let proposed = row(&p.alpha);
+        let alpha = if proposed == applied {
+            format!("alpha {}", Nums(&applied, 0))
+        } else {
+            format!(
+                "alpha {} -> {} (rescaled to the window's margin)",
+                Nums(&proposed, ESTIMATE_DIGITS),
+                Nums(&applied, 0)
+            )
+        };
         let _ = writeln!(
             s,
-            "#     dead time {:.3e} s (sd {:.1e} s), lag after it {:.3e} s{}",
-            p.dead_time[j],
-            p.dead_time_sd[j],
-            p.lag[j],
-            if tau_of(tuned, j) > asked * (1.0 + 1e-9) {
-                format!(
-                    ": tau slowed down from {asked} s to {:.4e} s (x{:.2}) for it",
-                    tau_of(tuned, j),
-                    tau_of(tuned, j) / asked
-                )
-            } else {
-                String::new()
-            }
+            "#     applied: {window}; {alpha}: r_max {}, alpha_true/alpha {}, margin x{}",
+            sig(margin.r_max),
+            sig(margin.expected_ratio.unwrap_or(f64::NAN)),
+            sig(margin.margin.unwrap_or(f64::NAN)),
+        );
+        let (asked, tau) = (p.time_constant_asked[j], tau_of(tuned, j));
+        let tau = if tau > asked * (1.0 + 1e-9) {
+            format!(
+                "tau {} s -> {} s (x{}, slowed down until the loop is shown stable and well damped on the identified model)",
+                exact(asked),
+                sig(tau),
+                sig(tau / asked)
+            )
+        } else {
+            format!("tau {} s", exact(tau))
+        };
+        let c = &tuned.channel[j];
+        let _ = writeln!(
+            s,
+            "#     applied: {tau}; Kp {}, Ki {}, Kd {}",
+            exact(c.kp),
+            exact(c.ki),
+            exact(c.kd)
         );
     }
     let _ = writeln!(
         s,
-        "# The experiment's worst deviation of the denoised y: {:?}",
-        state.deviation
+        "# The experiment's worst deviation of the denoised y: {}",
+        Nums(&state.deviation, ESTIMATE_DIGITS)
     );
     s
 }
 
+/// The evidence lines as the terminal shows them: without the comment marks.
+pub fn show(evidence: &str) {
+    print!("{}", uncomment(evidence));
+}
+
+fn uncomment(evidence: &str) -> String {
+    evidence
+        .lines()
+        .map(|l| format!("{}\n", l.strip_prefix("# ").unwrap_or(l)))
+        .collect()
+}
+
 fn tau_of(cfg: &ControllerConfig, j: usize) -> f64 {
     tune::default_time_constant(&cfg.channel[j])
+}
+
+/// A refusal as the command line says it: the reason, and the start value that would let the
+/// experiment run where one can be computed.
+pub fn refusal(f: &tune::Failure) -> String {
+    match f.remedy() {
+        Some(r) => format!(
+            "{f}; add --start-value controller.{} {} ({})",
+            r.variable,
+            exact(r.value),
+            r.why
+        ),
+        None => f.to_string(),
+    }
 }
 
 /// `modelfree tune CONFIG --from-csv DATA -o TUNED`.
@@ -142,34 +196,31 @@ pub fn from_csv(config: &Path, data: &Path, out: &Path, keep_window: bool) -> Re
     let outcome = offline::analyze(&cfg, &settings, &u, &y)
         .map_err(|e| format!("{}: {e}", config.display()))?;
     let tuned = proposal(&cfg, &outcome, &data.display().to_string(), keep_window)?;
-    let text = format!(
-        "{}{}",
-        evidence(
-            &cfg,
-            &data.display().to_string(),
-            y.len(),
-            &outcome.state,
-            &tuned
-        ),
-        tuned.to_toml()
+    let lines = evidence(
+        &cfg,
+        &data.display().to_string(),
+        y.len(),
+        &outcome.state,
+        &tuned,
     );
-    write_config(&text, out)
+    show(&lines);
+    write_config(&format!("{lines}{}", tuned.to_toml()), out)
 }
 
-/// The outcome's readable block on standard output, then the tuned configuration, or the
-/// refusal (naming `source`) when the experiment did not conclude.
+/// The tuned configuration, or the refusal (naming `source`) when the experiment did not
+/// conclude.
 pub fn proposal(
     cfg: &ControllerConfig,
     outcome: &offline::Outcome,
     source: &str,
     keep_window: bool,
 ) -> Result<ControllerConfig, String> {
-    let mut block = String::new();
-    let _ = tune::describe(&outcome.state, cfg.design_period(), &mut block);
     if let Err(f) = &outcome.result {
-        return Err(format!("{source}: tune refused, nothing written: {f}"));
+        return Err(format!(
+            "{source}: tune refused, nothing written: {}",
+            refusal(f)
+        ));
     }
-    println!("{block}");
     let (tuned, note) = offline::checked_config(cfg, &outcome.state.proposal, !keep_window)
         .map_err(|e| format!("tuned configuration: {e}"))?;
     if let Some(note) = note {

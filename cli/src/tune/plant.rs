@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use modelfree_core::controller::config::{channel_label, ReferenceSource};
 use modelfree_core::controller::ControllerConfig;
+use modelfree_core::numbers::{exact, sig, Num, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 use modelfree_simulate::progress::{Pace, REPORT_EVERY};
 use modelfree_simulate::{
@@ -22,7 +23,7 @@ pub struct PlantArgs {
     /// Start value of a plant parameter or input, set in initialisation mode of both the
     /// experiment and the check (repeatable): `--start-value plant.x0[1] 0.2`. The
     /// controller's operating point and experiment (`u_manual[i]`, `tune_amplitude[i]`,
-    /// `tune_time_constant[j]`, `tune_deviation_limit[j]`) are accepted too and written into the
+    /// `tune_time_constant[j]`, `tune_deviation_limit[j]`, `tune_rest_time`) are accepted too and written into the
     /// configuration (as u0 and the keys of those names); everything else of the controller is
     /// CONFIG's.
     #[arg(long, num_args = 2, value_names = ["NAME", "VALUE"], action = clap::ArgAction::Append,
@@ -58,13 +59,15 @@ pub struct PlantArgs {
 }
 
 /// Records the experiment and ends the run once the controller's `tune_status` leaves
-/// 0 / 1 (idle / running), or at twice the declared duration.
+/// 0 / 1 (idle / running), or at twice the declared duration and the longest rest.
 struct Experiment<'b> {
     trace: Trace,
     status: usize,
     duration: usize,
     ts: f64,
     declared: f64,
+    /// The longest the rest may add (s).
+    rest: f64,
     concluded: bool,
     /// The part of the declared duration done, told now and then.
     bar: (&'b Bar, Pace),
@@ -86,7 +89,7 @@ impl Observer for Experiment<'_> {
             self.concluded = true;
             return Ok(Flow::Stop);
         }
-        if k as f64 * self.ts > 2.0 * self.declared + 10.0 * self.ts {
+        if k as f64 * self.ts > 2.0 * self.declared + self.rest + 10.0 * self.ts {
             return Ok(Flow::Stop);
         }
         if self.bar.1.due() {
@@ -98,15 +101,7 @@ impl Observer for Experiment<'_> {
 
 /// A time (s) as a user reads it: rounded to the µs.
 fn secs(t: f64) -> String {
-    format!("{}", (t * 1e6).round() / 1e6)
-}
-
-/// Values in scientific notation, comma-separated.
-fn sci(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.4e}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    exact((t * 1e6).round() / 1e6).to_string()
 }
 
 fn sim(e: SimError) -> String {
@@ -150,10 +145,13 @@ fn start_values(
         } else if let Some(j) = index("tune_deviation_limit[").filter(|&j| j < cfg.channel.len()) {
             // 0 is the FMU's "no limit"; the configuration says it by leaving the key out.
             cfg.channel[j].tune_deviation_limit = (x != 0.0).then_some(x);
+        } else if v.var.name == "tune_rest_time" {
+            // 0 is the FMU's "as long as the experiment", the key left out.
+            cfg.tune_rest_time = (x != 0.0).then_some(x);
         } else {
             return Err(format!(
                 "--start-value {q}: set it in the configuration (the tuned one is written from it); \
-                 the controller takes only u_manual[i], tune_amplitude[i], tune_time_constant[j] and tune_deviation_limit[j] here"
+                 the controller takes only u_manual[i], tune_amplitude[i], tune_time_constant[j], tune_deviation_limit[j] and tune_rest_time here"
             ));
         }
     }
@@ -176,14 +174,16 @@ fn package(
     Ok((dir, fmu))
 }
 
-/// Why the experiment cannot start from the configuration's u0, if it cannot.
-fn refused_plan(cfg: &ControllerConfig) -> Option<tune::Failure> {
-    let ctrl = modelfree_core::controller::Controller::new(cfg).ok()?;
+/// The plan the controller's experiment follows from the configuration's u0, or why it cannot
+/// start.
+fn planned(cfg: &ControllerConfig) -> Result<tune::Plan, tune::Failure> {
+    let ctrl = modelfree_core::controller::Controller::new(cfg)
+        .map_err(|e| tune::Failure::Settings(e.to_string()))?;
     let t = ctrl.tunables();
     let mut plan = ctrl.tune_state().plan.clone();
     ctrl.tune_design()
-        .make_plan(&t.tune, ctrl.u(), &t.limits, &mut plan)
-        .err()
+        .make_plan(&t.tune, ctrl.u(), &t.limits, &mut plan)?;
+    Ok(plan)
 }
 
 /// Whether the plant has a variable of that name.
@@ -261,6 +261,7 @@ pub fn from_plant(
         duration: 1,
         ts,
         declared: 0.0,
+        rest: cfg.tune_rest_time.unwrap_or(0.0),
         concluded: false,
         bar: (&bar, Pace::new(REPORT_EVERY)),
     };
@@ -293,10 +294,17 @@ pub fn from_plant(
     let mut settings = tune::Settings::from_config(&cfg);
     settings.amplitude = first[base + 2 * m..base + 3 * m].to_vec();
     settings.time_constant = first[base + 3 * m..base + 4 * m].to_vec();
-    let mut outcome = offline::analyze(&cfg, &settings, &u, &y)
-        .map_err(|e| format!("{}: {e}", config.display()))?;
-    // The plan the FMU declared when the experiment started (a record has none).
+    // The plan the FMU followed: the configuration's, with the deviation it declared.
     let dev = base + 4 * m + m * m;
+    let plan = planned(&cfg).map(|mut p| {
+        p.deviation = first[dev..dev + m].to_vec();
+        p
+    });
+    let mut outcome = match &plan {
+        Ok(p) => offline::analyze_experiment(&cfg, &settings, p, &u, &y),
+        Err(_) => offline::analyze(&cfg, &settings, &u, &y),
+    }
+    .map_err(|e| format!("{}: {e}", config.display()))?;
     outcome.state.plan.deviation = first[dev..dev + m].to_vec();
     let source = format!("{} (simulated experiment)", plant.display());
     let last = tr.row(n - 1);
@@ -304,11 +312,9 @@ pub fn from_plant(
     if fmu_status < 0 {
         // The FMU's verdict (it also knows the limits and what the actuator applied): the
         // reason from the same code where a record shows it, else from the plan it refused.
-        let why = match &outcome.result {
-            Err(f) if f.code() == fmu_status => f.to_string(),
-            _ => refused_plan(&cfg)
-                .filter(|f| f.code() == fmu_status)
-                .map_or_else(|| format!("tune_status {fmu_status}"), |f| f.to_string()),
+        let why = match (&outcome.result, &plan) {
+            (Err(f), _) | (_, Err(f)) if f.code() == fmu_status => super::refusal(f),
+            _ => format!("tune_status {fmu_status}"),
         };
         return Err(format!("{source}: tune refused, nothing written: {why}"));
     }
@@ -330,13 +336,14 @@ pub fn from_plant(
     let mut text = super::evidence(&cfg, &source, n, &outcome.state, &tuned);
     let _ = writeln!(
         text,
-        "# The controller FMU's own mode = 3 concluded alike: tune_status {fmu_status}, tune_alpha_measured within {agree:.1e} (relative) of these."
+        "# The controller FMU's own mode = 3 concluded alike: tune_status {fmu_status}, tune_alpha_measured within {} (relative) of these.",
+        sig(agree)
     );
     let _ = writeln!(
         text,
-        "# Declared before the experiment: {} s, worst deviation of y [{}]; it lasted {} s ({n} samples).",
+        "# Declared before the experiment: {} s, worst deviation of y {}; it lasted {} s ({n} samples).",
         secs(exp.declared),
-        sci(&outcome.state.plan.deviation),
+        Nums(&outcome.state.plan.deviation, ESTIMATE_DIGITS),
         secs(n as f64 * ts),
     );
     // The declaration checked against what the experiment measured (as the FMU's log does).
@@ -372,8 +379,8 @@ pub fn from_plant(
         )
         .map_err(|e| format!("{source}: tune refused, nothing written: {e}"))?;
         text.push_str(&lines);
-        print!("{}", lines.replace("# ", ""));
     }
+    super::show(&text);
     text.push_str(&tuned.to_toml());
     super::write_config(&text, out)
 }
@@ -429,6 +436,9 @@ fn ideal_t_e(n: usize, poles: usize, tau: f64) -> f64 {
     0.5 * (lo + hi) * tau
 }
 
+/// How much worse than predicted (error RMS, ×) a closed-loop check may be before `tune` warns.
+pub const CHECK_RATIO_WARNING: f64 = 1.5;
+
 /// Worst |e| over the last fifth of a check's segment that still counts as settled: a quarter of
 /// the step, above three noise std.
 const SETTLED_PART: f64 = 0.25;
@@ -456,13 +466,13 @@ fn check(
                 let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
                 if c.settled.is_nan() || c.settled > limit {
                     return Err(format!(
-                        "the closed-loop check on {}: {} has not settled {} s after its step of {:+.4e} (|e| {:.3e} over the last fifth, more than {:.3e}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
+                        "the closed-loop check on {}: {} has not settled {} s after its step of {} (|e| {} over the last fifth, more than {}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
                         plant.display(),
                         channel_label(tuned, j),
                         secs(c.len),
-                        c.step,
-                        c.settled,
-                        limit
+                        sig(c.step),
+                        sig(c.settled),
+                        sig(limit)
                     ));
                 }
             }
@@ -474,22 +484,35 @@ fn check(
             for (j, c) in checks.iter().enumerate() {
                 let _ = writeln!(
                     s,
-                    "#   {}: step {:+.4e} at t = {} s: error to 1/e in {:.4} s predicted, {} simulated; error RMS over {} s predicted {:.4e}, simulated {:.4e} (ratio {:.2}); other outputs' worst |e| {:.3e}",
+                    "#   {}: step {} at t = {} s: error to 1/e in {} s predicted, {} simulated; error RMS over {} s predicted {}, simulated {} (ratio {}); other outputs' worst |e| {}",
                     channel_label(tuned, j),
-                    c.step,
+                    sig(c.step),
                     secs(c.at),
-                    c.t_e.0,
+                    sig(c.t_e.0),
                     if c.t_e.1.is_nan() {
                         "not reached".to_string()
                     } else {
-                        format!("{:.4} s", c.t_e.1)
+                        format!("{} s", sig(c.t_e.1))
                     },
                     secs(c.len),
-                    c.rms.0,
-                    c.rms.1,
-                    c.rms.1 / c.rms.0,
-                    c.cross
+                    sig(c.rms.0),
+                    sig(c.rms.1),
+                    Num(c.rms.1 / c.rms.0, 3),
+                    sig(c.cross)
                 );
+            }
+            // A check much worse than its prediction is said, with what it means.
+            for (j, c) in checks.iter().enumerate() {
+                let ratio = c.rms.1 / c.rms.0;
+                if ratio > CHECK_RATIO_WARNING {
+                    let w = format!(
+                        "{}: the closed-loop check's error RMS is {}x its prediction (more than {CHECK_RATIO_WARNING}x): the plant at this operating point is not the identified ultra-local model (not at rest, or a lag, nonlinearity or coupling the experiment did not see); check the loop before using it",
+                        channel_label(tuned, j),
+                        Num(ratio, 3)
+                    );
+                    eprintln!("warning: {w}");
+                    let _ = writeln!(s, "# WARNING: {w}.");
+                }
             }
         }
         Err(e) if e.contains("diverged") => {

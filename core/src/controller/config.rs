@@ -266,6 +266,10 @@ pub struct ControllerConfig {
     /// sweep lies at ×3–×4 on every plant there, ×2 leaves the F loop lightly damped.
     #[serde(default = "default_tune_margin")]
     pub tune_margin: f64,
+    /// Longest time (s) the tune experiment holds u waiting for every y to be still before it
+    /// refuses ("not at rest"); unset: as long as the experiment itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tune_rest_time: Option<f64>,
     /// Output channels j = 1..m.
     pub channel: Vec<ChannelConfig>,
     /// Control inputs i = 1..m.
@@ -488,6 +492,15 @@ impl ControllerConfig {
                 self.tune_margin,
                 "a finite margin >= 1 (x, r_max over alpha_true/alpha)",
             ));
+        }
+        if let Some(t) = self.tune_rest_time {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(ConfigError::new(
+                    "tune_rest_time",
+                    t,
+                    "a time > 0 s (leave it out for as long as the experiment)",
+                ));
+            }
         }
         let ts = self.design_period();
         let mut total_taps = 0;

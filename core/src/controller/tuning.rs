@@ -57,6 +57,18 @@ impl Controller {
         Ok(())
     }
 
+    /// Set `tune_rest_time` (s, >= 0; 0: as long as the experiment); used by the next
+    /// experiment.
+    pub fn set_tune_rest_time(&mut self, v: f64) -> Result<(), ControllerError> {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ControllerError::Parameter(alloc::format!(
+                "tune_rest_time = {v}: must be >= 0 s (0: as long as the experiment)"
+            )));
+        }
+        self.tunables.tune.rest_time = v;
+        Ok(())
+    }
+
     /// Set `tune_apply`: apply a successful experiment's proposal at once.
     pub fn set_tune_apply(&mut self, apply: bool) {
         self.tunables.tune.apply = apply;

@@ -1,6 +1,8 @@
 //! Why an experiment could not conclude, with the code `tune_status` shows for each.
 
 use super::MIN_SNR;
+use crate::numbers::{round_down, round_up, sig};
+use alloc::format;
 use alloc::string::String;
 use core::fmt;
 
@@ -18,6 +20,10 @@ pub enum Failure {
         u0: f64,
         /// The amplitude asked for.
         amplitude: f64,
+        /// The input's limits.
+        u_min: f64,
+        /// See `u_min`.
+        u_max: f64,
     },
     /// No measurable response of channel j to any input.
     NoResponse {
@@ -25,6 +31,10 @@ pub enum Failure {
         channel: usize,
         /// The best signal-to-noise ratio seen.
         snr: f64,
+        /// The input it was seen with (0-based), and that input's amplitude.
+        input: usize,
+        /// See `input`.
+        amplitude: f64,
     },
     /// The noise needs a window so long that the proposal would be meaningless.
     NoiseTooLarge {
@@ -99,6 +109,32 @@ pub enum Failure {
         /// What the last simulated loop did.
         why: String,
     },
+    /// y_j still drifted when the longest rest (`tune_rest_time`) was over: the plant was not
+    /// at rest at the operating point, so its drift would be read as its response.
+    NotAtRest {
+        /// Channel (0-based).
+        channel: usize,
+        /// The drift of the denoised y_j over the last check (units of y per s).
+        drift: f64,
+        /// The largest drift that counts as still (units of y per s).
+        still: f64,
+        /// How long u was held (s).
+        waited: f64,
+        /// The rest the drift's decay asks for (s; 0: it did not decay).
+        needed: f64,
+    },
+}
+
+/// What would let a refused experiment run: a variable to set, the value to set it to and why
+/// that value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Remedy {
+    /// The FMU variable (`tune_amplitude[2]`).
+    pub variable: String,
+    /// Its value.
+    pub value: f64,
+    /// Why that value (`signal/noise 0.88 at 1, needs 5`).
+    pub why: String,
 }
 
 impl Failure {
@@ -119,6 +155,88 @@ impl Failure {
             Failure::DeviationLimit { .. } => -11,
             Failure::DeadTimeTooLong { .. } => -12,
             Failure::NotShownStable { .. } => -13,
+            Failure::NotAtRest { .. } => -14,
+        }
+    }
+
+    /// The variable to set and a value that would work, where one can be computed.
+    pub fn remedy(&self) -> Option<Remedy> {
+        let remedy = |variable: String, value: f64, why: String| {
+            Some(Remedy {
+                variable,
+                value,
+                why,
+            })
+        };
+        match *self {
+            Failure::Saturated {
+                input,
+                u0,
+                amplitude,
+                u_min,
+                u_max,
+            } => {
+                let room = (u0 - u_min).min(u_max - u0);
+                if room >= 0.2 * amplitude {
+                    remedy(
+                        format!("tune_amplitude[{}]", input + 1),
+                        round_down(room),
+                        format!("u0 = {} leaves room for ±{}", sig(u0), sig(room)),
+                    )
+                } else if u_min.is_finite() && u_max.is_finite() && u_max - u_min > 2.0 * amplitude
+                {
+                    let mid = 0.5 * (u_min + u_max);
+                    let value = if mid > 0.0 { round_up(mid) } else { mid };
+                    remedy(
+                        format!("u_manual[{}]", input + 1),
+                        value.clamp(u_min + amplitude, u_max - amplitude),
+                        format!(
+                            "an operating point with room for ±{} inside [{}, {}]",
+                            sig(amplitude),
+                            sig(u_min),
+                            sig(u_max)
+                        ),
+                    )
+                } else {
+                    None
+                }
+            }
+            Failure::NoResponse {
+                snr,
+                input,
+                amplitude,
+                ..
+            } => {
+                // The response grows with the amplitude, the noise does not; 20 % beyond the
+                // threshold so that the next run's scatter does not fall short again.
+                let value = round_up(amplitude * 1.2 * MIN_SNR / snr.max(MIN_SNR * 1e-3));
+                remedy(
+                    format!("tune_amplitude[{}]", input + 1),
+                    value,
+                    format!(
+                        "signal/noise {} at {}, needs {MIN_SNR}",
+                        sig(snr),
+                        sig(amplitude)
+                    ),
+                )
+            }
+            Failure::DeadTimeTooLong {
+                channel,
+                tau_needed,
+                ..
+            } => remedy(
+                format!("tune_time_constant[{}]", channel + 1),
+                round_up(tau_needed),
+                String::from("blocks long enough to see the response"),
+            ),
+            Failure::NotAtRest { waited, needed, .. } if needed > waited => remedy(
+                String::from("tune_rest_time"),
+                round_up(needed),
+                String::from(
+                    "when the drift's decay between the last two checks brings it below still",
+                ),
+            ),
+            _ => None,
         }
     }
 }
@@ -127,27 +245,41 @@ impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Failure::None => f.write_str("no failure"),
-            Failure::Saturated { input, u0, amplitude } => write!(
+            Failure::Saturated { input, u0, amplitude, u_min, u_max } => write!(
                 f,
-                "input {}: the experiment needs u0 ± tune_amplitude = {u0} ± {amplitude} inside [u_min, u_max] and an actuator that follows; move the operating point or lower tune_amplitude[{}]",
+                "input {}: the experiment needs u0 ± tune_amplitude = {} ± {} inside [u_min, u_max] = [{}, {}] and an actuator that follows: move the operating point (u_manual[{}]) or lower tune_amplitude[{}]",
+                input + 1,
+                sig(*u0),
+                sig(*amplitude),
+                sig(*u_min),
+                sig(*u_max),
                 input + 1,
                 input + 1
             ),
-            Failure::NoResponse { channel, snr } => write!(
+            Failure::NoResponse { channel, snr, input, .. } => write!(
                 f,
-                "channel {}: no measurable response to any input (best signal/noise {snr:.2} < {MIN_SNR}); raise tune_amplitude (or, if the plant has a dead time longer than the experiment's blocks, raise tune_time_constant)",
+                "channel {}: no measurable response to any input (best signal/noise {}, with input {}, < {MIN_SNR}): raise tune_amplitude[{}] (or, if the plant has a dead time longer than the experiment's blocks, raise tune_time_constant[{}])",
+                channel + 1,
+                sig(*snr),
+                input + 1,
+                input + 1,
                 channel + 1
             ),
             Failure::NoiseTooLarge { channel, noise, window } => write!(
                 f,
-                "channel {}: noise too large for the amplitude: with noise std {noise:.3e} the estimator would need a window of {window:.3e} s (over 8 times the configured one) to keep u's noise below tune_amplitude; raise tune_amplitude or reduce the noise",
+                "channel {}: noise too large for the amplitude: with noise std {} the estimator would need a window of {} s (over 8 times the configured one) to keep u's noise below tune_amplitude: raise tune_amplitude[{}] or reduce the noise",
+                channel + 1,
+                sig(*noise),
+                sig(*window),
                 channel + 1
             ),
             Failure::WrongDirection { channel, input, wrong, right } => write!(
                 f,
-                "channel {}: after the first jump of input {} it moved {wrong:.3e} against the direction of its initial response ({right:.3e} with it): a non-minimum-phase (right-half-plane zero) response, which model-free control cannot invert",
+                "channel {}: after the first jump of input {} it moved {} against the direction of its initial response ({} with it): a non-minimum-phase (right-half-plane zero) response, which model-free control cannot invert",
                 channel + 1,
-                input + 1
+                input + 1,
+                sig(*wrong),
+                sig(*right)
             ),
             Failure::RelativeDegree { channel } => write!(
                 f,
@@ -164,21 +296,35 @@ impl fmt::Display for Failure {
             Failure::Settings(why) => f.write_str(why),
             Failure::DeviationLimit { channel, deviation, limit } => write!(
                 f,
-                "channel {}: y moved {deviation:.3e} from its start, past tune_deviation_limit[{}] = {limit:.3e}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
+                "channel {}: y moved {} from its start, past tune_deviation_limit[{}] = {}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
                 channel + 1,
-                channel + 1
+                sig(*deviation),
+                channel + 1,
+                sig(*limit)
             ),
             Failure::DeadTimeTooLong { channel, input, dead_time, tau_needed } => write!(
                 f,
-                "channel {}: it responds to input {} only after a dead time of more than {dead_time:.3e} s, too late to measure its response before the next change of u: a dead time longer than the experiment sees; raise tune_time_constant[{}] to at least {tau_needed:.3e} s (the experiment's blocks are at least that long)",
+                "channel {}: it responds to input {} only after a dead time of more than {} s, too late to measure its response before the next change of u: a dead time longer than the experiment sees; raise tune_time_constant[{}] to at least {} s (the experiment's blocks are at least that long)",
                 channel + 1,
                 input + 1,
-                channel + 1
+                sig(*dead_time),
+                channel + 1,
+                sig(*tau_needed)
             ),
             Failure::NotShownStable { channel, dead_time, tau, why } => write!(
                 f,
-                "channel {}: with the measured dead time {dead_time:.3e} s no tuned loop could be shown stable and well damped on the identified model, up to tune_time_constant = {tau:.3e} s ({why}); nothing was applied",
-                channel + 1
+                "channel {}: with the measured dead time {} s no tuned loop could be shown stable and well damped on the identified model, up to tune_time_constant = {} s ({why}); nothing was applied",
+                channel + 1,
+                sig(*dead_time),
+                sig(*tau)
+            ),
+            Failure::NotAtRest { channel, drift, still, waited, .. } => write!(
+                f,
+                "not at rest: y{} drifts at {} per s after u was held for {} s (still is below {} per s, what the excitation itself would move it by): start the plant at rest at the operating point, or wait longer (tune_rest_time)",
+                channel + 1,
+                sig(*drift),
+                sig(*waited),
+                sig(*still)
             ),
         }
     }

@@ -32,7 +32,7 @@ pub mod offline;
 pub mod propose;
 pub mod verify;
 
-pub use failure::Failure;
+pub use failure::{Failure, Remedy};
 
 pub use analysis::{Analysis, Margins};
 
@@ -57,6 +57,9 @@ crate::plain_data! {
         /// tune_deviation_limit[j]: largest move of the denoised y_j from its start (units of
         /// y) before the experiment stops, u back at its held value; 0: no limit.
         pub deviation_limit: Vec<f64>,
+        /// tune_rest_time: longest time (s) u is held waiting for every y to be still before
+        /// the excitation; 0: as long as the experiment itself.
+        pub rest_time: f64,
         /// tune_apply: apply the proposal as soon as the experiment succeeds.
         pub apply: bool,
         /// Experiments asked for (set_mode(Tune) counts them): the state starts the one it has
@@ -93,6 +96,7 @@ impl Settings {
                 .iter()
                 .map(|c| c.tune_deviation_limit.unwrap_or(0.0))
                 .collect(),
+            rest_time: cfg.tune_rest_time.unwrap_or(0.0),
             apply: false,
             request: 0,
             applied: 0,
@@ -124,6 +128,12 @@ impl Settings {
                     j + 1
                 ));
             }
+        }
+        if !(self.rest_time.is_finite() && self.rest_time >= 0.0) {
+            return Err(alloc::format!(
+                "tune_rest_time = {}: must be >= 0 s (0: as long as the experiment)",
+                self.rest_time
+            ));
         }
         for (j, d) in self.deviation_limit.iter().enumerate() {
             if !(d.is_finite() && *d >= 0.0) {
@@ -287,6 +297,10 @@ crate::plain_data! {
         pub settle: usize,
         /// u0 of each input.
         pub u0: Vec<f64>,
+        /// The limits of each input at the start (units of u).
+        pub u_min: Vec<f64>,
+        /// See `u_min`.
+        pub u_max: Vec<f64>,
         /// Direction (±1) of each input's first jump.
         pub sign: Vec<f64>,
         /// Predicted worst |y_j − y_j(start)| (units of y), from the ultra-local model with the
@@ -401,6 +415,8 @@ impl Design {
                 block: vec![0; m],
                 settle: 0,
                 u0: vec![0.0; m],
+                u_min: vec![0.0; m],
+                u_max: vec![0.0; m],
                 sign: vec![1.0; m],
                 deviation: vec![0.0; m],
             },
@@ -427,6 +443,10 @@ impl Design {
                 time_constant_asked: vec![0.0; m],
             },
             deviation: vec![0.0; m],
+            waited: 0,
+            rest_mark: vec![0.0; m],
+            rest_from: 0,
+            drift: vec![0.0; m],
         }
     }
 
@@ -436,8 +456,12 @@ impl Design {
         let ring = 5 * self.len.iter().copied().max().unwrap_or(1) + 2;
         s.offset.len() == m
             && s.deviation.len() == m
+            && s.rest_mark.len() == m
+            && s.drift.len() == m
             && s.plan.block.len() == m
             && s.plan.u0.len() == m
+            && s.plan.u_min.len() == m
+            && s.plan.u_max.len() == m
             && s.plan.sign.len() == m
             && s.plan.deviation.len() == m
             && s.analysis.is_shaped(m, ring)
@@ -491,10 +515,14 @@ impl Design {
                     input: i,
                     u0: u0[i],
                     amplitude: a,
+                    u_min: l.u_min,
+                    u_max: l.u_max,
                 });
             }
             plan.sign[i] = 1.0;
             plan.u0[i] = u0[i];
+            plan.u_min[i] = l.u_min;
+            plan.u_max[i] = l.u_max;
             let ramp = if l.rate_max.is_finite() {
                 libm::ceil(2.0 * a / (l.rate_max * self.ts)).min(1e6)
             } else {
@@ -521,8 +549,11 @@ impl Design {
     /// the failure and the experiment does not run.
     pub fn start(&self, settings: &Settings, u0: &[f64], limits: &[Limits], s: &mut State) {
         s.k = 0;
+        s.waited = 0;
+        s.rest_from = 0;
         s.offset.iter_mut().for_each(|v| *v = 0.0);
         s.deviation.iter_mut().for_each(|v| *v = 0.0);
+        s.drift.iter_mut().for_each(|v| *v = 0.0);
         s.analysis.reset();
         match self.make_plan(settings, u0, limits, &mut s.plan) {
             Ok(()) => {
@@ -576,8 +607,22 @@ impl Design {
                     input: i,
                     u0: s.plan.u0[i],
                     amplitude: settings.amplitude[i],
+                    u_min: s.plan.u_min[i],
+                    u_max: s.plan.u_max[i],
                 };
                 s.offset.iter_mut().for_each(|v| *v = 0.0);
+                return;
+            }
+        }
+        match self.rest(settings, s, est) {
+            Ok(true) => {
+                s.waited += 1;
+                return;
+            }
+            Ok(false) => {}
+            Err(f) => {
+                s.status = Status::Failed;
+                s.failure = f;
                 return;
             }
         }
@@ -597,6 +642,89 @@ impl Design {
         for i in 0..self.m {
             s.offset[i] = s.plan.offset(s.k, i, &settings.amplitude);
         }
+    }
+
+    /// The rest before the excitation, at sample `s.k` of the plan with `est` after it:
+    /// whether to hold u for this sample (not counted in the plan), or a refusal. Over the last
+    /// half of the planned rest, and then over every such span, the drift of each denoised y
+    /// is measured; y is still when it drifts less than the excitation moves it (its declared
+    /// deviation over the excitation's duration) or than three standard deviations of the
+    /// drift's noise. u is held until every y is still, at most `tune_rest_time`. No
+    /// allocation.
+    pub fn rest(
+        &self,
+        settings: &Settings,
+        s: &mut State,
+        est: &[[f64; 3]],
+    ) -> Result<bool, Failure> {
+        let rest = s.plan.rest;
+        if s.k + 1 > rest || rest < 2 {
+            return Ok(false);
+        }
+        let span = rest / 2;
+        let now = s.k + s.waited;
+        let mark = |s: &mut State| {
+            for (m, e) in s.rest_mark.iter_mut().zip(est) {
+                *m = e[0];
+            }
+            s.rest_from = now;
+        };
+        if s.k + 1 < rest {
+            if s.k + 1 + span == rest {
+                mark(s);
+            }
+            return Ok(false);
+        }
+        if now - s.rest_from < span {
+            return Ok(true);
+        }
+        let ts = self.ts;
+        let dt = (now - s.rest_from) as f64 * ts;
+        let excitation = (s.plan.samples() - rest) as f64 * ts;
+        let mut worst: Option<(usize, f64, f64)> = None;
+        for j in 0..self.m {
+            let drift = (est[j][0] - s.rest_mark[j]) / dt;
+            let noise = s.analysis.dy_noise(j) / self.gain1[j];
+            let sd = core::f64::consts::SQRT_2 * noise * self.gain0[j] / dt;
+            let still = (s.plan.deviation[j] / excitation).max(REST_SIGMAS * sd);
+            let worse = worst.is_none_or(|(_, d, st)| drift.abs() / still > d.abs() / st);
+            if drift.abs() > still && worse {
+                worst = Some((j, drift, still));
+            }
+        }
+        let drift_of = |s: &State, j: usize| (est[j][0] - s.rest_mark[j]) / dt;
+        let Some((j, drift, still)) = worst else {
+            return Ok(false);
+        };
+        let waited = (now + 1) as f64 * ts;
+        let limit = if settings.rest_time > 0.0 {
+            settings.rest_time
+        } else {
+            s.plan.samples() as f64 * ts
+        };
+        if waited + span as f64 * ts > limit {
+            // How long the drift's decay since the previous check asks for (0: it did not
+            // decay, or there was no previous check).
+            let prev = s.drift[j];
+            let needed = if s.waited > 0 && prev * drift > 0.0 && prev.abs() > drift.abs() {
+                let rate = libm::log(prev / drift) / dt;
+                waited + libm::log(drift.abs() / still) / rate
+            } else {
+                0.0
+            };
+            return Err(Failure::NotAtRest {
+                channel: j,
+                drift,
+                still,
+                waited,
+                needed,
+            });
+        }
+        for j in 0..self.m {
+            s.drift[j] = drift_of(s, j);
+        }
+        mark(s);
+        Ok(true)
     }
 
     /// Sampling period (s).
@@ -673,6 +801,9 @@ pub fn track_deviation(
     Ok(())
 }
 
+/// How many standard deviations of its noise a drift may reach and still count as still.
+pub const REST_SIGMAS: f64 = 3.0;
+
 /// How many noise standard deviations of the denoised y the measured deviation may exceed the
 /// declared one by (the worst of a few thousand correlated samples of noise stays within 5σ).
 pub const DEVIATION_NOISE_BAND: f64 = 5.0;
@@ -693,13 +824,14 @@ pub struct Exceeded {
 
 impl fmt::Display for Exceeded {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use crate::numbers::sig;
         write!(
             f,
-            "channel {}: y moved {:.3e} from its start, past the worst deviation {:.3e} its ultra-local model with the larger of the expected and the measured gain predicts (+ {:.3e} for the noise): the plant is not that model at rest (open-loop unstable, or not at rest); check the proposal before applying it",
+            "channel {}: y moved {} from its start, past the worst deviation {} its ultra-local model with the larger of the expected and the measured gain predicts (+ {} for the noise): the plant is not that model at rest (open-loop unstable, or not at rest); check the proposal before applying it",
             self.channel + 1,
-            self.measured,
-            self.declared,
-            self.band
+            sig(self.measured),
+            sig(self.declared),
+            sig(self.band)
         )
     }
 }
@@ -725,13 +857,30 @@ crate::plain_data! {
         pub proposal: Proposal,
         /// Measured worst |y_f,j − y_f,j(start)| so far.
         pub deviation: Vec<f64>,
+        /// Samples u was held beyond the planned rest, waiting for y to be still.
+        pub waited: usize,
+        /// The rest's last mark: y_f of each channel, and the sample (since the start) it was
+        /// taken at; and each channel's drift at the last check (units of y per s).
+        pub rest_mark: Vec<f64>,
+        /// See `rest_mark`.
+        pub rest_from: usize,
+        /// See `rest_mark`.
+        pub drift: Vec<f64>,
     }
 }
 
-/// The readable block a log or a report shows for an outcome.
+/// The readable block a log or a report shows for an outcome: settings exact, estimates at
+/// four significant digits; a refusal with the variable to set where a value can be computed.
 pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
+    use crate::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
     match s.status {
-        Status::Failed => write!(out, "tune: refused, nothing changed: {}", s.failure),
+        Status::Failed => {
+            write!(out, "tune: refused, nothing changed: {}", s.failure)?;
+            if let Some(r) = s.failure.remedy() {
+                write!(out, "; set {} = {} ({})", r.variable, exact(r.value), r.why)?;
+            }
+            Ok(())
+        }
         Status::Idle => write!(out, "tune: not run"),
         Status::Running => write!(out, "tune: running, sample {} of {}", s.k, s.plan.samples()),
         Status::Done | Status::Applied => {
@@ -739,9 +888,14 @@ pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
             let m = p.order.len();
             writeln!(
                 out,
-                "tune: experiment of {:.4} s ({} samples){}",
-                s.k as f64 * ts,
+                "tune: experiment of {} s ({} samples{}){}",
+                exact(s.k as f64 * ts),
                 s.k,
+                if s.waited > 0 {
+                    alloc::format!(", after {} s more rest", exact(s.waited as f64 * ts))
+                } else {
+                    String::new()
+                },
                 if s.status == Status::Applied {
                     ", proposal applied"
                 } else {
@@ -749,44 +903,41 @@ pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
                 }
             )?;
             for j in 0..m {
+                fn row(v: &[f64], j: usize, m: usize, d: usize) -> Nums<'_> {
+                    Nums(&v[j * m..(j + 1) * m], d)
+                }
                 write!(
                     out,
-                    "  channel {}: order {}, alpha_measured [",
+                    "  channel {}: order {}, alpha_measured {}, alpha {}, noise {}, window {} s (advice {} s), r_max {}, margin x{}, Kp {}, Ki {}, Kd {}, u noise {}, deviation {} (predicted {}), dead time {} s (sd {}, lag {} s)",
                     j + 1,
-                    p.order[j]
-                )?;
-                for i in 0..m {
-                    write!(
-                        out,
-                        "{}{:.4e}",
-                        if i > 0 { ", " } else { "" },
-                        p.alpha_measured[j * m + i]
-                    )?;
-                }
-                write!(out, "], alpha [")?;
-                for i in 0..m {
-                    write!(
-                        out,
-                        "{}{:.4e}",
-                        if i > 0 { ", " } else { "" },
-                        p.alpha[j * m + i]
-                    )?;
-                }
-                write!(
-                    out,
-                    "], noise {:.3e}, window {} s (advice {} s), r_max {:.4}, margin x{:.2}, Kp {:.4e}, Ki {:.4e}, Kd {:.4e}, u noise {:.3e}, deviation {:.3e} (predicted {:.3e}), dead time {:.3e} s (sd {:.1e}, lag {:.3e} s)",
-                    p.noise[j], p.window[j], p.window_advice[j], p.r_max[j], p.margin[j], p.kp[j], p.ki[j], p.kd[j], p.u_noise[j], s.deviation[j], s.plan.deviation[j], p.dead_time[j], p.dead_time_sd[j], p.lag[j]
+                    p.order[j],
+                    row(&p.alpha_measured, j, m, ESTIMATE_DIGITS),
+                    row(&p.alpha, j, m, 0),
+                    sig(p.noise[j]),
+                    exact(p.window[j]),
+                    exact(p.window_advice[j]),
+                    sig(p.r_max[j]),
+                    sig(p.margin[j]),
+                    exact(p.kp[j]),
+                    exact(p.ki[j]),
+                    exact(p.kd[j]),
+                    sig(p.u_noise[j]),
+                    sig(s.deviation[j]),
+                    sig(s.plan.deviation[j]),
+                    sig(p.dead_time[j]),
+                    sig(p.dead_time_sd[j]),
+                    sig(p.lag[j])
                 )?;
                 if p.time_constant[j] > p.time_constant_asked[j] {
                     write!(
                         out,
-                        ", tau slowed down from {} s to {:.4e} s (x{:.2}) for the dead time",
-                        p.time_constant_asked[j],
-                        p.time_constant[j],
-                        p.time_constant[j] / p.time_constant_asked[j]
+                        ", tau {} s -> {} s (x{}, slowed down until the loop is shown stable and well damped on the identified model)",
+                        exact(p.time_constant_asked[j]),
+                        exact(p.time_constant[j]),
+                        sig(p.time_constant[j] / p.time_constant_asked[j])
                     )?;
                 } else {
-                    write!(out, ", tau {} s", p.time_constant[j])?;
+                    write!(out, ", tau {} s", exact(p.time_constant[j]))?;
                 }
                 writeln!(out)?;
             }

@@ -34,6 +34,29 @@ pub fn analyze(
     u: &[alloc::vec::Vec<f64>],
     y: &[alloc::vec::Vec<f64>],
 ) -> Result<Outcome, crate::controller::config::ConfigError> {
+    analyze_with(cfg, settings, None, u, y)
+}
+
+/// [`analyze`] of a record of the controller's own experiment, whose `plan` is known: its rest
+/// is judged as the experiment judged it (held while y drifted, refused when y never came to
+/// rest; see [`Design::rest`]), so that both conclude alike.
+pub fn analyze_experiment(
+    cfg: &ControllerConfig,
+    settings: &Settings,
+    plan: &super::Plan,
+    u: &[alloc::vec::Vec<f64>],
+    y: &[alloc::vec::Vec<f64>],
+) -> Result<Outcome, crate::controller::config::ConfigError> {
+    analyze_with(cfg, settings, Some(plan), u, y)
+}
+
+fn analyze_with(
+    cfg: &ControllerConfig,
+    settings: &Settings,
+    plan: Option<&super::Plan>,
+    u: &[alloc::vec::Vec<f64>],
+    y: &[alloc::vec::Vec<f64>],
+) -> Result<Outcome, crate::controller::config::ConfigError> {
     cfg.validate()?;
     let ts = cfg.design_period();
     let mut designs = alloc::vec::Vec::new();
@@ -49,6 +72,9 @@ pub fn analyze(
         .map(estimator::Design::initial_state)
         .collect();
     let mut state = design.initial_state();
+    if let Some(p) = plan {
+        state.plan.clone_from(p);
+    }
     let m = cfg.m();
     let mut est = alloc::vec![[0.0; 3]; m];
     let mut result = settings.check(m).map_err(Failure::Settings);
@@ -75,7 +101,18 @@ pub fn analyze(
             result = Err(f);
             break;
         }
-        state.k = k + 1;
+        if plan.is_none() {
+            state.k = k + 1;
+            continue;
+        }
+        match design.rest(settings, &mut state, &est) {
+            Ok(true) => state.waited += 1,
+            Ok(false) => state.k += 1,
+            Err(f) => {
+                result = Err(f);
+                break;
+            }
+        }
     }
     design.finish(&mut state.analysis);
     if result.is_ok() {

@@ -39,17 +39,7 @@ pub fn model_description_xml(cfg: &ControllerConfig) -> String {
 /// `x` rounded to `digits` significant digits, printed without trailing zeros (0.045, 24.4949,
 /// 1543, 0): reports show what is meaningful, not a fixed number of decimals.
 fn sig(x: f64, digits: usize) -> String {
-    if !x.is_finite() || x == 0.0 {
-        return format!("{x}");
-    }
-    let rounded: f64 = format!("{:.*e}", digits.saturating_sub(1), x)
-        .parse()
-        .unwrap_or(x);
-    if (1e-4..1e7).contains(&rounded.abs()) {
-        format!("{rounded}")
-    } else {
-        format!("{rounded:e}")
-    }
+    modelfree_core::numbers::Num(x, digits).to_string()
 }
 
 /// The settings report shared by `modelfree check` and documentation/index.html.
@@ -117,6 +107,7 @@ fn is_tune(b: Binding) -> bool {
         TuneAmplitude(_)
             | TuneTimeConstant(_)
             | TuneDeviationLimit(_)
+            | TuneRestTime
             | TuneApply
             | TuneStatus
             | TuneDuration

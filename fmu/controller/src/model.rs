@@ -175,6 +175,7 @@ impl Model for ControllerFmu {
             Binding::TuneAmplitude(i) => self.tune(|c| c.set_tune_amplitude(i, v)),
             Binding::TuneTimeConstant(j) => self.tune(|c| c.set_tune_time_constant(j, v)),
             Binding::TuneDeviationLimit(j) => self.tune(|c| c.set_tune_deviation_limit(j, v)),
+            Binding::TuneRestTime => self.tune(|c| c.set_tune_rest_time(v)),
             Binding::Alpha(j, i) => self.tune(|c| c.set_alpha(j, i, v)),
             Binding::Beta(j) => self.tune_gains(j, |g| g.beta = v),
             Binding::Kp(j) => self.tune_gains(j, |g| g.kp = v),

@@ -58,6 +58,7 @@ impl ControllerFmu {
             Binding::TuneAmplitude(i) => t.amplitude[i],
             Binding::TuneTimeConstant(j) => t.time_constant[j],
             Binding::TuneDeviationLimit(j) => t.deviation_limit[j],
+            Binding::TuneRestTime => t.rest_time,
             Binding::TuneDeviationMeasured(j) => finite(s.deviation[j]),
             Binding::TuneAlphaMeasured(j, i) => prop(p.alpha_measured[j * m + i]),
             Binding::TuneAlpha(j, i) => prop(p.alpha[j * m + i]),

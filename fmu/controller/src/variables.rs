@@ -73,6 +73,8 @@ pub enum Binding {
     TuneTimeConstant(usize),
     /// Tunable `tune_deviation_limit[j]`: largest move of y_j the experiment may cause (0: none).
     TuneDeviationLimit(usize),
+    /// Tunable `tune_rest_time`: longest wait for y to be still before the excitation (s).
+    TuneRestTime,
     /// Tunable Boolean `tune_apply`: apply a successful experiment's proposal at once.
     TuneApply,
     /// Integer output `tune_status`.
@@ -599,6 +601,18 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
             .with_min(0.0),
         );
     }
+    b.add(
+        Binding::TuneRestTime,
+        real(
+            "tune_rest_time".to_string(),
+            par,
+            tun,
+            Some(settings.rest_time),
+            "Longest time the tune experiment holds u waiting for every y to be still before its excitation, else it refuses (tune_status -14); 0: as long as the experiment".to_string(),
+        )
+        .with_unit("s")
+        .with_min(0.0),
+    );
     b.add(
         Binding::TuneApply,
         Variable::new("tune_apply", 0, ScalarType::Boolean, par, tun)
