@@ -16,7 +16,7 @@ def test_the_fmu_gives_the_crates_bits(plant_fmus, rust_simulate, name):
     fmu = run_plant_fmu(plant_fmus[cfg["plant"]], cfg, h, u)
     assert np.array_equal(fmu["y"], rs["y"])
     assert np.array_equal(fmu["y_true"], rs["y_true"])
-    assert np.max(np.abs(rs["y_true"])) > 0.0 or cfg["noise"]["std"] > 0.0, "the run moves"
+    assert np.max(np.abs(rs["y_true"])) > 0.0 or (cfg.get("noise") or {}).get("std", 0.0) > 0.0, "the run moves"
 
 
 def test_the_noise_is_standard_normal_and_seeded(rust_simulate):
