@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import AdrcPeer, ControllerFmu, PlantFmu, Result, run
+from .closed_loop import AdrcPeer, ControllerFmu, PlantFmu, Result, parameters, run
 
 NOISE_STD = 0.01
 
@@ -62,14 +62,15 @@ TANKS = Example("tanks", "Three tanks, pumps limited to [0, 1e-4] m3/s (paper, e
                 1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m", 10.0,
                 ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3))))
 
-# ADRC tunings (pyadrc.StateSpace): per channel (order, b0, w_cl rad/s, k_eso).
+# ADRC tunings (pyadrc.StateSpace): per channel (order, b0, w_cl rad/s, k_eso); a b0 given as a
+# function is computed from the plant FMU's parameters (its modelDescription's start values).
 ADRC = {
     "linear": [
         ("ADRC, b0 = true gain", dict(orders=[1, 2], b0=[1.0, 1.0], w_cl=[20.0, 20.0], k_eso=[3.0, 3.0])),
         ("ADRC, b0 = alpha", dict(orders=[1, 2], b0=[10.0, 10.0], w_cl=[20.0, 20.0], k_eso=[3.0, 3.0])),
     ],
     "tanks": [
-        ("ADRC, b0 = 1/S", dict(orders=[1, 1], b0=[1 / 0.0154] * 2, w_cl=[0.3, 0.3], k_eso=[3.0, 3.0])),
+        ("ADRC, b0 = 1/S", dict(orders=[1, 1], b0=lambda p: [1 / p["S"]] * 2, w_cl=[0.3, 0.3], k_eso=[3.0, 3.0])),
     ],
 }
 
@@ -83,9 +84,12 @@ def run_example(ex: Example, fmus: Path, seed: int = 1) -> list[Result]:
     ]
     transition = 2.0 if ex.key == "linear" else 200.0
     initial = [0.0, 0.0] if ex.key == "linear" else [0.2, 0.1]
-    limits = [(None, None)] * 2 if ex.key == "linear" else [(0.0, 1e-4)] * 2
+    params = parameters(fmus / ex.plant)
+    # The tanks' pumps: the plant's own limit [0, q_max].
+    limits = [(None, None)] * 2 if ex.key == "linear" else [(0.0, params["q_max"])] * 2
     for name, t in ADRC[ex.key]:
-        peer = AdrcPeer(t["orders"], ex.h, t["b0"], t["w_cl"], t["k_eso"], u_limits=limits, transition_time=[transition] * 2, initial=initial)
+        b0 = t["b0"](params) if callable(t["b0"]) else t["b0"]
+        peer = AdrcPeer(t["orders"], ex.h, b0, t["w_cl"], t["k_eso"], u_limits=limits, transition_time=[transition] * 2, initial=initial)
         results.append(run(name, peer, plant(), ex.t_end, ex.h, ex.setpoints, limit=ex.limit))
     return results
 
