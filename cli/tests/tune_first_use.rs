@@ -238,3 +238,22 @@ fn the_terminal_shows_the_evidence_lines_the_file_holds() {
         assert!(!out.contains(bad), "{bad:?} in {out}");
     }
 }
+
+#[test]
+fn a_check_much_worse_than_predicted_is_said_on_the_terminal_and_in_the_file() {
+    let dir = layout("worse");
+    // The README's tanks command, with 5 cm check steps: the pumps saturate, the loop is
+    // slower than the placed poles.
+    let line = format!("{} --check-step 0.05,0.05", readme_commands()[1]);
+    let o = shell(&dir, &line);
+    let e = text(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    let t = std::fs::read_to_string(dir.join(output_of(&line))).unwrap();
+    let r = ratios(&t);
+    assert!(r.iter().all(|&x| x > 1.5), "{r:?}");
+    for j in 1..=2 {
+        let w = format!("channel {j} (x{j}): the closed-loop check's error RMS is ");
+        assert!(e.contains(&format!("warning: {w}")), "{e}");
+        assert!(t.contains(&format!("# WARNING: {w}")), "{t}");
+    }
+}

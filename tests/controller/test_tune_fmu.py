@@ -230,3 +230,31 @@ def test_a_deviation_limit_stops_the_experiment_with_u_back_at_its_held_value(tm
     assert c.get(["mode"])[0] == 1 and c.get(["u[1]", "u[2]"]) == [0.0, 0.0]
     assert c.get(["tune_order[1]", "tune_order[2]"]) == [0, 0]
     c.close(), p.close()
+
+
+def test_the_fmu_log_of_a_refusal_names_the_variable_to_set(tmp_path, plant_fmus):
+    """The FMU refuses the linear example's default doublet (y2 does not answer it) and its log
+    says which variable to set, to what; set so, the next experiment concludes. Its
+    tune_rest_time reads back its start (0: as long as the experiment)."""
+    fmu = tmp_path / "linear2x2.fmu"
+    res = package(EXAMPLES / "linear2x2.toml", fmu)
+    assert res.returncode == 0, res.stderr
+    log: list = []
+    c = FmuComponent(fmu, "ctrl_log", {"mode": 1}, log=log)
+    assert c.get(["tune_rest_time"]) == [0.0]
+    p = PlantFmu(plant_fmus / "linear2x2.fmu", {"noise_std": 0.01, "noise_seed": 1})
+    loop = Loop(c, p, 0.01)
+    run_tune(loop)
+    assert loop.status() == -2, loop.status()
+    refusals = [text for _, _, text in log if "tune: refused" in text]
+    assert len(refusals) == 1, log
+    m = re.search(r"; set (tune_amplitude\[2\]) = ([0-9.e-]+) \(signal/noise [0-9.]+ at 1, needs 5\)", refusals[0])
+    assert m, refusals[0]
+    c.close(), p.close()
+    # From rest again (the linear plant is open-loop unstable: it has drifted off by now).
+    c = FmuComponent(fmu, "ctrl_log2", {"mode": 1, m.group(1): float(m.group(2))})
+    p = PlantFmu(plant_fmus / "linear2x2.fmu", {"noise_std": 0.01, "noise_seed": 1})
+    loop = Loop(c, p, 0.01)
+    run_tune(loop)
+    assert loop.status() == 2, loop.status()
+    c.close(), p.close()

@@ -9,6 +9,7 @@ use modelfree_core::controller::ControllerConfig;
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 
+mod check;
 pub mod plant;
 
 /// Rows of m values, one per sample.

@@ -6,14 +6,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use modelfree_core::controller::config::{channel_label, ReferenceSource};
 use modelfree_core::controller::ControllerConfig;
-use modelfree_core::numbers::{exact, sig, Num, Nums, ESTIMATE_DIGITS};
+use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 use modelfree_simulate::progress::{Pace, REPORT_EVERY};
-use modelfree_simulate::{
-    parse_connection, Coupling, Flow, InputTable, Observer, Run, Side, SimError, Trace,
-};
+use modelfree_simulate::{parse_connection, Coupling, Flow, Observer, Run, Side, SimError, Trace};
 
 use crate::progress::Bar;
 
@@ -100,11 +97,11 @@ impl Observer for Experiment<'_> {
 }
 
 /// A time (s) as a user reads it: rounded to the µs.
-fn secs(t: f64) -> String {
+pub(super) fn secs(t: f64) -> String {
     exact((t * 1e6).round() / 1e6).to_string()
 }
 
-fn sim(e: SimError) -> String {
+pub(super) fn sim(e: SimError) -> String {
     e.to_string()
 }
 
@@ -161,7 +158,7 @@ fn start_values(
 
 /// The configuration packaged as a controller FMU in a temporary directory (removed with the
 /// returned guard).
-fn package(
+pub(super) fn package(
     cfg: &ControllerConfig,
 ) -> Result<(tempfile::TempDir, crate::simulate::ControllerFmu), String> {
     let dir = tempfile::Builder::new()
@@ -187,7 +184,7 @@ fn planned(cfg: &ControllerConfig) -> Result<tune::Plan, tune::Failure> {
 }
 
 /// Whether the plant has a variable of that name.
-fn has(coupling: &Coupling, name: &str) -> bool {
+pub(super) fn has(coupling: &Coupling, name: &str) -> bool {
     coupling
         .names()
         .resolve(name)
@@ -366,7 +363,7 @@ pub fn from_plant(
                 .collect(),
         };
         bar.stage("tune: closed-loop check");
-        let lines = check(
+        let lines = super::check::check(
             &tuned,
             plant,
             &connect,
@@ -383,341 +380,4 @@ pub fn from_plant(
     super::show(&text);
     text.push_str(&tuned.to_toml());
     super::write_config(&text, out)
-}
-
-/// The closed-loop check of one channel: a reference step of `step` at `at` s.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepCheck {
-    /// The step (units of y).
-    pub step: f64,
-    /// When it happens (s).
-    pub at: f64,
-    /// The time the error takes to fall to 1/e of the step: predicted, simulated (s).
-    pub t_e: (f64, f64),
-    /// RMS of the error over the segment: predicted, simulated.
-    pub rms: (f64, f64),
-    /// Worst |e| of the other outputs during the segment.
-    pub cross: f64,
-    /// Worst |e| over the segment's last fifth (units of y).
-    pub settled: f64,
-    /// Length of the segment (s).
-    pub len: f64,
-}
-
-/// The error of the ultra-local model's closed loop `time` after a reference step `s`, with
-/// `poles` poles at −1/τ (n of them without integral action, n + 1 with, as
-/// [`tune::gains_for`] places them); x = time/τ. One pole: e^-x; two: (1 + x) e^-x for n = 2,
-/// (1 − x) e^-x for n = 1 with K_I (ė(0) = −K_P s); three: (1 + x − x²) e^-x (n = 2 with K_I:
-/// ė(0) = 0, ë(0) = −K_P s).
-fn ideal_error(n: usize, poles: usize, s: f64, tau: f64, time: f64) -> f64 {
-    let x = time / tau;
-    let p = match (n, poles) {
-        (_, 1) => 1.0,
-        (1, _) => 1.0 - x,
-        (_, 2) => 1.0 + x,
-        _ => 1.0 + x - x * x,
-    };
-    s * p * (-x).exp()
-}
-
-/// The time at which the ideal error first falls to 1/e of the step: τ for one pole, 2.146 τ
-/// for n = 2 without K_I. Each ideal error falls monotonically until it crosses 1/e and never
-/// comes back above it, so a bisection on [0, 10 τ] finds the crossing.
-fn ideal_t_e(n: usize, poles: usize, tau: f64) -> f64 {
-    let (mut lo, mut hi) = (0.0, 10.0);
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if ideal_error(n, poles, 1.0, 1.0, mid) > (-1.0f64).exp() {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi) * tau
-}
-
-/// How much worse than predicted (error RMS, ×) a closed-loop check may be before `tune` warns.
-pub const CHECK_RATIO_WARNING: f64 = 1.5;
-
-/// Worst |e| over the last fifth of a check's segment that still counts as settled: a quarter of
-/// the step, above three noise std.
-const SETTLED_PART: f64 = 0.25;
-
-/// Runs the tuned configuration in closed loop on the plant, its external reference stepped
-/// on one output at a time, and returns the evidence lines, or why the loop is not to be
-/// written: it diverged, or a channel's error had not settled by the end of its segment
-/// (`noise`: each output's noise std).
-#[allow(clippy::too_many_arguments)]
-fn check(
-    tuned: &ControllerConfig,
-    plant: &Path,
-    connect: &[(String, String)],
-    plant_start: &[(String, f64)],
-    y_op: &[f64],
-    steps: &[f64],
-    noise: &[f64],
-    record: Option<&Path>,
-    bar: &Bar,
-) -> Result<String, String> {
-    let mut s = String::new();
-    match check_run(tuned, plant, connect, plant_start, y_op, steps, record, bar) {
-        Ok((checks, what)) => {
-            for (j, c) in checks.iter().enumerate() {
-                let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
-                if c.settled.is_nan() || c.settled > limit {
-                    return Err(format!(
-                        "the closed-loop check on {}: {} has not settled {} s after its step of {} (|e| {} over the last fifth, more than {}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
-                        plant.display(),
-                        channel_label(tuned, j),
-                        secs(c.len),
-                        sig(c.step),
-                        sig(c.settled),
-                        sig(limit)
-                    ));
-                }
-            }
-            let _ = writeln!(
-                s,
-                "# Closed-loop check, simulated on {} with these settings (external reference: one output's step at a time, the others held at the operating point; e from {what}):",
-                plant.display()
-            );
-            for (j, c) in checks.iter().enumerate() {
-                let _ = writeln!(
-                    s,
-                    "#   {}: step {} at t = {} s: error to 1/e in {} s predicted, {} simulated; error RMS over {} s predicted {}, simulated {} (ratio {}); other outputs' worst |e| {}",
-                    channel_label(tuned, j),
-                    sig(c.step),
-                    secs(c.at),
-                    sig(c.t_e.0),
-                    if c.t_e.1.is_nan() {
-                        "not reached".to_string()
-                    } else {
-                        format!("{} s", sig(c.t_e.1))
-                    },
-                    secs(c.len),
-                    sig(c.rms.0),
-                    sig(c.rms.1),
-                    Num(c.rms.1 / c.rms.0, 3),
-                    sig(c.cross)
-                );
-            }
-            // A check much worse than its prediction is said, with what it means.
-            for (j, c) in checks.iter().enumerate() {
-                let ratio = c.rms.1 / c.rms.0;
-                if ratio > CHECK_RATIO_WARNING {
-                    let w = format!(
-                        "{}: the closed-loop check's error RMS is {}x its prediction (more than {CHECK_RATIO_WARNING}x): the plant at this operating point is not the identified ultra-local model (not at rest, or a lag, nonlinearity or coupling the experiment did not see); check the loop before using it",
-                        channel_label(tuned, j),
-                        Num(ratio, 3)
-                    );
-                    eprintln!("warning: {w}");
-                    let _ = writeln!(s, "# WARNING: {w}.");
-                }
-            }
-        }
-        Err(e) if e.contains("diverged") => {
-            return Err(format!("the closed-loop check on {}: {e}", plant.display()))
-        }
-        Err(e) => {
-            eprintln!("warning: the closed-loop check failed: {e}");
-            let _ = writeln!(s, "# Closed-loop check FAILED: {e}");
-        }
-    }
-    Ok(s)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn check_run(
-    tuned: &ControllerConfig,
-    plant: &Path,
-    connect: &[(String, String)],
-    plant_start: &[(String, f64)],
-    y_op: &[f64],
-    steps: &[f64],
-    record: Option<&Path>,
-    bar: &Bar,
-) -> Result<(Vec<StepCheck>, &'static str), String> {
-    let m = tuned.m();
-    let ts = tuned.design_period();
-    let mut cfg = tuned.clone();
-    cfg.reference = ReferenceSource::External;
-    let (_dir, controller) = package(&cfg)?;
-    let coupling = Coupling::load(&controller.path, plant, connect).map_err(sim)?;
-    let tau: Vec<f64> = cfg
-        .channel
-        .iter()
-        .map(tune::default_time_constant)
-        .collect();
-    let (tau_max, w_max) = (
-        tau.iter().copied().fold(0.0, f64::max),
-        cfg.channel
-            .iter()
-            .map(|c| c.estimator.window)
-            .fold(0.0, f64::max),
-    );
-    // On the master's grid t_k = k h, so that a step lands on a point.
-    let samples = |t: f64| (t / ts).ceil() as usize;
-    let (k0, kl) = (
-        samples(5.0 * tau_max + 10.0 * w_max),
-        samples(8.0 * tau_max + 4.0 * w_max),
-    );
-    let at: Vec<f64> = (0..m).map(|j| (k0 + j * kl) as f64 * ts).collect();
-    let len = kl as f64 * ts;
-    let mut time = vec![0.0];
-    time.extend(&at);
-    let columns = (0..m)
-        .map(|j| {
-            let v = time
-                .iter()
-                .map(|&t| y_op[j] + if t >= at[j] { steps[j] } else { 0.0 })
-                .collect();
-            (format!("controller.y_ref[{}]", j + 1), v)
-        })
-        .collect();
-    let inputs = InputTable::new("the check's reference steps", time, columns).map_err(sim)?;
-    let truth = (0..m).all(|j| has(&coupling, &format!("plant.y_true[{}]", j + 1)));
-    let (what, yname) = if truth {
-        ("the plant's noise-free y_true", "plant.y_true")
-    } else {
-        ("the measured y", "controller.y")
-    };
-    let mut outputs: Vec<String> = (0..m).map(|j| format!("{yname}[{}]", j + 1)).collect();
-    outputs.extend((0..m).map(|j| format!("controller.y_ref[{}]", j + 1)));
-    outputs.extend((0..m).map(|i| format!("controller.u[{}]", i + 1)));
-    let start: Vec<(String, f64)> = plant_start.to_vec();
-    let run = Run {
-        start_time: 0.0,
-        stop_time: Some((k0 + m * kl) as f64 * ts),
-        step: Some(ts),
-        start_values: start,
-        inputs: Some(inputs),
-        outputs,
-    };
-    let mut trace = Trace::default();
-    let result = crate::simulate::run_with_bar(&coupling, &run, &mut trace, bar);
-    bar.clear();
-    if let Some(p) = record {
-        trace.write_csv(p).map_err(sim)?;
-    }
-    result.map_err(sim)?;
-    let mut checks = Vec::new();
-    for j in 0..m {
-        let (mut sum, mut sum_p, mut count) = (0.0, 0.0, 0usize);
-        let (mut t_e, mut cross, mut settled) = (f64::NAN, 0.0f64, 0.0f64);
-        let n = cfg.channel[j].order;
-        for k in 0..trace.len() {
-            let t = trace.time[k];
-            if t < at[j] - 1e-6 * ts || t >= at[j] + len - 1e-6 * ts {
-                continue;
-            }
-            let r = trace.row(k);
-            let e = r[m + j] - r[j];
-            if !e.is_finite() {
-                return Err(format!(
-                    "{} is not finite at t = {t} s: the closed loop diverged",
-                    trace.columns[j]
-                ));
-            }
-            let ep = ideal_error(
-                n,
-                tune::placed_poles(&cfg.channel[j]),
-                steps[j],
-                tau[j],
-                t - at[j],
-            );
-            sum += e * e;
-            sum_p += ep * ep;
-            if t >= at[j] + 0.8 * len {
-                settled = settled.max(e.abs());
-            }
-            count += 1;
-            if t_e.is_nan()
-                && t > at[j] + 0.5 * ts
-                && e.abs() <= steps[j].abs() / std::f64::consts::E
-            {
-                t_e = t - at[j];
-            }
-            for o in (0..m).filter(|&o| o != j) {
-                cross = cross.max((r[m + o] - r[o]).abs());
-            }
-        }
-        let c = count.max(1) as f64;
-        checks.push(StepCheck {
-            step: steps[j],
-            at: at[j],
-            t_e: (
-                ideal_t_e(n, tune::placed_poles(&cfg.channel[j]), tau[j]),
-                t_e,
-            ),
-            rms: ((sum_p / c).sqrt(), (sum / c).sqrt()),
-            cross,
-            settled,
-            len,
-        });
-    }
-    Ok((checks, what))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_ideal_error_falls_to_one_over_e_at_the_declared_time() {
-        for (n, poles, tau) in [
-            (1, 1, 0.3),
-            (1, 2, 0.3),
-            (2, 2, 0.3),
-            (2, 2, 5.0),
-            (2, 3, 0.3),
-        ] {
-            let t = ideal_t_e(n, poles, tau);
-            let e = ideal_error(n, poles, 2.0, tau, t);
-            assert!((e - 2.0 / std::f64::consts::E).abs() < 1e-12, "n {n}: {e}");
-            // The first crossing: above 1/e just before it.
-            assert!(ideal_error(n, poles, 2.0, tau, 0.999 * t) > 2.0 / std::f64::consts::E);
-        }
-        assert!((ideal_t_e(1, 1, 1.0) - 1.0).abs() < 1e-12);
-        assert!((ideal_t_e(2, 2, 1.0) - 2.146).abs() < 1e-3);
-    }
-
-    #[test]
-    fn the_ideal_error_solves_the_placed_error_dynamics() {
-        // With the gains of tune::gains_for, the error dynamics ė = −K_P e − K_I ∫e (n = 1) and
-        // ë = −K_D ė − K_P e − K_I ∫e (n = 2), integrated by RK4 from a step's initial values
-        // (∫e = 0, e = s, ė = 0), follow ideal_error.
-        for (n, tau) in [(1usize, 0.4), (2, 0.3)] {
-            let (kp, ki, kd) = modelfree_core::tune::gains_for(n, tau);
-            // x = (∫e, e, ė)
-            let f = |x: [f64; 3]| -> [f64; 3] {
-                if n == 1 {
-                    [x[1], -kp * x[1] - ki * x[0], 0.0]
-                } else {
-                    [x[1], x[2], -kd * x[2] - kp * x[1] - ki * x[0]]
-                }
-            };
-            let add = |a: [f64; 3], b: [f64; 3], c: f64| -> [f64; 3] {
-                std::array::from_fn(|i| a[i] + c * b[i])
-            };
-            let (mut x, h) = ([0.0, 1.5, 0.0], 1e-4);
-            for k in 1..=20_000 {
-                let k1 = f(x);
-                let k2 = f(add(x, k1, h / 2.0));
-                let k3 = f(add(x, k2, h / 2.0));
-                let k4 = f(add(x, k3, h));
-                x = std::array::from_fn(|i| {
-                    x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                });
-                if k % 1000 == 0 {
-                    let t = k as f64 * h;
-                    let want = ideal_error(n, n + 1, 1.5, tau, t);
-                    assert!(
-                        (x[1] - want).abs() < 1e-9,
-                        "n {n} t {t}: {} vs {want}",
-                        x[1]
-                    );
-                }
-            }
-        }
-    }
 }

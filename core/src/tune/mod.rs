@@ -30,17 +30,20 @@ pub mod deadtime;
 mod failure;
 pub mod offline;
 pub mod propose;
+mod report;
+mod rest;
 pub mod verify;
 
 pub use failure::{Failure, Remedy};
 
 pub use analysis::{Analysis, Margins};
+pub use report::{describe, track_deviation, Exceeded, DEVIATION_NOISE_BAND};
+pub use rest::REST_SIGMAS;
 
 use crate::controller::{ControllerConfig, Limits};
 use alloc::string::String;
 use alloc::vec;
 use alloc::vec::Vec;
-use core::fmt;
 
 /// Signal-to-noise ratio below which a response counts as not measured.
 pub const MIN_SNR: f64 = 5.0;
@@ -644,89 +647,6 @@ impl Design {
         }
     }
 
-    /// The rest before the excitation, at sample `s.k` of the plan with `est` after it:
-    /// whether to hold u for this sample (not counted in the plan), or a refusal. Over the last
-    /// half of the planned rest, and then over every such span, the drift of each denoised y
-    /// is measured; y is still when it drifts less than the excitation moves it (its declared
-    /// deviation over the excitation's duration) or than three standard deviations of the
-    /// drift's noise. u is held until every y is still, at most `tune_rest_time`. No
-    /// allocation.
-    pub fn rest(
-        &self,
-        settings: &Settings,
-        s: &mut State,
-        est: &[[f64; 3]],
-    ) -> Result<bool, Failure> {
-        let rest = s.plan.rest;
-        if s.k + 1 > rest || rest < 2 {
-            return Ok(false);
-        }
-        let span = rest / 2;
-        let now = s.k + s.waited;
-        let mark = |s: &mut State| {
-            for (m, e) in s.rest_mark.iter_mut().zip(est) {
-                *m = e[0];
-            }
-            s.rest_from = now;
-        };
-        if s.k + 1 < rest {
-            if s.k + 1 + span == rest {
-                mark(s);
-            }
-            return Ok(false);
-        }
-        if now - s.rest_from < span {
-            return Ok(true);
-        }
-        let ts = self.ts;
-        let dt = (now - s.rest_from) as f64 * ts;
-        let excitation = (s.plan.samples() - rest) as f64 * ts;
-        let mut worst: Option<(usize, f64, f64)> = None;
-        for j in 0..self.m {
-            let drift = (est[j][0] - s.rest_mark[j]) / dt;
-            let noise = s.analysis.dy_noise(j) / self.gain1[j];
-            let sd = core::f64::consts::SQRT_2 * noise * self.gain0[j] / dt;
-            let still = (s.plan.deviation[j] / excitation).max(REST_SIGMAS * sd);
-            let worse = worst.is_none_or(|(_, d, st)| drift.abs() / still > d.abs() / st);
-            if drift.abs() > still && worse {
-                worst = Some((j, drift, still));
-            }
-        }
-        let drift_of = |s: &State, j: usize| (est[j][0] - s.rest_mark[j]) / dt;
-        let Some((j, drift, still)) = worst else {
-            return Ok(false);
-        };
-        let waited = (now + 1) as f64 * ts;
-        let limit = if settings.rest_time > 0.0 {
-            settings.rest_time
-        } else {
-            s.plan.samples() as f64 * ts
-        };
-        if waited + span as f64 * ts > limit {
-            // How long the drift's decay since the previous check asks for (0: it did not
-            // decay, or there was no previous check).
-            let prev = s.drift[j];
-            let needed = if s.waited > 0 && prev * drift > 0.0 && prev.abs() > drift.abs() {
-                let rate = libm::log(prev / drift) / dt;
-                waited + libm::log(drift.abs() / still) / rate
-            } else {
-                0.0
-            };
-            return Err(Failure::NotAtRest {
-                channel: j,
-                drift,
-                still,
-                waited,
-                needed,
-            });
-        }
-        for j in 0..self.m {
-            s.drift[j] = drift_of(s, j);
-        }
-        mark(s);
-        Ok(true)
-    }
-
     /// Sampling period (s).
     pub fn ts(&self) -> f64 {
         self.ts
@@ -742,97 +662,6 @@ impl Design {
     /// The configured orders.
     pub fn orders(&self) -> &[usize] {
         &self.orders
-    }
-
-    /// The first channel whose y went past the declared worst deviation by more than the noise
-    /// of the denoised y, in a successful experiment (None while running or refused). The
-    /// declaration is the ultra-local model's answer; a plant that breaks it is not that model
-    /// around its rest: open-loop unstable, not at rest, or of a larger gain than expected.
-    pub fn deviation_exceeded(&self, s: &State) -> Option<Exceeded> {
-        if !matches!(s.status, Status::Done | Status::Applied) {
-            return None;
-        }
-        (0..self.m).find_map(|j| {
-            let band = DEVIATION_NOISE_BAND * s.proposal.noise.get(j)? * self.gain0[j];
-            // The declaration was made with the gain expected before; the plant's own measured
-            // gain may be larger (a stable lag settles below what its initial slope predicts).
-            let measured_gain = s.proposal.alpha_measured.get(j * self.m + j)?.abs();
-            let scale = if self.predict_gain[j] > 0.0 {
-                (measured_gain / self.predict_gain[j]).max(1.0)
-            } else {
-                1.0
-            };
-            let (measured, declared) = (*s.deviation.get(j)?, scale * *s.plan.deviation.get(j)?);
-            (measured > declared + band).then_some(Exceeded {
-                channel: j,
-                measured,
-                declared,
-                band,
-            })
-        })
-    }
-}
-
-/// After the sample `est` of an experiment (`s.k` samples before it): each channel's worst
-/// deviation of the denoised y from its start so far, and a refusal once one passes its
-/// `tune_deviation_limit` (the FMU's experiment and the analysis of a record alike).
-pub fn track_deviation(
-    settings: &Settings,
-    s: &mut State,
-    est: &[[f64; 3]],
-) -> Result<(), Failure> {
-    if s.k == 0 {
-        return Ok(());
-    }
-    for (j, e) in est.iter().enumerate() {
-        let d = (e[0] - s.analysis.y_start(j)).abs();
-        if d > s.deviation[j] {
-            s.deviation[j] = d;
-        }
-        let limit = settings.deviation_limit.get(j).copied().unwrap_or(0.0);
-        if limit > 0.0 && d > limit {
-            return Err(Failure::DeviationLimit {
-                channel: j,
-                deviation: d,
-                limit,
-            });
-        }
-    }
-    Ok(())
-}
-
-/// How many standard deviations of its noise a drift may reach and still count as still.
-pub const REST_SIGMAS: f64 = 3.0;
-
-/// How many noise standard deviations of the denoised y the measured deviation may exceed the
-/// declared one by (the worst of a few thousand correlated samples of noise stays within 5σ).
-pub const DEVIATION_NOISE_BAND: f64 = 5.0;
-
-/// A channel whose measured deviation broke the declaration (see [`Design::deviation_exceeded`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Exceeded {
-    /// The channel (0-based).
-    pub channel: usize,
-    /// Worst |y_f − y_f(start)| measured (units of y).
-    pub measured: f64,
-    /// The worst deviation predicted with the larger of the expected and the measured gain
-    /// (units of y).
-    pub declared: f64,
-    /// The noise allowance on top of it (units of y).
-    pub band: f64,
-}
-
-impl fmt::Display for Exceeded {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        use crate::numbers::sig;
-        write!(
-            f,
-            "channel {}: y moved {} from its start, past the worst deviation {} its ultra-local model with the larger of the expected and the measured gain predicts (+ {} for the noise): the plant is not that model at rest (open-loop unstable, or not at rest); check the proposal before applying it",
-            self.channel + 1,
-            sig(self.measured),
-            sig(self.declared),
-            sig(self.band)
-        )
     }
 }
 
@@ -866,82 +695,5 @@ crate::plain_data! {
         pub rest_from: usize,
         /// See `rest_mark`.
         pub drift: Vec<f64>,
-    }
-}
-
-/// The readable block a log or a report shows for an outcome: settings exact, estimates at
-/// four significant digits; a refusal with the variable to set where a value can be computed.
-pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
-    use crate::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
-    match s.status {
-        Status::Failed => {
-            write!(out, "tune: refused, nothing changed: {}", s.failure)?;
-            if let Some(r) = s.failure.remedy() {
-                write!(out, "; set {} = {} ({})", r.variable, exact(r.value), r.why)?;
-            }
-            Ok(())
-        }
-        Status::Idle => write!(out, "tune: not run"),
-        Status::Running => write!(out, "tune: running, sample {} of {}", s.k, s.plan.samples()),
-        Status::Done | Status::Applied => {
-            let p = &s.proposal;
-            let m = p.order.len();
-            writeln!(
-                out,
-                "tune: experiment of {} s ({} samples{}){}",
-                exact(s.k as f64 * ts),
-                s.k,
-                if s.waited > 0 {
-                    alloc::format!(", after {} s more rest", exact(s.waited as f64 * ts))
-                } else {
-                    String::new()
-                },
-                if s.status == Status::Applied {
-                    ", proposal applied"
-                } else {
-                    "; set mode = 0 to apply"
-                }
-            )?;
-            for j in 0..m {
-                fn row(v: &[f64], j: usize, m: usize, d: usize) -> Nums<'_> {
-                    Nums(&v[j * m..(j + 1) * m], d)
-                }
-                write!(
-                    out,
-                    "  channel {}: order {}, alpha_measured {}, alpha {}, noise {}, window {} s (advice {} s), r_max {}, margin x{}, Kp {}, Ki {}, Kd {}, u noise {}, deviation {} (predicted {}), dead time {} s (sd {}, lag {} s)",
-                    j + 1,
-                    p.order[j],
-                    row(&p.alpha_measured, j, m, ESTIMATE_DIGITS),
-                    row(&p.alpha, j, m, 0),
-                    sig(p.noise[j]),
-                    exact(p.window[j]),
-                    exact(p.window_advice[j]),
-                    sig(p.r_max[j]),
-                    sig(p.margin[j]),
-                    exact(p.kp[j]),
-                    exact(p.ki[j]),
-                    exact(p.kd[j]),
-                    sig(p.u_noise[j]),
-                    sig(s.deviation[j]),
-                    sig(s.plan.deviation[j]),
-                    sig(p.dead_time[j]),
-                    sig(p.dead_time_sd[j]),
-                    sig(p.lag[j])
-                )?;
-                if p.time_constant[j] > p.time_constant_asked[j] {
-                    write!(
-                        out,
-                        ", tau {} s -> {} s (x{}, slowed down until the loop is shown stable and well damped on the identified model)",
-                        exact(p.time_constant_asked[j]),
-                        exact(p.time_constant[j]),
-                        sig(p.time_constant[j] / p.time_constant_asked[j])
-                    )?;
-                } else {
-                    write!(out, ", tau {} s", exact(p.time_constant[j]))?;
-                }
-                writeln!(out)?;
-            }
-            Ok(())
-        }
     }
 }

@@ -624,7 +624,7 @@ fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
     b.add(
         Binding::TuneStatus,
         Variable::new("tune_status", 0, ScalarType::Integer, out, disc).with_description(
-            "Tune experiment: 0 not run, 1 running, 2 done (proposal ready), 3 applied; negative: refused, nothing changed (-1 saturated, -2 no measurable response, -3 noise too large, -4 wrong direction / non-minimum phase, -5 relative degree > 2, -6 singular alpha, -7 bad sample, -8 aborted, -9 no rest, -10 settings)",
+            "Tune experiment: 0 not run, 1 running, 2 done (proposal ready), 3 applied; negative: refused, nothing changed (-1 saturated, -2 no measurable response, -3 noise too large, -4 wrong direction / non-minimum phase, -5 relative degree > 2, -6 singular alpha, -7 bad sample, -8 aborted, -9 no rest, -10 settings, -11 deviation limit, -12 dead time too long, -13 not shown stable, -14 not at rest; the log says why and what to set)",
         ),
     );
     b.add(
