@@ -2,7 +2,7 @@
 //! `$OUT_DIR/embedded.rs` with one `include_bytes!` per platform, so that an
 //! installed `modelfree` packages on its own (README, "Platforms").
 //!
-//! - linux64: built here, by a nested `cargo build --release -p modelfree-fmu`
+//! - linux64: built here, by a nested `cargo build --release -p modelfree-controller`
 //!   into its own target directory (`<target>/embedded-fmu`, shared by every
 //!   profile, so it is rebuilt only when its sources change). It cannot share
 //!   the outer build's directory, whose lock the outer cargo holds. The
@@ -129,7 +129,14 @@ fn build_linux64(root: &Path, out: &Path) -> PathBuf {
     let cargo = env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(root)
-        .args(["build", "--release", "-q", "-p", "modelfree-fmu", "--lib"])
+        .args([
+            "build",
+            "--release",
+            "-q",
+            "-p",
+            "modelfree-controller",
+            "--lib",
+        ])
         .arg("--target-dir")
         .arg(&target)
         // What the outer cargo set for this build script is not for the
@@ -142,7 +149,7 @@ fn build_linux64(root: &Path, out: &Path) -> PathBuf {
         .expect("running cargo for the embedded linux64 FMU binary");
     assert!(
         status.success(),
-        "cargo build --release -p modelfree-fmu failed ({status})"
+        "cargo build --release -p modelfree-controller failed ({status})"
     );
     target.join("release/libmodelfree_fmu.so")
 }

@@ -17,4 +17,4 @@ from fmubuild import build_fmu  # noqa: E402
 @pytest.fixture(scope="session")
 def passthrough_fmu() -> Path:
     """``target/fmus/passthrough.fmu`` (release build)."""
-    return build_fmu("modelfree-passthrough-fmu", "package_fmu", "passthrough")
+    return build_fmu("modelfree-passthrough", "package_fmu", "passthrough")

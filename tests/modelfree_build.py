@@ -14,7 +14,7 @@ EXAMPLES = ROOT / "examples"
 @functools.lru_cache(maxsize=None)
 def cli() -> Path:
     """target/release/modelfree, built together with the controller cdylib it packages."""
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-fmu", "-p", "modelfree-cli"], cwd=ROOT, check=True)
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-controller", "-p", "modelfree-cli"], cwd=ROOT, check=True)
     return ROOT / "target" / "release" / "modelfree"
 
 

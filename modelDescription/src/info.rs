@@ -60,7 +60,7 @@ impl Unit {
 /// false and are not configurable; `canNotUseMemoryManagementFunctions` is
 /// always true (the FMUs use Rust's allocator, never the host's).
 ///
-/// Note: the generic layer `fmi2-slave` refuses `fmi2SetRealInputDerivatives`
+/// Note: the generic layer `modelfree-fmi2` (fmu/fmi2) refuses `fmi2SetRealInputDerivatives`
 /// and `fmi2GetRealOutputDerivatives`, so FMUs built on it must keep
 /// `can_interpolate_inputs = false` and `max_output_derivative_order = 0`
 /// (the defaults); the fields exist for completeness of the writer.

@@ -35,7 +35,7 @@ def test_the_controller_fmu_carries_the_licences(tmp_path):
 
 
 def test_the_plant_fmus_carry_the_licences(tmp_path):
-    subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-plant-fmu"], cwd=ROOT, check=True)
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-plants"], cwd=ROOT, check=True)
     subprocess.run([ROOT / "target" / "release" / "package-plant-fmus", "--out", tmp_path], check=True, capture_output=True)
     fmus = sorted(tmp_path.glob("*.fmu"))
     assert [f.name for f in fmus] == ["linear2x2.fmu", "three_tanks.fmu"]

@@ -126,7 +126,7 @@ def test_the_installed_command_and_python_m_print_the_crate_version(installed, t
 
 def plant_fmus() -> Path:
     """Both plant FMUs with every platform's binary, in a fresh folder."""
-    run(["cargo", "build", "--release", "-q", "-p", "modelfree-plant-fmu"], cwd=ROOT)
+    run(["cargo", "build", "--release", "-q", "-p", "modelfree-plants"], cwd=ROOT)
     cross = run([ROOT / "scripts" / "fmu-binaries-dir", "plant"], text=True).stdout.strip()
     out = ROOT / "target" / "tmp" / "dist-plants"
     shutil.rmtree(out, ignore_errors=True)

@@ -38,7 +38,7 @@ def chromium_present():
 @pytest.fixture(scope="module")
 def plant_fmus(tmp_path_factory) -> Path:
     """The two plant FMUs (linux64 only), packaged into a fresh folder."""
-    exe = _executable(cargo_build(["--release", "-p", "modelfree-plant-fmu", "--lib", "--bin",
+    exe = _executable(cargo_build(["--release", "-p", "modelfree-plants", "--lib", "--bin",
                                    "package-plant-fmus"]), "package-plant-fmus", "bin")
     out = tmp_path_factory.mktemp("plants")
     subprocess.run([str(exe), "--out", str(out)], cwd=ROOT, check=True, capture_output=True)

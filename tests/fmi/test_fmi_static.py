@@ -71,7 +71,7 @@ def test_packaging_is_reproducible(passthrough_fmu, tmp_path):
     subprocess.run([str(exe), str(other)], check=True, capture_output=True)
     assert hashlib.sha256(other.read_bytes()).hexdigest() == first
     # and the cached builder returns the same path
-    assert build_fmu("modelfree-passthrough-fmu", "package_fmu", "passthrough") == passthrough_fmu
+    assert build_fmu("modelfree-passthrough", "package_fmu", "passthrough") == passthrough_fmu
 
 
 def test_model_description_content(passthrough_fmu):

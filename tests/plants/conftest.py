@@ -38,7 +38,7 @@ def plant_fmus() -> dict:
     """Build the plant FMU library and package ``target/fmus/{linear2x2,three_tanks}.fmu``;
     returns ``{"linear2x2": path, "three_tanks": path}``."""
     exe = cargo_build_executable(
-        ["-p", "modelfree-plant-fmu", "--lib", "--bin", "package-plant-fmus"], "package-plant-fmus"
+        ["-p", "modelfree-plants", "--lib", "--bin", "package-plant-fmus"], "package-plant-fmus"
     )
     out = subprocess.run([str(exe)], cwd=ROOT, check=True, capture_output=True, text=True)
     paths = [Path(line) for line in out.stdout.split()]

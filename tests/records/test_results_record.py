@@ -61,7 +61,7 @@ def _executable(messages, name):
 @pytest.fixture(scope="module")
 def plant_fmus() -> dict:
     """target/fmus/{linear2x2,three_tanks}.fmu (linux64: the record does not need the others)."""
-    exe = _executable(cargo_build(["--release", "-p", "modelfree-plant-fmu", "--lib", "--bin", "package-plant-fmus"]),
+    exe = _executable(cargo_build(["--release", "-p", "modelfree-plants", "--lib", "--bin", "package-plant-fmus"]),
                       "package-plant-fmus")
     out = subprocess.run([str(exe)], cwd=ROOT, check=True, capture_output=True, text=True)
     return {Path(p).stem: Path(p) for p in out.stdout.split()}

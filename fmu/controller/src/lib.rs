@@ -1,5 +1,5 @@
 //! The controller FMU: the model-free controller of `modelfree-core` behind the generic FMI 2.0
-//! co-simulation layer of `fmi2-slave`.
+//! co-simulation layer of `modelfree-fmi2` (`fmu/fmi2`, library `fmi2_slave`).
 //!
 //! * [`variables`]: the variable table (what a Reference FMU keeps in `config.h`);
 //! * [`description`]: the model description, GUID, settings report and documentation;

@@ -1,4 +1,4 @@
-/* The fmi2CallbackLogger of the project's FMI host (fmi-host).
+/* The fmi2CallbackLogger of the project's FMI host (modelfree-fmi-host).
  *
  * fmi2CallbackLogger is variadic (printf-like), which stable Rust cannot define, so the
  * callback is this C function: it formats the message with vsnprintf and hands the result to

@@ -60,7 +60,7 @@
 // A panic must never unwind into (or abort) the host: every entry point
 // catches it with `catch_unwind`, which needs the unwinding strategy.
 #[cfg(panic = "abort")]
-compile_error!("fmi2-slave requires panic = \"unwind\" (see the workspace [profile] settings)");
+compile_error!("modelfree-fmi2 requires panic = \"unwind\" (see the workspace [profile] settings)");
 
 pub mod ffi;
 pub mod fmustate;

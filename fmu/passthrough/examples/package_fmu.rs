@@ -1,6 +1,6 @@
 //! Packages the pass-through FMU.
 //!
-//! `cargo run --release -p modelfree-passthrough-fmu --example package_fmu [-- OUT.fmu]`
+//! `cargo run --release -p modelfree-passthrough --example package_fmu [-- OUT.fmu]`
 //!
 //! Default output: `<workspace>/target/fmus/passthrough.fmu`. The shared
 //! library is the `libpassthrough.so` Cargo built for the same profile.

@@ -12,7 +12,7 @@
 //! carry noise drawn once per communication point (one draw per output at initialisation and
 //! after every `fmi2DoStep`); `y_true[i]` are noise-free.
 //!
-//! Packaging: `cargo run -p modelfree-plant-fmu --bin package-plant-fmus` writes
+//! Packaging: `cargo run -p modelfree-plants --bin package-plant-fmus` writes
 //! `target/fmus/linear2x2.fmu` and `target/fmus/three_tanks.fmu` (see [`package`]).
 
 #![deny(missing_docs)]

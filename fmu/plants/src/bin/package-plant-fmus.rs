@@ -1,6 +1,6 @@
 //! Packages the plant FMUs.
 //!
-//! `cargo run -p modelfree-plant-fmu --bin package-plant-fmus [-- OPTIONS]` (add `--release`
+//! `cargo run -p modelfree-plants --bin package-plant-fmus [-- OPTIONS]` (add `--release`
 //! for an optimised library) writes `<target>/fmus/linear2x2.fmu` and
 //! `<target>/fmus/three_tanks.fmu`, where `<target>` is the cargo target directory holding this
 //! executable, and prints their paths.
@@ -62,7 +62,7 @@ fn run() -> Result<(), String> {
     let (config, output) = (args.config, args.output);
     if !so.exists() {
         return Err(format!(
-            "{} not found: build it with `cargo build -p modelfree-plant-fmu`",
+            "{} not found: build it with `cargo build -p modelfree-plants`",
             so.display()
         ));
     }

@@ -19,7 +19,7 @@ fn main() {
     let cli = root.join("target/release/modelfree");
     assert!(
         cli.is_file(),
-        "{} missing: cargo build --release -p modelfree-cli -p modelfree-fmu",
+        "{} missing: cargo build --release -p modelfree-cli -p modelfree-controller",
         cli.display()
     );
     for taps in TAPS {
