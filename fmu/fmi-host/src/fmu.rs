@@ -5,8 +5,8 @@ use std::ffi::CString;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use fmi2_slave::sys;
 use libloading::Library;
+use modelfree_fmi2_sys as sys;
 
 use crate::description::{ModelDescription, VariableKind};
 use crate::fns::Fns;

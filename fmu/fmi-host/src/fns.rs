@@ -1,7 +1,7 @@
 //! The table of the 34 FMI 2.0 functions of one library, resolved once, called through plain
 //! function pointers (what any C master does).
 
-use fmi2_slave::sys;
+use modelfree_fmi2_sys as sys;
 
 /// Calls `$m! { field: TYPE = symbol, ... }` with every FMI 2.0 co-simulation function, so that
 /// the list is written once: [`Fns`] is made from it here, and a crate that links an FMU in
@@ -114,6 +114,6 @@ macro_rules! call {
 mod tests {
     #[test]
     fn the_host_loads_exactly_the_functions_the_exporter_exports() {
-        assert_eq!(super::Fns::NAMES, fmi2_slave::FMI2_CS_FUNCTIONS);
+        assert_eq!(super::Fns::NAMES, modelfree_fmi2_sys::FMI2_CS_FUNCTIONS);
     }
 }

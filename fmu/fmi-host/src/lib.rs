@@ -10,10 +10,10 @@ pub mod fns;
 pub mod logger;
 
 pub use description::{ModelDescription, Variable, VariableKind};
-pub use fmi2_slave::sys;
 pub use fmu::{file_uri, platform_folder, Fmu, Instance};
 pub use fns::Fns;
 pub use logger::{Record, Recorder};
+pub use modelfree_fmi2_sys as sys;
 
 /// fmi2Status values, for hosts that compare statuses.
 pub const OK: u32 = sys::fmi2Status_fmi2OK;

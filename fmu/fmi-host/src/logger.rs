@@ -4,7 +4,7 @@
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::sync::Mutex;
 
-use fmi2_slave::sys;
+use modelfree_fmi2_sys as sys;
 
 extern "C" {
     /// c/logger.c: formats and forwards to the sink in `env`.

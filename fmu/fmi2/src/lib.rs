@@ -11,9 +11,10 @@
 //! generic implementation with an explicit table of which call is allowed in
 //! which state ([`state::STATE_TABLE`]), the model behind a small trait.
 //!
-//! Types: the FMI 2.0 C typedefs are in [`sys`], written from the standard's
-//! headers and checked at compile time (in this crate's tests) to be the
-//! very types `fmi-sys` generates from them; the macro checks every exported
+//! Types: the FMI 2.0 C typedefs are in [`sys`] (the crate `modelfree-fmi2-sys`,
+//! `fmu/fmi2-sys`, which the host `fmu/fmi-host` uses too), written from the
+//! standard's headers and checked at compile time (in that crate's tests) to be
+//! the very types `fmi-sys` generates from them; the macro checks every exported
 //! function against its `fmi2XXXTYPE` at compile time.
 //!
 //! What the layer guarantees, per entry point: panics are caught
@@ -68,7 +69,6 @@ pub mod instance;
 pub mod logger;
 pub mod model;
 pub mod state;
-pub mod sys;
 #[cfg(test)]
 mod tests;
 pub mod uri;
@@ -77,6 +77,9 @@ pub use instance::{Instance, Status};
 pub use logger::{LogStatus, Logger, LAYER_LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, ModelError, ModelResult};
 pub use model_description;
+/// The FMI 2.0 C types, from `fmu/fmi2-sys` (shared with the host, `fmu/fmi-host`).
+pub use modelfree_fmi2_sys as sys;
+pub use modelfree_fmi2_sys::FMI2_CS_FUNCTIONS;
 pub use state::{Call, State, STATE_TABLE};
 pub use uri::resource_uri_to_path;
 
@@ -89,46 +92,6 @@ pub fn log_categories<M: Model>() -> Vec<(&'static str, &'static str)> {
     v.extend_from_slice(M::log_categories());
     v
 }
-
-/// The names of every function the FMI 2.0 standard defines for a
-/// co-simulation FMU (common + co-simulation), i.e. exactly the symbols
-/// [`export_fmi2!`] exports.
-pub const FMI2_CS_FUNCTIONS: [&str; 34] = [
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives",
-    "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep",
-    "fmi2CancelStep",
-    "fmi2GetStatus",
-    "fmi2GetRealStatus",
-    "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus",
-    "fmi2GetStringStatus",
-];
 
 /// Emits every FMI 2.0 common + co-simulation function for a [`Model`].
 ///

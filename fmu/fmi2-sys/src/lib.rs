@@ -1,5 +1,9 @@
 //! FMI 2.0 C types, written by hand from the standard's headers
-//! `fmi2TypesPlatform.h` and `fmi2FunctionTypes.h` (FMI 2.0.x).
+//! `fmi2TypesPlatform.h` and `fmi2FunctionTypes.h` (FMI 2.0.x), and the names
+//! of the standard's co-simulation functions ([`FMI2_CS_FUNCTIONS`]). Both sides
+//! of the C API use them: the slave layer (`fmu/fmi2`, which re-exports this
+//! crate as `fmi2_slave::sys`) and the host (`fmu/fmi-host`, as `fmi_host::sys`),
+//! so neither depends on the other.
 //!
 //! Why not `fmi-sys` directly: it is used — but only as a dev-dependency.
 //! `fmi-sys` contains a `#[no_mangle] extern "C" fn callback_log` (the
@@ -9,8 +13,8 @@
 //! the same shape bindgen gives them (C enums as `c_uint` aliases), and the
 //! test module below checks at compile time that every alias is *the same
 //! type* as `fmi-sys`'s bindgen output of the official headers, and that
-//! `fmi2CallbackFunctions` has the same layout. The export macro then
-//! checks every exported function against these `fmi2XXXTYPE` aliases.
+//! `fmi2CallbackFunctions` has the same layout. The slave layer's export macro
+//! then checks every exported function against these `fmi2XXXTYPE` aliases.
 
 #![allow(non_camel_case_types, non_upper_case_globals, non_snake_case)]
 
@@ -221,6 +225,46 @@ pub type fmi2GetBooleanStatusTYPE = Option<
 pub type fmi2GetStringStatusTYPE = Option<
     unsafe extern "C" fn(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status,
 >;
+
+/// The names of every function the FMI 2.0 standard defines for a
+/// co-simulation FMU (common + co-simulation), i.e. exactly the symbols
+/// `fmi2_slave::export_fmi2!` exports and the host (`fmu/fmi-host`) resolves.
+pub const FMI2_CS_FUNCTIONS: [&str; 34] = [
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
 
 /// Compile-time proof that the aliases above are the header's types.
 #[cfg(test)]
