@@ -2,7 +2,7 @@
 //! measured cycle is compared with.
 //!
 //! Counted per sample, from the controller's own estimators (window length, orders, engine,
-//! number of moments) and the code paths of `Controller::step` (core/src/controller/mod.rs) and
+//! number of moments) and the code paths of `Controller::step` (core/src/controller/step.rs) and
 //! `Estimator::push` (core/src/estimator/streaming.rs). A multiply-add counts as one FMA; other
 //! operations (add, multiply, divide) count one each; comparisons and clamps are not counted.
 
