@@ -246,6 +246,7 @@ def test_the_fmu_log_of_a_refusal_names_the_variable_to_set(tmp_path, plant_fmus
     loop = Loop(c, p, 0.01)
     run_tune(loop)
     assert loop.status() == -2, loop.status()
+    loop.step()  # the outcome is logged at the step after it
     refusals = [text for _, _, text in log if "tune: refused" in text]
     assert len(refusals) == 1, log
     m = re.search(r"; set (tune_amplitude\[2\]) = ([0-9.e-]+) \(signal/noise [0-9.]+ at 1, needs 5\)", refusals[0])

@@ -29,11 +29,12 @@ pub enum Failure {
     NoResponse {
         /// Channel (0-based).
         channel: usize,
-        /// The best signal-to-noise ratio seen.
+        /// The best signal-to-noise ratio seen, with any input.
         snr: f64,
-        /// The input it was seen with (0-based), and that input's amplitude.
-        input: usize,
-        /// See `input`.
+        /// The ratio seen with the channel's own input u_j (the one its α pairs it with), and
+        /// that input's amplitude.
+        own_snr: f64,
+        /// See `own_snr`.
         amplitude: f64,
     },
     /// The noise needs a window so long that the proposal would be meaningless.
@@ -202,20 +203,20 @@ impl Failure {
                 }
             }
             Failure::NoResponse {
-                snr,
-                input,
+                channel,
+                own_snr,
                 amplitude,
                 ..
-            } => {
+            } if own_snr > 0.0 => {
                 // The response grows with the amplitude, the noise does not; 20 % beyond the
                 // threshold so that the next run's scatter does not fall short again.
-                let value = round_up(amplitude * 1.2 * MIN_SNR / snr.max(MIN_SNR * 1e-3));
+                let value = round_up(amplitude * 1.2 * MIN_SNR / own_snr);
                 remedy(
-                    format!("tune_amplitude[{}]", input + 1),
+                    format!("tune_amplitude[{}]", channel + 1),
                     value,
                     format!(
                         "signal/noise {} at {}, needs {MIN_SNR}",
-                        sig(snr),
+                        sig(own_snr),
                         sig(amplitude)
                     ),
                 )
@@ -256,13 +257,14 @@ impl fmt::Display for Failure {
                 input + 1,
                 input + 1
             ),
-            Failure::NoResponse { channel, snr, input, .. } => write!(
+            Failure::NoResponse { channel, snr, own_snr, .. } => write!(
                 f,
-                "channel {}: no measurable response to any input (best signal/noise {}, with input {}, < {MIN_SNR}): raise tune_amplitude[{}] (or, if the plant has a dead time longer than the experiment's blocks, raise tune_time_constant[{}])",
+                "channel {}: no measurable response to any input (best signal/noise {} < {MIN_SNR}; {} with its own input {}): raise tune_amplitude[{}] (or, if the plant has a dead time longer than the experiment's blocks, raise tune_time_constant[{}])",
                 channel + 1,
                 sig(*snr),
-                input + 1,
-                input + 1,
+                sig(*own_snr),
+                channel + 1,
+                channel + 1,
                 channel + 1
             ),
             Failure::NoiseTooLarge { channel, noise, window } => write!(

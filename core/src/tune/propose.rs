@@ -117,7 +117,7 @@ impl Design {
             let d = delayed.unwrap_or_default();
             p.dead_time[j] = d.theta * self.ts;
             p.dead_time_sd[j] = d.sd * self.ts;
-            let (mut order, mut best_snr, mut best_input) = (usize::MAX, 0.0f64, j);
+            let (mut order, mut best_snr, mut own_snr) = (usize::MAX, 0.0f64, 0.0f64);
             for i in 0..m {
                 let c = j * m + i;
                 p.alpha_measured[c] = 0.0;
@@ -136,8 +136,9 @@ impl Design {
                     continue;
                 }
                 let (snr1, snr2) = snr(r1, r2, uu);
-                if snr1.max(snr2) > best_snr {
-                    (best_snr, best_input) = (snr1.max(snr2), i);
+                best_snr = best_snr.max(snr1).max(snr2);
+                if i == j {
+                    own_snr = snr1.max(snr2);
                 }
                 if snr1.max(snr2) < MIN_SNR {
                     continue;
@@ -156,8 +157,8 @@ impl Design {
                 return Err(Failure::NoResponse {
                     channel: j,
                     snr: best_snr,
-                    input: best_input,
-                    amplitude: settings.amplitude[best_input],
+                    own_snr,
+                    amplitude: settings.amplitude[j],
                 });
             }
             if order > 2 {
