@@ -13,6 +13,26 @@ use modelfree_simulate::{Coupling, InputTable, Run, Trace};
 use super::plant::{has, package, secs, sim};
 use crate::progress::Bar;
 
+/// What a closed-loop check runs: the tuned loop on the plant, from the operating point.
+pub(super) struct Check<'a> {
+    /// The tuned configuration.
+    pub tuned: &'a ControllerConfig,
+    /// The plant FMU, its connections and its start values.
+    pub plant: &'a Path,
+    /// See `plant`.
+    pub connect: &'a [(String, String)],
+    /// See `plant`.
+    pub plant_start: &'a [(String, f64)],
+    /// Each output's operating point and reference step (units of y).
+    pub y_op: &'a [f64],
+    /// See `y_op`.
+    pub steps: &'a [f64],
+    /// Where to write the run as CSV.
+    pub record: Option<&'a Path>,
+    /// The progress bar.
+    pub bar: &'a Bar,
+}
+
 /// The closed-loop check of one channel: a reference step of `step` at `at` s.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepCheck {
@@ -75,20 +95,10 @@ const SETTLED_PART: f64 = 0.25;
 /// on one output at a time, and returns the evidence lines, or why the loop is not to be
 /// written: it diverged, or a channel's error had not settled by the end of its segment
 /// (`noise`: each output's noise std).
-#[allow(clippy::too_many_arguments)]
-pub(super) fn check(
-    tuned: &ControllerConfig,
-    plant: &Path,
-    connect: &[(String, String)],
-    plant_start: &[(String, f64)],
-    y_op: &[f64],
-    steps: &[f64],
-    noise: &[f64],
-    record: Option<&Path>,
-    bar: &Bar,
-) -> Result<String, String> {
+pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
+    let (tuned, plant) = (run.tuned, run.plant);
     let mut s = String::new();
-    match check_run(tuned, plant, connect, plant_start, y_op, steps, record, bar) {
+    match check_run(run) {
         Ok((checks, what)) => {
             for (j, c) in checks.iter().enumerate() {
                 let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
@@ -154,17 +164,17 @@ pub(super) fn check(
     Ok(s)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn check_run(
-    tuned: &ControllerConfig,
-    plant: &Path,
-    connect: &[(String, String)],
-    plant_start: &[(String, f64)],
-    y_op: &[f64],
-    steps: &[f64],
-    record: Option<&Path>,
-    bar: &Bar,
-) -> Result<(Vec<StepCheck>, &'static str), String> {
+fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
+    let Check {
+        tuned,
+        plant,
+        connect,
+        plant_start,
+        y_op,
+        steps,
+        record,
+        bar,
+    } = *run;
     let m = tuned.m();
     let ts = tuned.design_period();
     let mut cfg = tuned.clone();

@@ -363,18 +363,18 @@ pub fn from_plant(
                 .collect(),
         };
         bar.stage("tune: closed-loop check");
-        let lines = super::check::check(
-            &tuned,
+        let run = super::check::Check {
+            tuned: &tuned,
             plant,
-            &connect,
-            &plant_start,
-            &y_op,
-            &steps,
-            &p.noise,
-            args.record_check.as_deref(),
-            &bar,
-        )
-        .map_err(|e| format!("{source}: tune refused, nothing written: {e}"))?;
+            connect: &connect,
+            plant_start: &plant_start,
+            y_op: &y_op,
+            steps: &steps,
+            record: args.record_check.as_deref(),
+            bar: &bar,
+        };
+        let lines = super::check::check(&run, &p.noise)
+            .map_err(|e| format!("{source}: tune refused, nothing written: {e}"))?;
         text.push_str(&lines);
     }
     super::show(&text);
