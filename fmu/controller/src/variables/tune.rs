@@ -1,0 +1,233 @@
+//! The identification experiment's variables (`tune_*`): its settings, and what it measured
+//! and proposes.
+
+use fmi2_slave::model_description::{
+    Causality, Declared, ScalarType, Start, Variability, Variable,
+};
+use modelfree_core::controller::config::{channel_label, input_label};
+use modelfree_core::controller::ControllerConfig;
+
+use super::{real, Binding};
+
+/// The identification experiment's parameters and outputs (`tune_*`).
+pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
+    let m = cfg.m();
+    let (out, par) = (Causality::Output, Causality::Parameter);
+    let (disc, tun) = (Variability::Discrete, Variability::Tunable);
+    let ch = |j: usize| channel_label(cfg, j);
+    let ip = |i: usize| input_label(cfg, i);
+    let settings = modelfree_core::tune::Settings::from_config(cfg);
+    for i in 0..m {
+        b.add(
+            Binding::TuneAmplitude(i),
+            real(
+                format!("tune_amplitude[{}]", i + 1),
+                par,
+                tun,
+                Some(settings.amplitude[i]),
+                format!(
+                    "Size of the tune experiment's excitation of {} (units of u)",
+                    ip(i)
+                ),
+            )
+            .with_min(0.0),
+        );
+    }
+    for j in 0..m {
+        b.add(
+            Binding::TuneTimeConstant(j),
+            real(
+                format!("tune_time_constant[{}]", j + 1),
+                par,
+                tun,
+                Some(settings.time_constant[j]),
+                format!(
+                    "Closed-loop time constant the tune proposal places the gains of {} at",
+                    ch(j)
+                ),
+            )
+            .with_unit("s")
+            .with_min(0.0),
+        );
+        b.add(
+            Binding::TuneDeviationLimit(j),
+            real(
+                format!("tune_deviation_limit[{}]", j + 1),
+                par,
+                tun,
+                Some(settings.deviation_limit[j]),
+                format!(
+                    "Largest move of {} from its start the tune experiment may cause before it stops, u back at its held value (units of y; 0: no limit)",
+                    ch(j)
+                ),
+            )
+            .with_min(0.0),
+        );
+    }
+    b.add(
+        Binding::TuneRestTime,
+        real(
+            "tune_rest_time".to_string(),
+            par,
+            tun,
+            Some(settings.rest_time),
+            "Longest time the tune experiment holds u waiting for every y to be still before its excitation, else it refuses (tune_status -14); 0: as long as the experiment".to_string(),
+        )
+        .with_unit("s")
+        .with_min(0.0),
+    );
+    b.add(
+        Binding::TuneApply,
+        Variable::new("tune_apply", 0, ScalarType::Boolean, par, tun)
+            .with_start(Start::Boolean(false))
+            .with_description(
+                "Apply a successful tune experiment's proposal at once (else mode = 0 applies it)",
+            ),
+    );
+    b.add(
+        Binding::TuneStatus,
+        Variable::new("tune_status", 0, ScalarType::Integer, out, disc).with_description(
+            "Tune experiment: 0 not run, 1 running, 2 done (proposal ready), 3 applied; negative: refused, nothing changed (-1 saturated, -2 no measurable response, -3 noise too large, -4 wrong direction / non-minimum phase, -5 relative degree > 2, -6 singular alpha, -7 bad sample, -8 aborted, -9 no rest, -10 settings, -11 deviation limit, -12 dead time too long, -13 not shown stable, -14 not at rest; the log says why and what to set)",
+        ),
+    );
+    b.add(
+        Binding::TuneDuration,
+        real(
+            "tune_duration".into(),
+            out,
+            disc,
+            None,
+            "Length of the tune experiment (the running one, else the one mode = 3 would start now)".into(),
+        )
+        .with_unit("s"),
+    );
+    for j in 0..m {
+        b.add(
+            Binding::TuneDeviation(j),
+            real(
+                format!("tune_deviation[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!("Predicted worst deviation of {} during the tune experiment (from expected_plant_gain, else alpha)", ch(j)),
+            ),
+        );
+        b.add(
+            Binding::TuneDeviationMeasured(j),
+            real(
+                format!("tune_deviation_measured[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!(
+                    "Worst deviation of the denoised {} measured during the last tune experiment",
+                    ch(j)
+                ),
+            ),
+        );
+        b.add(
+            Binding::TuneOrder(j),
+            Variable::new(
+                format!("tune_order[{}]", j + 1),
+                0,
+                ScalarType::Integer,
+                out,
+                disc,
+            )
+            .with_description(format!(
+                "Order n (relative degree) the tune experiment found for {}",
+                ch(j)
+            )),
+        );
+        for i in 0..m {
+            b.add(
+                Binding::TuneAlphaMeasured(j, i),
+                real(
+                    format!("tune_alpha_measured[{},{}]", j + 1, i + 1),
+                    out,
+                    disc,
+                    None,
+                    format!(
+                        "Measured high-frequency gain of {} on the n-th derivative of {}",
+                        ip(i),
+                        ch(j)
+                    ),
+                ),
+            );
+        }
+        for i in 0..m {
+            b.add(
+                Binding::TuneAlpha(j, i),
+                real(
+                    format!("tune_alpha[{},{}]", j + 1, i + 1),
+                    out,
+                    disc,
+                    None,
+                    format!(
+                        "Proposed alpha[{},{}] (at the F-loop margin tune_margin against r_max)",
+                        j + 1,
+                        i + 1
+                    ),
+                ),
+            );
+        }
+        b.add(
+            Binding::TuneWindow(j),
+            real(
+                format!("tune_window[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!("Estimation window the noise of {} advises (s; the proposed alpha is for window[{}])", ch(j), j + 1),
+            )
+            .with_unit("s"),
+        );
+        b.add(
+            Binding::TuneNoise(j),
+            real(
+                format!("tune_noise[{}]", j + 1),
+                out,
+                disc,
+                None,
+                format!(
+                    "Noise std of {} measured at rest by the tune experiment",
+                    ch(j)
+                ),
+            ),
+        );
+        for (bind, name, what) in [
+            (
+                Binding::TuneDeadTime(j),
+                "tune_dead_time",
+                "Dead time the tune experiment measured on",
+            ),
+            (
+                Binding::TuneTau(j),
+                "tune_tau",
+                "Closed-loop time constant the proposed gains are placed at (tune_time_constant, or slower for the dead time) for",
+            ),
+        ] {
+            b.add(
+                bind,
+                real(format!("{name}[{}]", j + 1), out, disc, None, format!("{what} {}", ch(j)))
+                    .with_unit("s"),
+            );
+        }
+        for (bind, name, what) in [
+            (Binding::TuneKp(j), "tune_Kp", "K_P"),
+            (Binding::TuneKi(j), "tune_Ki", "K_I"),
+            (Binding::TuneKd(j), "tune_Kd", "K_D"),
+        ] {
+            b.add(
+                bind,
+                real(
+                    format!("{name}[{}]", j + 1),
+                    out,
+                    disc,
+                    None,
+                    format!("Proposed {what} of {} (pole placement at tune_tau)", ch(j)),
+                ),
+            );
+        }
+    }
+}
