@@ -103,7 +103,8 @@ def test_the_plant_keeps_the_declared_deviation_unless_it_is_open_loop_unstable(
     declared = declared_deviation(tuned.text)
     y_true = [tuned.experiment[f"plant.y_true[{j + 1}]"] for j in range(len(declared))]
     moved = [float(np.max(np.abs(y - y[0]))) for y in y_true]
-    flagged = [ln for ln in tuned.text.splitlines() if ln.startswith("# WARNING: channel")]
+    # The deviation flags (a closed-loop check worse than its prediction is warned apart).
+    flagged = [ln for ln in tuned.text.splitlines() if ln.startswith("# WARNING: channel") and ": y moved " in ln]
     if key == "linear_x10":
         assert moved[0] > 10 * declared[0] and moved[1] <= declared[1], (moved, declared)
         assert len(flagged) == 1 and flagged[0].startswith("# WARNING: channel 1: y moved"), flagged
