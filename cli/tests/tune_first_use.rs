@@ -226,6 +226,12 @@ fn the_terminal_shows_the_evidence_lines_the_file_holds() {
     );
     let a = tuned.alpha[0][0];
     assert!(out.contains(&format!("-> [{a}, 0] (rescaled")), "{out}");
+    // Channel 2 keeps its window: its alpha is said once, as applied.
+    let a2 = tuned.alpha[1][1];
+    assert!(
+        out.contains(&format!("window 0.08 s; alpha [0, {a2}]: ")),
+        "{out}"
+    );
     assert!(
         out.contains(&format!(
             "Kp {}, Ki {}",

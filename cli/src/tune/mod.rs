@@ -115,7 +115,12 @@ pub fn evidence(
         };
         let applied: Vec<f64> = tuned.alpha[j].clone();
         let proposed = row(&p.alpha);
-        let alpha = if proposed == applied {
+        // (Recomputed for the applied window: equal but for the last bits when it is the same.)
+        let same = proposed
+            .iter()
+            .zip(&applied)
+            .all(|(a, b)| (a - b).abs() <= 1e-9 * b.abs());
+        let alpha = if same {
             format!("alpha {}", Nums(&applied, 0))
         } else {
             format!(
