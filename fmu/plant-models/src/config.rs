@@ -6,7 +6,7 @@
 //!
 //! [noise]                      # optional; defaults std = 0, seed = 0
 //! std = 0.01                   # output units (m for the tanks)
-//! seed = 42                    # 0 ..= 2^63 - 1 (TOML integers are signed 64-bit)
+//! seed = 42                    # any u64; above 2^63 - 1 written as the negative i64 of the same bits
 //!
 //! [three_tanks]                # optional; only for plant = "three_tanks"; fields of ThreeTanksParams
 //! q_max = 1e-4
@@ -206,6 +206,18 @@ mod tests {
         assert_eq!(plant.n_outputs(), 3);
         assert_eq!(plant.true_outputs(), &[0.1, 0.2, 0.3]);
         assert_ne!(plant.outputs(), plant.true_outputs(), "noise is on");
+    }
+
+    #[test]
+    fn every_seed_serialises_and_reads_back() {
+        // The FMU's Integer noise_seed -17 sign-extends to 2^64 - 17, past TOML's i64: the
+        // configuration must still serialise (an FMU state holds it).
+        for seed in [0, 9, u64::MAX - 16, u64::MAX] {
+            let mut c = PlantConfig::new(PlantKind::ThreeTanks);
+            c.noise.seed = seed;
+            let back = PlantConfig::from_toml_str(&c.to_toml_string()).unwrap();
+            assert_eq!(back.noise.seed, seed);
+        }
     }
 
     #[test]

@@ -74,8 +74,34 @@ impl Gaussian {
 pub struct NoiseParams {
     /// Standard deviation of the additive Gaussian noise, in output units (m for the tanks).
     pub std: f64,
-    /// Seed of the generator (expanded with SplitMix64).
+    /// Seed of the generator (expanded with SplitMix64). Written as the i64 of the same bits,
+    /// so that TOML, whose integers are signed 64-bit, holds every seed (-17 is 2^64 - 17: the
+    /// FMU's Integer `noise_seed` sign-extends); read from either form.
+    #[serde(with = "seed_bits")]
     pub seed: u64,
+}
+
+/// A u64 seed as the i64 of the same bits (see [`NoiseParams::seed`]).
+mod seed_bits {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_i64(*v as i64)
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Bits {
+        Signed(i64),
+        Unsigned(u64),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        Ok(match Bits::deserialize(d)? {
+            Bits::Signed(v) => v as u64,
+            Bits::Unsigned(v) => v,
+        })
+    }
 }
 
 impl Default for NoiseParams {

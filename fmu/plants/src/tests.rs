@@ -145,6 +145,26 @@ fn save_restore_bit_identical() {
 }
 
 #[test]
+fn a_negative_seed_saves_and_restores() {
+    // -17 sign-extends to 2^64 - 17, past TOML's i64: saving the state once panicked.
+    let mut m = instance(PlantKind::ThreeTanks);
+    let seed = vr(&m, PlantVar::NoiseSeed);
+    m.set_integer(seed, -17).unwrap();
+    m.set_real(vr(&m, PlantVar::NoiseStd), 0.01).unwrap();
+    m.exit_initialization().unwrap();
+    m.do_step(0.0, 0.1).unwrap();
+    let mut saved = Vec::new();
+    m.save_state(&mut saved);
+    let mut fresh = instance(PlantKind::ThreeTanks);
+    fresh.restore_state(&saved).unwrap();
+    assert_eq!(fresh.get_integer(seed).unwrap(), -17);
+    let y = vr(&m, PlantVar::Y(0));
+    m.do_step(0.1, 0.1).unwrap();
+    fresh.do_step(0.1, 0.1).unwrap();
+    assert_eq!(fresh.get_real(y), m.get_real(y));
+}
+
+#[test]
 fn packaging_refuses_bad_configs() {
     let mut c = PlantConfig::new(PlantKind::Linear2x2);
     c.noise.seed = u64::MAX / 2;
