@@ -298,7 +298,7 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
         Ok(o) => {
             for (side, r) in &o.log {
                 if r.status >= fmi_host::WARNING {
-                    say(args.quiet, format!("{side}: {}", r.message));
+                    say(args.quiet, format!("warning: {side}: {}", r.message));
                 }
             }
             let file = args

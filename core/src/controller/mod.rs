@@ -18,18 +18,21 @@
 //! rest is in its sub-modules, one job each: `access` (what a host reads and sets between
 //! samples), `step` (one sample: checks, estimation, the control law), `state` (the state and
 //! the undo record), `tuning` (the identification experiment's hooks), and the public
-//! [`config`], [`linalg`], [`reference`] and [`stability`].
+//! [`config`], [`linalg`], [`reference`], [`runaway`] (u growing without bound) and
+//! [`stability`].
 
 mod access;
 pub mod config;
 pub mod linalg;
 pub mod reference;
+pub mod runaway;
 pub mod stability;
 mod state;
 mod step;
 mod tuning;
 
 pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
+pub use runaway::Runaway;
 pub use state::{Head, State, Undo};
 
 use crate::estimator::{self, EstimatorSpec, Rule};
@@ -397,6 +400,7 @@ impl Controller {
         t.mode = cfg.mode;
         self.reset_tune();
         let s = &mut self.state.head;
+        s.watch.reset();
         s.bad_count = 0;
         s.samples = 0;
         s.last_t = f64::NAN;

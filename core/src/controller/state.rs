@@ -55,6 +55,8 @@ crate::plain_data! {
         /// u_est[j*m + i]: the head of u_i's smoother by channel j's kernel (integral form
         /// only).
         pub(super) u_est: Vec<estimator::Head>,
+        /// The runaway diagnostic.
+        pub(super) watch: super::runaway::Watcher,
     }
 }
 
@@ -98,6 +100,7 @@ impl State {
                 last_t: f64::NAN,
                 y_est: heads.by_ref().take(design.y_est.len()).collect(),
                 u_est: heads.collect(),
+                watch: super::runaway::Watcher::new(m),
             },
             tune: design.tune.initial_state(),
             rings,
@@ -214,7 +217,7 @@ impl Controller {
             designs.len() == heads.len()
                 && designs.iter().zip(heads).all(|(d, h)| d.is_valid_head(h))
         };
-        shape && heads(&d.y_est, &h.y_est) && heads(&d.u_est, &h.u_est)
+        shape && h.watch.fits(m) && heads(&d.y_est, &h.y_est) && heads(&d.u_est, &h.u_est)
     }
 }
 

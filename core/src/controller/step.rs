@@ -107,11 +107,16 @@ impl Controller {
         {
             let _ = design.push_parts(est, ring, st.u_last[k % m]);
         }
-        // Reference.
+        // Reference; `moving`: some y*, y*' or y*'' is not at rest (for the runaway watch).
+        let mut moving = false;
+        let mut set_ref = |r: &mut [f64; 3], new: [f64; 3]| {
+            moving |= *r != new || new[1] != 0.0 || new[2] != 0.0;
+            *r = new;
+        };
         match s.reference {
             Reference::External { y, dy, ddy } => {
                 for (j, r) in st.refs.iter_mut().enumerate() {
-                    *r = [y[j], dy[j], ddy[j]];
+                    set_ref(r, [y[j], dy[j], ddy[j]]);
                 }
             }
             Reference::Setpoint(sp) => {
@@ -119,7 +124,7 @@ impl Controller {
                     let duration = t.transition_time[j];
                     g.set_setpoint(sp[j], s.t, duration);
                     let v = g.eval(s.t, duration);
-                    *r = [v[0], v[1], v[2]];
+                    set_ref(r, [v[0], v[1], v[2]]);
                 }
             }
         }
@@ -223,6 +228,7 @@ impl Controller {
                 }
             }
         }
+        self.watch_runaway(s.t, moving);
         Ok(StepStatus::Ok)
     }
 

@@ -29,6 +29,7 @@ pub mod analysis;
 pub mod deadtime;
 mod failure;
 pub mod offline;
+mod poles;
 pub mod propose;
 mod report;
 mod rest;
@@ -37,6 +38,7 @@ pub mod verify;
 pub use failure::{Failure, Remedy};
 
 pub use analysis::{Analysis, Margins};
+pub use poles::{default_time_constant, gains_for, placed_poles, time_constant};
 pub use report::{describe, track_deviation, Exceeded, DEVIATION_NOISE_BAND};
 pub use rest::REST_SIGMAS;
 
@@ -147,45 +149,6 @@ impl Settings {
             }
         }
         Ok(())
-    }
-}
-
-/// The closed-loop time constant the configured gains of a channel imply: the inverse of the
-/// pole placement of [`gains_for`] when K_I > 0 (n = 1: 2/K_P; n = 2: 3/K_D, else √(3/K_P)),
-/// of the placement without integral action when K_I = 0 (n = 1: 1/K_P; n = 2: 2/K_D, else
-/// 1/√K_P); 1 s without gains.
-pub fn default_time_constant(c: &crate::controller::config::ChannelConfig) -> f64 {
-    let poles = placed_poles(c) as f64;
-    let t = match c.order {
-        1 if c.kp > 0.0 => poles / c.kp,
-        2 if c.kd > 0.0 => poles / c.kd,
-        2 if c.kp > 0.0 => libm::sqrt(if c.ki > 0.0 { 3.0 } else { 1.0 } / c.kp),
-        _ => 1.0,
-    };
-    if t.is_finite() && t > 0.0 {
-        t
-    } else {
-        1.0
-    }
-}
-
-/// The poles a channel's gains place (as [`gains_for`] does): n, one more with integral action.
-pub fn placed_poles(c: &crate::controller::config::ChannelConfig) -> usize {
-    c.order + usize::from(c.ki > 0.0)
-}
-
-/// Gains (K_P, K_I, K_D) that place all n + 1 poles of an order-n channel's error dynamics
-/// with integral action at −1/τ. n = 1, ė = −K_P e − K_I ∫e: (s + 1/τ)², K_P = 2/τ,
-/// K_I = 1/τ². n = 2, ë = −K_D ė − K_P e − K_I ∫e: (s + 1/τ)³, K_P = 3/τ², K_I = 1/τ³,
-/// K_D = 3/τ. The integral term is there although F absorbs constant disturbances: F's
-/// estimate lags a drifting one (a coupled input seen through a higher relative degree), and
-/// without it the linear example's y2 tracked 2.7 × worse than the shipped iPID
-/// (reports/tuning).
-pub fn gains_for(n: usize, tau: f64) -> (f64, f64, f64) {
-    if n == 1 {
-        (2.0 / tau, 1.0 / (tau * tau), 0.0)
-    } else {
-        (3.0 / (tau * tau), 1.0 / (tau * tau * tau), 3.0 / tau)
     }
 }
 

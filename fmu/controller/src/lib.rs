@@ -71,6 +71,9 @@ pub struct ControllerFmu {
     plan_scratch: modelfree_core::tune::Plan,
     /// The experiment outcome last logged: (request, status).
     tune_logged: (u32, modelfree_core::tune::Status),
+    /// Per input, the time of the runaway finding last logged (NaN: none), so that each is
+    /// logged once.
+    runaway_logged: Vec<f64>,
 }
 
 fn err(e: impl std::fmt::Display) -> ModelError {
@@ -111,6 +114,7 @@ impl ControllerFmu {
             decoded: None,
             plan_scratch,
             tune_logged: (0, modelfree_core::tune::Status::Idle),
+            runaway_logged: vec![f64::NAN; cfg.m()],
             logger,
             cfg,
             config_text,

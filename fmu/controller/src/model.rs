@@ -153,6 +153,7 @@ impl Model for ControllerFmu {
             Binding::BadSamples
             | Binding::Mode
             | Binding::TuneApply
+            | Binding::URunaway(_)
             | Binding::TuneStatus
             | Binding::TuneOrder(_) => f64::NAN,
             _ => f64::NAN, // the tune variables, answered above
@@ -242,6 +243,10 @@ impl Model for ControllerFmu {
     fn get_boolean(&mut self, vr: u32) -> ModelResult<bool> {
         match self.binding(vr) {
             Binding::TuneApply => Ok(self.ctrl.tune_settings().apply),
+            Binding::URunaway(i) => {
+                let _ = self.ensure_sample();
+                Ok(self.ctrl.runaway(i).is_some())
+            }
             _ => Err(err(format!("no Boolean variable {vr}"))),
         }
     }
@@ -288,6 +293,7 @@ impl Model for ControllerFmu {
         self.sample_inside(current_time, end)?;
         self.data.time = end;
         self.tune_after_step();
+        self.runaway_after_step();
         Ok(())
     }
 

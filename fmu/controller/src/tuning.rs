@@ -169,4 +169,21 @@ impl ControllerFmu {
         }
         self.ctrl.commit_tune();
     }
+
+    /// After a step: a runaway input (`u_runaway[i]`) logged once per finding, as a warning.
+    pub(crate) fn runaway_after_step(&mut self) {
+        for (i, logged) in self.runaway_logged.iter_mut().enumerate() {
+            if let Some(r) = self.ctrl.runaway(i) {
+                if r.t.to_bits() != logged.to_bits() {
+                    let name = format!("u[{}]", i + 1);
+                    self.logger.log_fmt(
+                        LogStatus::Warning,
+                        "logRunaway",
+                        format_args!("{}", r.describe(&name)),
+                    );
+                    *logged = r.t;
+                }
+            }
+        }
+    }
 }

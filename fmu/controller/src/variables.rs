@@ -44,6 +44,8 @@ pub enum Binding {
     RefUsed(usize),
     /// Integer output `bad_samples`.
     BadSamples,
+    /// Boolean output `u_runaway[i]`: u_i grows without bound while the references are steady.
+    URunaway(usize),
     /// Tunable `alpha[j,i]`.
     Alpha(usize, usize),
     /// Tunable `beta[j]`.
@@ -120,10 +122,16 @@ pub struct ControllerModel {
 }
 
 /// Log categories of the controller FMU (besides the generic layer's).
-pub const LOG_CATEGORIES: &[(&str, &str)] = &[(
-    "logController",
-    "Controller events: bad samples, margin warnings, mode changes",
-)];
+pub const LOG_CATEGORIES: &[(&str, &str)] = &[
+    (
+        "logController",
+        "Controller events: bad samples, margin warnings, mode changes",
+    ),
+    (
+        "logRunaway",
+        "An input growing without bound while the references are steady (u_runaway)",
+    ),
+];
 
 /// The codes of the Integer variable `mode`: code = index.
 const MODES: [Mode; 4] = [
@@ -358,6 +366,22 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         )
         .with_description("Consecutive NaN/infinite measurement samples (u is held while > 0)"),
     );
+    for i in 0..m {
+        b.add(
+            Binding::URunaway(i),
+            Variable::new(
+                format!("u_runaway[{}]", i + 1),
+                0,
+                ScalarType::Boolean,
+                out,
+                Variability::Discrete,
+            )
+            .with_description(format!(
+                "{} grows without bound while the references are steady (the log says by how much and what to do); reset when a reference moves",
+                ip(i)
+            )),
+        );
+    }
     // Parameters.
     for j in 0..m {
         for i in 0..m {
