@@ -231,15 +231,15 @@ fn linear_example_warns_on_u2_while_y_tracks() {
             8.0,
         );
         let r = out.found[1].unwrap_or_else(|| panic!("seed {seed}: u[2] not reported"));
-        // The references hold from 7 s (5 s + the 2 s transition); blocks of 2.5 s (5 × τ =
-        // 0.5 s of channel 1): block 0 ends at 9.5 s, the growth is seen at two blocks in a row
-        // from the fourth block's end, 17 s.
+        // The references hold from 7 s (5 s + the 2 s transition); blocks of 1.5 s (3 × τ =
+        // 0.5 s of channel 1): block 0 ends at 8.5 s, the growth is seen at two blocks in a row
+        // from the fourth block's end, 13 s, or at the fifth's, 14.5 s.
         assert!(
-            (16.9..=20.0).contains(&r.t),
+            (12.9..=16.0).contains(&r.t),
             "seed {seed}: found at {} s",
             r.t
         );
-        assert!(r.u < -50.0 && r.rate < 0.0, "seed {seed}: {r:?}");
+        assert!(r.u < -20.0 && r.rate < 0.0, "seed {seed}: {r:?}");
         assert!(
             (1.0..4.0).contains(&r.doubling),
             "seed {seed}: doubling {}",
@@ -314,7 +314,7 @@ fn a_double_zero_at_the_origin_is_reported() {
         5.0,
     );
     let r = out.found[0].expect("u not reported");
-    // Held from 2 s, blocks of 5 s: found at 32 s (u = 507 from 16 settled, exponent 1.64).
+    // Held from 2 s, blocks of 3 s.
     assert!(r.t < 40.0 && r.rate > 0.0 && r.exponent >= 1.5, "{r:?}");
     // y holds 0.91 (F lags the parabola of u) the whole time.
     assert!(out.max_error_after < 0.15, "error {}", out.max_error_after);
@@ -341,7 +341,7 @@ fn an_unstable_zero_is_reported() {
         5.0,
     );
     let r = out.found[0].expect("u not reported");
-    // Found at 37 s (u about 100); y within 0.1 of its reference until 60 s (lost past 100 s).
+    // Found by 45 s (u about 150); y within 0.1 of its reference until 60 s (lost past 100 s).
     assert!(r.t < 45.0 && r.rate > 0.0, "{r:?}");
     assert!(out.max_error_after < 0.1, "error {}", out.max_error_after);
 }

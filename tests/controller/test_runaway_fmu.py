@@ -54,9 +54,10 @@ def test_u2_runs_away_on_the_linear_example_once_logged(plant_fmus):
         c.close()
         p.close()
     first = next(k for k, f in enumerate(flags) if f[1])
-    # References steady from 7 s, blocks of 2.5 s: seen at the fourth block's end.
-    assert 16.9 <= first * h <= 20.0, first * h
-    assert u2[first] < -50.0
+    # References steady from 7 s, blocks of 1.5 s: seen at the fourth block's end (13 s) or
+    # the fifth's.
+    assert 12.9 <= first * h <= 16.0, first * h
+    assert u2[first] < -20.0
     # Latched until the reference moves at 25 s, then clear.
     assert all(f[1] for f in flags[first : int(25.0 / h)])
     assert not flags[int(25.0 / h) + 1][1]

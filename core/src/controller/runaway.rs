@@ -10,7 +10,7 @@
 //!
 //! * u_i is averaged over consecutive blocks of H = [`BLOCK_TIME_CONSTANTS`] × τ (at least
 //!   [`BLOCK_MIN_SAMPLES`] samples), τ the slowest closed-loop time constant the gains imply
-//!   ([`crate::tune::time_constant`]): a mode of the designed loop decays by e^−5 per block.
+//!   ([`crate::tune::time_constant`]): a mode of the designed loop decays by e^−3 per block.
 //!   Block 0 is the settling block; its mean is the level u_s the input settled to.
 //! * a_k = ū_k − u_s is the distance from that level, s = kH the time from block 0's middle.
 //!   Its **growth exponent** p = s·a'/a (estimated at the middle of blocks k−1 and k) is
@@ -34,8 +34,9 @@ use crate::numbers::sig;
 use alloc::vec::Vec;
 use core::fmt;
 
-/// Block length H in closed-loop time constants: a settled mode decays by e^−5 per block.
-pub const BLOCK_TIME_CONSTANTS: f64 = 5.0;
+/// Block length H in closed-loop time constants: a mode of the designed loop decays by e^−3 =
+/// 0.05 per block (5 warned 1.5 to 4 s later on the linear example, when u2 was about −124).
+pub const BLOCK_TIME_CONSTANTS: f64 = 3.0;
 /// Shortest block, in samples, so that a block mean averages the noise.
 pub const BLOCK_MIN_SAMPLES: f64 = 20.0;
 /// The smallest growth exponent p (a ∝ s^p) called runaway: above a steady ramp (p = 1), below
