@@ -96,6 +96,18 @@ fn the_readme_tune_commands_succeed_as_written() {
             !t.contains("# WARNING: channel 1 (") && !t.contains("FAILED"),
             "{t}"
         );
+        // The check holds its last reference for the runaway diagnostic: the linear
+        // example's u[2] grows without bound (its zeros at s = 0), said on the terminal and
+        // in the file; the tanks' pumps settle.
+        let runaway = "the closed-loop check: u[2] grows without bound";
+        if line.contains("linear2x2") {
+            assert!(t.contains(&format!("# WARNING: {runaway}")), "{t}");
+            let e = text(&o.stderr);
+            assert!(e.contains(&format!("warning: {runaway}")), "{e}");
+        } else {
+            assert!(!t.contains("grows without bound"), "{t}");
+            assert!(!text(&o.stderr).contains("grows without bound"));
+        }
     }
 }
 

@@ -131,7 +131,7 @@ class ControllerFmu:
         self.fmu = FmuComponent(path, "controller", start)
         self.m = sum(1 for n in self.fmu.vars if n.startswith("u[") and self.fmu.vars[n].causality == "output")
         self.channels = [f"[{j + 1}]" for j in range(self.m)]
-        self.extra = [f"{n}[{j + 1}]" for n in ("y_ref_used", "F", "y_f", "dy", "ddy") for j in range(self.m) if f"{n}[{j + 1}]" in self.fmu.vars]
+        self.extra = [f"{n}[{j + 1}]" for n in ("y_ref_used", "F", "y_f", "dy", "ddy", "u_runaway") for j in range(self.m) if f"{n}[{j + 1}]" in self.fmu.vars]
         self.u_names = [f"u[{i + 1}]" for i in range(self.m)]
 
     def control(self, t: float, y: Sequence[float], setpoints: Sequence[float]) -> tuple[list[float], dict]:
@@ -254,6 +254,8 @@ class Result:
         for i in range(self.u.shape[1]):
             ui = self.u[keep, i]
             out[f"rms_u{i + 1}"] = float(np.sqrt(np.mean(ui**2))) if len(ui) else math.nan
+            flag = self.extra.get(f"u_runaway[{i + 1}]")
+            out[f"runaway_u{i + 1}"] = float(np.max(np.abs(flag[keep]))) if flag is not None and len(flag[keep]) else math.nan
         if self.diverged:
             mark_diverged(out, m)
         out["diverged"] = self.diverged
@@ -264,7 +266,8 @@ class Result:
 def metric_specs(m: int, n_inputs: int) -> dict:
     """What ``Result.compute_metrics`` computes, as ``modelfree simulate --batch`` metrics:
     per channel j the RMS and maximum of e_j = y_ref_used[j] - y_true[j], per input the RMS of
-    u_i, over the points at which a step starts."""
+    u_i and whether u_runaway[i] was ever true (1, else 0), over the points at which a step
+    starts."""
     specs = {}
     for j in range(1, m + 1):
         e = [f"controller.y_ref_used[{j}]", f"plant.y_true[{j}]"]
@@ -272,6 +275,7 @@ def metric_specs(m: int, n_inputs: int) -> dict:
         specs[f"max_e{j}"] = {"max_abs": e}
     for i in range(1, n_inputs + 1):
         specs[f"rms_u{i}"] = {"rms": [f"controller.u[{i}]"]}
+        specs[f"runaway_u{i}"] = {"max_abs": [f"controller.u_runaway[{i}]"]}
     return specs
 
 

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use modelfree_core::controller::config::{channel_label, ReferenceSource};
-use modelfree_core::controller::ControllerConfig;
+use modelfree_core::controller::{runaway, ControllerConfig};
 use modelfree_core::numbers::{sig, Num};
 use modelfree_core::tune;
 use modelfree_simulate::{Coupling, InputTable, Run, Trace};
@@ -99,7 +99,11 @@ pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
     let (tuned, plant) = (run.tuned, run.plant);
     let mut s = String::new();
     match check_run(run) {
-        Ok((checks, what)) => {
+        Ok(Checked {
+            steps: checks,
+            what,
+            runaway,
+        }) => {
             for (j, c) in checks.iter().enumerate() {
                 let limit = SETTLED_PART * c.step.abs() + 3.0 * noise[j];
                 if c.settled.is_nan() || c.settled > limit {
@@ -152,6 +156,11 @@ pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
                     let _ = writeln!(s, "# WARNING: {w}.");
                 }
             }
+            // An input that runs away while the references hold (controller::runaway).
+            for w in runaway {
+                eprintln!("warning: the closed-loop check: {w}");
+                let _ = writeln!(s, "# WARNING: the closed-loop check: {w}.");
+            }
         }
         Err(e) if e.contains("diverged") => {
             return Err(format!("the closed-loop check on {}: {e}", plant.display()))
@@ -164,7 +173,20 @@ pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
     Ok(s)
 }
 
-fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
+/// How long the check holds its last reference, in blocks of the runaway diagnostic: it can
+/// report from the fourth; the linear example's u2, from steps of 0.4, is seen at the tenth to
+/// fifteenth.
+const HOLD_BLOCKS: f64 = 20.0;
+
+/// What a check run gave: each channel's step, where e was measured, and the runaway
+/// diagnostic's warnings (the controller FMU's logRunaway lines).
+struct Checked {
+    steps: Vec<StepCheck>,
+    what: &'static str,
+    runaway: Vec<String>,
+}
+
+fn check_run(run: &Check) -> Result<Checked, String> {
     let Check {
         tuned,
         plant,
@@ -201,6 +223,8 @@ fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
     );
     let at: Vec<f64> = (0..m).map(|j| (k0 + j * kl) as f64 * ts).collect();
     let len = kl as f64 * ts;
+    // The last reference is held long enough for the runaway diagnostic to judge it.
+    let hold = samples((HOLD_BLOCKS * runaway::horizon(tau_max, ts) - len).max(0.0));
     let mut time = vec![0.0];
     time.extend(&at);
     let columns = (0..m)
@@ -225,7 +249,7 @@ fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
     let start: Vec<(String, f64)> = plant_start.to_vec();
     let run = Run {
         start_time: 0.0,
-        stop_time: Some((k0 + m * kl) as f64 * ts),
+        stop_time: Some((k0 + m * kl + hold) as f64 * ts),
         step: Some(ts),
         start_values: start,
         inputs: Some(inputs),
@@ -237,7 +261,13 @@ fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
     if let Some(p) = record {
         trace.write_csv(p).map_err(sim)?;
     }
-    result.map_err(sim)?;
+    let runaway = result
+        .map_err(sim)?
+        .log
+        .into_iter()
+        .filter(|(_, r)| r.category == "logRunaway")
+        .map(|(_, r)| r.message)
+        .collect();
     let mut checks = Vec::new();
     for j in 0..m {
         let (mut sum, mut sum_p, mut count) = (0.0, 0.0, 0usize);
@@ -293,7 +323,11 @@ fn check_run(run: &Check) -> Result<(Vec<StepCheck>, &'static str), String> {
             len,
         });
     }
-    Ok((checks, what))
+    Ok(Checked {
+        steps: checks,
+        what,
+        runaway,
+    })
 }
 
 #[cfg(test)]

@@ -47,6 +47,13 @@ pub const NOISE_SIGMAS: f64 = 3.0;
 /// The smallest normal range, in u's spread about its trend.
 pub const FLOOR_SIGMAS: f64 = 10.0;
 
+/// The block length H (s) for the slowest closed-loop time constant `tau` (s) and the sample
+/// period `ts` (s). The diagnostic can report from the end of the fourth block after the
+/// references hold.
+pub fn horizon(tau: f64, ts: f64) -> f64 {
+    (BLOCK_TIME_CONSTANTS * tau).max(BLOCK_MIN_SAMPLES * ts)
+}
+
 /// What the diagnostic found on one input: u_i grows without bound.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Runaway {
@@ -266,7 +273,7 @@ impl Controller {
         let tau = (0..self.design.m)
             .map(|j| crate::tune::time_constant(self.design.order[j], &self.tunables.gains[j]))
             .fold(0.0, f64::max);
-        (BLOCK_TIME_CONSTANTS * tau).max(BLOCK_MIN_SAMPLES * self.design.ts)
+        horizon(tau, self.design.ts)
     }
 
     /// Feed the diagnostic one normal sample at time t, after u is computed; `moving`: some

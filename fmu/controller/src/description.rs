@@ -179,7 +179,11 @@ pub fn documentation_html(cfg: &ControllerConfig, config_text: &str) -> String {
              estimators are designed for the nominal step.\n\n\
              Measurements y that are NaN or infinite are not pushed into the estimators: u is held, bad_samples counts them, and \
              fmi2DoStep returns fmi2Error after bad_sample_limit consecutive ones. mode: 0 automatic, 1 manual (u = u_manual, \
-             bumpless both ways), 2 classical PID (F = 0, no feedforward).",
+             bumpless both ways), 2 classical PID (F = 0, no feedforward).\n\n\
+             u_runaway[i] turns true, with one logRunaway warning, when u[i] grows without bound while every reference is \
+             steady (its distance from the level it settled to grows faster than a ramp, at two blocks of three closed-loop \
+             time constants in a row, beyond the span the latest reference change asked of it): a plant zero at s = 0 or in \
+             the right half-plane makes y track while u leaves every actuator's range. It resets when a reference moves.",
         )],
         &[
             DocSection::preformatted("Settings", &settings_report(cfg)),

@@ -11,7 +11,8 @@ A study is a set of runs: the cartesian product of
 Each run gets a run id (its index in that product: grid points outermost, then the sample index,
 then the seed), and the table, sorted by run id, has the parameters of each run and its metrics:
 RMS and maximum tracking error per channel (against the controller's reference ``y_ref_used``
-and the plant's noise-free ``y_true``), RMS control effort, ``status`` (ok / diverged / error),
+and the plant's noise-free ``y_true``), RMS control effort, ``runaway_u1``/``runaway_u2`` (1 if the
+controller's runaway diagnostic ``u_runaway[i]`` was set during the run, else 0), ``status`` (ok / diverged / error),
 ``diverged``, ``error`` (the exception and the FMU's own error messages) and ``fmu_log`` (the
 FMU's other messages, e.g. the controller's stability-margin warnings). Nothing in the table
 depends on where or when a run ran, so a study re-run with the same definition (random-sample

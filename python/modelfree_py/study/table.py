@@ -11,7 +11,7 @@ from pathlib import Path
 from .fmus import StudyFmus
 from .language import Study
 
-METRICS = ["rms_e1", "max_e1", "rms_e2", "max_e2", "rms_e", "rms_u1", "rms_u2"]
+METRICS = ["rms_e1", "max_e1", "rms_e2", "max_e2", "rms_e", "rms_u1", "rms_u2", "runaway_u1", "runaway_u2"]
 STATUS_COLUMNS = ["status", "diverged", "t_stop", "error", "fmu_log"]
 # What a master returns for each run: ``{"run_id": ..., **{c: ... for c in ROW_COLUMNS}}``.
 ROW_COLUMNS = METRICS + STATUS_COLUMNS
