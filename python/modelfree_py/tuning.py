@@ -291,7 +291,8 @@ def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
 
 def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1) -> dict:
     """`modelfree simulate CONFIG --plant PLANT` on the case's setpoint schedule; RMS of the
-    tracking error y_ref_used - y_true per channel (the demo's measure)."""
+    tracking error y_ref_used - y_true per channel (the demo's measure), and when the runaway
+    diagnostic first flagged each input (``runaway``)."""
     cfg = work / f"{case.key}_{name}.toml"
     cfg.write_text(config_text)
     m = len(case.schedule[0][1])
@@ -305,7 +306,7 @@ def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1)
     for j in range(m):
         outs += ["--output-variable", f"plant.y_true[{j + 1}]", "--output-variable", f"controller.y_ref_used[{j + 1}]"]
     for i in range(m):
-        outs += ["--output-variable", f"controller.u[{i + 1}]"]
+        outs += ["--output-variable", f"controller.u[{i + 1}]", "--output-variable", f"controller.u_runaway[{i + 1}]"]
     args = ["simulate", cfg, "--plant", case.plant, "--stop-time", case.stop_time, "--input-file", sched,
             *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"), *outs,
             "--output-file", out, "-q"]
@@ -317,7 +318,9 @@ def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1)
     rms = [float(np.sqrt(np.mean(ej**2))) if np.all(np.isfinite(ej)) else float("inf") for ej in e]
     u = [col[f"controller.u[{i + 1}]"] for i in range(m)]
     rms_u = [float(np.sqrt(np.mean(ui**2))) if np.all(np.isfinite(ui)) else float("inf") for ui in u]
-    return dict(col=col, rms=rms, rms_u=rms_u, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
+    # When the controller's runaway diagnostic first flagged each input (None: never).
+    runaway = [next((float(t) for t, f in zip(col["time"], col[f"controller.u_runaway[{i + 1}]"]) if f), None) for i in range(m)]
+    return dict(col=col, rms=rms, rms_u=rms_u, runaway=runaway, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
 
 
 def with_changes(text: str, alpha_factor: float = 1.0, channel: dict | None = None, inputs: list | None = None) -> str:
