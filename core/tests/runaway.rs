@@ -314,7 +314,8 @@ fn a_double_zero_at_the_origin_is_reported() {
         5.0,
     );
     let r = out.found[0].expect("u not reported");
-    // Held from 2 s, blocks of 3 s.
+    eprintln!("double zero: {r:?}");
+    // Held from 2 s, blocks of 3 s: found at 23 s (u = 270 from 10 settled, exponent 1.62).
     assert!(r.t < 40.0 && r.rate > 0.0 && r.exponent >= 1.5, "{r:?}");
     // y holds 0.91 (F lags the parabola of u) the whole time.
     assert!(out.max_error_after < 0.15, "error {}", out.max_error_after);
@@ -341,7 +342,8 @@ fn an_unstable_zero_is_reported() {
         5.0,
     );
     let r = out.found[0].expect("u not reported");
-    // Found by 45 s (u about 150); y within 0.1 of its reference until 60 s (lost past 100 s).
+    eprintln!("unstable zero: {r:?}");
+    // Found at 29 s (u = 66 from 4.3 settled, exponent 1.66); y within 0.1 of its reference until 60 s (lost past 100 s).
     assert!(r.t < 45.0 && r.rate > 0.0, "{r:?}");
     assert!(out.max_error_after < 0.1, "error {}", out.max_error_after);
 }
