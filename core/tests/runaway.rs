@@ -197,7 +197,7 @@ fn run<P: Plant>(
                 out.max_error_after = out.max_error_after.max(e);
             }
         }
-        plant.step(&c.u().to_vec(), ts);
+        plant.step(c.u(), ts);
     }
     out
 }
