@@ -38,7 +38,9 @@ pub mod verify;
 pub use failure::{Failure, Remedy};
 
 pub use analysis::{Analysis, Margins};
-pub use poles::{default_time_constant, gains_for, placed_poles, time_constant};
+pub use poles::{
+    default_time_constant, gains_for, ideal_error, ideal_t_e, placed_poles, time_constant,
+};
 pub use report::{describe, track_deviation, Exceeded, DEVIATION_NOISE_BAND};
 pub use rest::REST_SIGMAS;
 
