@@ -206,6 +206,21 @@ fn noisy<P: Plant>(p: P, std: f64, seed: u64) -> Noisy<P> {
     Noisy::new(p, NoiseParams { std, seed })
 }
 
+/// y* = 1 from 1 s.
+fn step(t: f64) -> Vec<f64> {
+    vec![if t >= 1.0 { 1.0 } else { 0.0 }]
+}
+
+/// The iPI of [`siso`] on `plant`, noise std 0.01; y's error measured from 5 s.
+fn siso_run(plant: Lti, seed: u64, reference: Ref, t_end: f64, limits: Option<Limits>) -> Outcome {
+    let kind = match reference {
+        Ref::Setpoint(_) => "generator",
+        Ref::External(_) => "external",
+    };
+    let mut plant = noisy(plant, 0.01, seed);
+    run(&siso(kind), &mut plant, reference, t_end, limits, 5.0)
+}
+
 /// The run: setpoints 1 from t = 1 s and 0.5 from t = 5 s, noise 0.01.
 fn linear_steps(t: f64) -> Vec<f64> {
     vec![
@@ -297,21 +312,12 @@ fn three_tanks_over_1000_s_stay_silent() {
 #[test]
 fn a_double_zero_at_the_origin_is_reported() {
     // s²/(s+1)³: y = 1 needs u ∝ t² (exponent 2).
-    fn step(t: f64) -> Vec<f64> {
-        vec![if t >= 1.0 { 1.0 } else { 0.0 }]
-    }
-    let mut plant = noisy(
+    let out = siso_run(
         Lti::new([1.0, 0.0, 0.0], [3.0, 3.0, 1.0], no_disturbance),
-        0.01,
         1,
-    );
-    let out = run(
-        &siso("generator"),
-        &mut plant,
         Ref::Setpoint(step),
         60.0,
         None,
-        5.0,
     );
     let r = out.found[0].expect("u not reported");
     eprintln!("double zero: {r:?}");
@@ -324,26 +330,18 @@ fn a_double_zero_at_the_origin_is_reported() {
 #[test]
 fn an_unstable_zero_is_reported() {
     // (s - 0.05)/(s+1)², with a cancelled pole at -2: holding y needs u ∝ e^{0.05 t}.
-    fn step(t: f64) -> Vec<f64> {
-        vec![if t >= 1.0 { 1.0 } else { 0.0 }]
-    }
     // (s - 0.05)(s + 2) / ((s+1)²(s+2)) = (s² + 1.95 s - 0.1) / (s³ + 4 s² + 5 s + 2)
-    let mut plant = noisy(
+    let out = siso_run(
         Lti::new([1.0, 1.95, -0.1], [4.0, 5.0, 2.0], no_disturbance),
-        0.01,
         1,
-    );
-    let out = run(
-        &siso("generator"),
-        &mut plant,
         Ref::Setpoint(step),
         60.0,
         None,
-        5.0,
     );
     let r = out.found[0].expect("u not reported");
     eprintln!("unstable zero: {r:?}");
-    // Found at 29 s (u = 66 from 4.3 settled, exponent 1.66); y within 0.1 of its reference until 60 s (lost past 100 s).
+    // Found at 29 s (u = 66 from 4.3 settled, exponent 1.66); y within 0.1 of its reference
+    // until 60 s (lost past 100 s).
     assert!(r.t < 45.0 && r.rate > 0.0, "{r:?}");
     assert!(out.max_error_after < 0.1, "error {}", out.max_error_after);
 }
@@ -352,21 +350,12 @@ fn an_unstable_zero_is_reported() {
 fn a_u_that_settles_slowly_and_far_is_not_reported() {
     // (s + 0.02)(s + 2)/((s+1)²(s+2)): y = 1 needs u = 50, reached with a 50 s time constant
     // from about 1 after the step: u travels 50 times its step, slowly.
-    fn step(t: f64) -> Vec<f64> {
-        vec![if t >= 1.0 { 1.0 } else { 0.0 }]
-    }
-    let mut plant = noisy(
+    let out = siso_run(
         Lti::new([1.0, 2.02, 0.04], [4.0, 5.0, 2.0], no_disturbance),
-        0.01,
         1,
-    );
-    let out = run(
-        &siso("generator"),
-        &mut plant,
         Ref::Setpoint(step),
         400.0,
         None,
-        5.0,
     );
     assert!(out.max_u[0] > 40.0, "u only reached {}", out.max_u[0]);
     assert_eq!(out.found, [None]);
@@ -384,15 +373,7 @@ fn steps_and_ramps_of_the_reference_are_not_reported() {
     fn steps(t: f64) -> Vec<f64> {
         vec![[0.0, 1.0, -0.5, 2.0][(t / 20.0) as usize % 4]]
     }
-    let mut plant = noisy(lag(no_disturbance), 0.01, 2);
-    let out = run(
-        &siso("generator"),
-        &mut plant,
-        Ref::Setpoint(steps),
-        300.0,
-        None,
-        1e9,
-    );
+    let out = siso_run(lag(no_disturbance), 2, Ref::Setpoint(steps), 300.0, None);
     assert_eq!(out.found, [None], "steps");
     // A ramp y* = 0.05 t for 200 s, then held: u ramps with it (legitimately), then settles.
     fn ramp(t: f64) -> [f64; 3] {
@@ -402,15 +383,7 @@ fn steps_and_ramps_of_the_reference_are_not_reported() {
             [10.0, 0.0, 0.0]
         }
     }
-    let mut plant = noisy(lag(no_disturbance), 0.01, 3);
-    let out = run(
-        &siso("external"),
-        &mut plant,
-        Ref::External(ramp),
-        300.0,
-        None,
-        1e9,
-    );
+    let out = siso_run(lag(no_disturbance), 3, Ref::External(ramp), 300.0, None);
     assert!(out.max_u[0] > 9.0, "u only reached {}", out.max_u[0]);
     assert_eq!(out.found, [None], "ramp");
 }
@@ -418,22 +391,17 @@ fn steps_and_ramps_of_the_reference_are_not_reported() {
 #[test]
 fn a_u_held_at_its_limit_is_not_reported() {
     // y* = 1 needs u = 1; u_max = 0.5 holds it there for 300 s.
-    fn step(t: f64) -> Vec<f64> {
-        vec![if t >= 1.0 { 1.0 } else { 0.0 }]
-    }
     let limits = Limits {
         u_min: -0.5,
         u_max: 0.5,
         rate_max: f64::INFINITY,
     };
-    let mut plant = noisy(lag(no_disturbance), 0.01, 4);
-    let out = run(
-        &siso("generator"),
-        &mut plant,
+    let out = siso_run(
+        lag(no_disturbance),
+        4,
         Ref::Setpoint(step),
         300.0,
         Some(limits),
-        1e9,
     );
     assert_eq!(out.max_u[0], 0.5);
     assert_eq!(out.found, [None]);
@@ -446,18 +414,7 @@ fn slow_drifts_and_noise_are_not_reported() {
     fn drift(t: f64) -> f64 {
         0.3 * (1.0 - (2.0 * std::f64::consts::PI * t / 400.0).cos())
     }
-    fn step(t: f64) -> Vec<f64> {
-        vec![if t >= 1.0 { 1.0 } else { 0.0 }]
-    }
-    let mut plant = noisy(lag(drift), 0.01, 5);
-    let out = run(
-        &siso("generator"),
-        &mut plant,
-        Ref::Setpoint(step),
-        400.0,
-        None,
-        1e9,
-    );
+    let out = siso_run(lag(drift), 5, Ref::Setpoint(step), 400.0, None);
     assert!(
         out.max_u[0] > 1.5,
         "the drift did not move u: {}",
