@@ -210,7 +210,7 @@ def main():
             cfg = T.tomllib.loads(tuned.text)
             ev = evidence(tuned.text)
             meas = "; ".join(ln.split("measured alpha ")[1].split(", noise")[0] for ln in ev if "measured alpha" in ln)
-            noise = ", ".join(ln.split("noise std ")[1] for ln in ev if "noise std" in ln)
+            noise = ", ".join(ln.split("noise std ")[1].split(",")[0] for ln in ev if "noise std" in ln)
             dur = [ln for ln in ev if ln.startswith("Declared before")][0]
             kpkd = "; ".join(f"{c['Kp']:.3g}, {c.get('Ki', 0.0):.3g}, {c['Kd']:.3g}" for c in cfg["channel"])
             windows = ", ".join(f"{c['estimator']['window']:g}" for c in cfg["channel"])
