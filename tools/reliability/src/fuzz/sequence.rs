@@ -321,9 +321,13 @@ pub(crate) fn sequence(fx: &Fixture, opts: &Options, vars: &Vars, k: u64, wd: &W
         }
         // A refused read may have taken the pending sample before meeting the bad value
         // reference (reported, low severity): such reads stay in the replay so that both
-        // instances sample at the same calls.
+        // instances sample at the same calls. Every output type samples: Real, Integer
+        // (bad_samples, tune_status) and Boolean (u_runaway).
         let read_with_effect = refused
-            && matches!(op, Op::GetReal { .. } | Op::GetInteger { .. })
+            && matches!(
+                op,
+                Op::GetReal { .. } | Op::GetInteger { .. } | Op::GetBoolean { .. }
+            )
             && !new
                 .iter()
                 .any(|r| r.message.contains("illegal call sequence"));
@@ -332,7 +336,12 @@ pub(crate) fn sequence(fx: &Fixture, opts: &Options, vars: &Vars, k: u64, wd: &W
             if let Some(b) = &snap_before {
                 stats.calls += 4;
                 if let Some(a) = env.snapshot() {
-                    if &a != b && matches!(op, Op::GetReal { .. } | Op::GetInteger { .. }) {
+                    if &a != b
+                        && matches!(
+                            op,
+                            Op::GetReal { .. } | Op::GetInteger { .. } | Op::GetBoolean { .. }
+                        )
+                    {
                         // A read of [output, bad vr] takes the pending sample before it meets
                         // the bad vr: the sampling bookkeeping differs, the answers do not
                         // (the replay checks them). Counted, not a finding.
