@@ -32,22 +32,22 @@ pub struct Templates {
 impl Templates {
     /// From the smoothing (order-0) taps (newest first) at period `ts`, over `len` samples.
     pub fn new(taps: &[f64], ts: f64, len: usize) -> Self {
-        // y_{q} = (q·ts)^n / n! for the jump at sample 0 (exact for y^(n) = u, u held).
-        let one = |n: i32| -> Vec<f64> {
-            let fact = if n == 1 { 1.0 } else { 2.0 };
-            (0..len)
-                .map(|q| {
-                    taps.iter()
-                        .enumerate()
-                        .filter(|(i, _)| *i < q)
-                        .map(|(i, h)| h * libm::pow((q - i) as f64 * ts, n as f64) / fact)
-                        .sum()
-                })
-                .collect()
-        };
-        Templates {
-            s: [one(1), one(2)],
+        // y_q = Σ_{i<q} h_i ((q − i)·ts)^n / n! for the jump at sample 0 (exact for y^(n) = u,
+        // u held), expanded in the prefix sums of h_i, i·h_i and i²·h_i: O(len), where the
+        // direct sum is O(len · taps) (4 s at 1000 Hz with a 5 s window).
+        let (mut m0, mut m1, mut m2) = (0.0, 0.0, 0.0);
+        let (mut s1, mut s2) = (Vec::with_capacity(len), Vec::with_capacity(len));
+        for q in 0..len {
+            let x = q as f64;
+            s1.push(ts * (x * m0 - m1));
+            s2.push(ts * ts * (x * x * m0 - 2.0 * x * m1 + m2) / 2.0);
+            if let Some(&h) = taps.get(q) {
+                m0 += h;
+                m1 += x * h;
+                m2 += x * x * h;
+            }
         }
+        Templates { s: [s1, s2] }
     }
 
     /// Where |g|·|s_n| first reaches `h` (fractional sample) and its slope there (units of y
@@ -104,6 +104,34 @@ mod tests {
                 (t.s[1][q] - 0.5 * (ts * q as f64).powi(2)).abs() < 1e-12,
                 "{q}"
             );
+        }
+    }
+
+    #[test]
+    fn the_prefix_sums_give_the_direct_sums() {
+        // Against Σ_{i<q} h_i ((q − i)·ts)^n / n! on a 100-tap smoother of mixed signs, through
+        // the window and 8 windows past it.
+        let taps: Vec<f64> = (0..100)
+            .map(|i| libm::sin(0.07 * i as f64 + 0.3) / 50.0 + 0.01)
+            .collect();
+        let (ts, len) = (0.001, 802);
+        let t = Templates::new(&taps, ts, len);
+        for q in 0..len {
+            for n in [1i32, 2] {
+                let direct: f64 = taps
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i < q)
+                    .map(|(i, h)| {
+                        h * ((q - i) as f64 * ts).powi(n) / if n == 1 { 1.0 } else { 2.0 }
+                    })
+                    .sum();
+                let got = t.s[n as usize - 1][q];
+                assert!(
+                    (got - direct).abs() <= 1e-12 * direct.abs().max(1e-9),
+                    "q {q}, n {n}: {got} against {direct}"
+                );
+            }
         }
     }
 
