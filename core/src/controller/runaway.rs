@@ -222,9 +222,9 @@ impl Watch {
 
     /// Close the block at time t, u_i = u now; judge it.
     fn close(&mut self, t: f64, u: f64, horizon: f64) {
-        let mean = self.block.mean();
-        let spread = self.block.spread().max(self.spread);
-        self.spread = self.block.spread();
+        let (mean, this) = (self.block.mean(), self.block.spread());
+        let spread = this.max(self.spread);
+        self.spread = this;
         self.block = Block::default();
         let k = self.blocks;
         self.blocks = k.saturating_add(1);
@@ -285,7 +285,8 @@ impl Controller {
             return;
         }
         if moving || !self.state.head.watch.steady {
-            let horizon = self.runaway_horizon();
+            // Only the first steady sample needs H: not computed while a reference moves.
+            let horizon = if moving { 0.0 } else { self.runaway_horizon() };
             let w = &mut self.state.head.watch;
             if moving && w.steady {
                 w.reset();
