@@ -173,11 +173,8 @@ fn package(
                 have.join(", ")
             )
         })?;
-        if !binaries.iter().any(|b| b.platform == p.folder()) {
-            binaries.push(Binary {
-                platform: p.folder(),
-                bytes,
-            });
+        if !binaries.iter().any(|b| b.platform == p) {
+            binaries.push(Binary { platform: p, bytes });
         }
     }
     let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.fmu", cfg.name)));
@@ -188,7 +185,7 @@ fn package(
             eprintln!("warning: {w}");
         }
     }
-    let names: Vec<&str> = binaries.iter().map(|b| b.platform).collect();
+    let names: Vec<&str> = binaries.iter().map(|b| b.platform.folder()).collect();
     println!(
         "wrote {} (modelIdentifier {}, GUID {}, binaries {})",
         out.display(),

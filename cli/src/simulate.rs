@@ -107,36 +107,26 @@ pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
         });
     }
     let (cfg, text) = crate::load(path).map_err(SimError::Io)?;
-    let folder = fmi_host::platform_folder();
+    let native = Platform::native();
+    let folder = native.map_or(std::env::consts::ARCH, Platform::folder);
     let binaries = crate::embedded_binaries();
-    let bytes = folder
-        .parse::<Platform>()
-        .ok()
-        .and_then(|p| binaries.get(&p))
-        .ok_or_else(|| {
-            SimError::Load(fmi_host::fmu::LoadError {
-                kind: fmi_host::fmu::LoadErrorKind::NoBinary,
-                message: format!(
-                    "{}: this modelfree carries no controller binary for this platform ({folder})",
-                    path.display()
-                ),
-            })
-        })?;
+    let found = native.and_then(|p| Some((p, binaries.get(&p)?)));
+    let (platform, bytes) = found.ok_or_else(|| {
+        SimError::Load(fmi_host::fmu::LoadError {
+            kind: fmi_host::fmu::LoadErrorKind::NoBinary,
+            message: format!(
+                "{}: this modelfree carries no controller binary for this platform ({folder})",
+                path.display()
+            ),
+        })
+    })?;
     let dir = tempfile::Builder::new()
         .prefix("modelfree-simulate-")
         .tempdir()
         .map_err(|e| SimError::Io(format!("temporary directory: {e}")))?;
     let fmu = dir.path().join(format!("{}.fmu", cfg.name));
-    modelfree_fmu::package_controller(
-        &fmu,
-        &cfg,
-        &text,
-        &[Binary {
-            platform: folder,
-            bytes,
-        }],
-    )
-    .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
+    modelfree_fmu::package_controller(&fmu, &cfg, &text, &[Binary { platform, bytes }])
+        .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
     Ok(ControllerFmu {
         path: fmu,
         _dir: Some(dir),

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use common::{examples, read_csv, text, MODELFREE};
-use model_description::{package_fmu, Binary, FmuContents};
+use model_description::{package_fmu, Binary, FmuContents, Platform};
 
 /// A fresh folder holding the linear example's controller, packaged (`ctl.fmu`): the
 /// controller of every run here, and the "plant" of most.
@@ -258,7 +258,7 @@ fn a_model_exchange_only_plant_is_named() {
             model_identifier: "bouncer",
             model_description_xml: md,
             binaries: &[Binary {
-                platform: "linux64",
+                platform: Platform::Linux64,
                 bytes: b"not a library",
             }],
             resources: &[],

@@ -8,6 +8,7 @@ mod declared;
 mod doc;
 mod guid;
 mod info;
+mod naming;
 pub mod package;
 mod platform;
 mod variable;
@@ -17,9 +18,10 @@ pub use declared::Declared;
 pub use doc::{write_documentation_html, write_documentation_page, DocSection, VariableGroup};
 pub use guid::guid_from;
 pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};
+pub use naming::{element_name, parse_element};
 pub use package::{
-    cdylib_beside_current_exe, fmu_bytes, library_extension, package_fmu, read_binary,
-    write_atomically, Binary, FmuContents,
+    cdylib_beside_current_exe, fmu_bytes, package_fmu, read_binary, write_atomically, Binary,
+    FmuContents,
 };
 pub use platform::Platform;
 pub use variable::{

@@ -15,14 +15,15 @@
 use std::io::{self, Cursor, Write};
 use std::path::Path;
 
+use crate::Platform;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, System, ZipWriter};
 
 /// One platform's shared library.
 #[derive(Debug, Clone, Copy)]
 pub struct Binary<'a> {
-    /// FMI platform folder under `binaries/`: `linux64`, `win64`, ...
-    pub platform: &'a str,
+    /// The platform; its folder under `binaries/` comes from the platform table.
+    pub platform: Platform,
     /// The library's bytes.
     pub bytes: &'a [u8],
 }
@@ -40,17 +41,6 @@ pub struct FmuContents<'a> {
     /// `(relative path under documentation/, bytes)`, e.g. `licenses/LICENSE-MIT` (the folder
     /// FMI 3.0 names for licences); sorted by the packager.
     pub documentation_files: &'a [(&'a str, &'a [u8])],
-}
-
-/// The file name extension FMI gives a shared library on a platform folder.
-pub fn library_extension(platform: &str) -> &'static str {
-    if platform.starts_with("win") {
-        "dll"
-    } else if platform.starts_with("darwin") {
-        "dylib"
-    } else {
-        "so"
-    }
 }
 
 /// Reads a shared library, naming the file if it cannot.
@@ -199,17 +189,15 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
     if docs.iter().any(|(n, _)| *n == "index.html") {
         return Err(invalid("documentation/index.html is documentation_html's"));
     }
-    let platforms: Vec<(&str, &[u8])> = c.binaries.iter().map(|b| (b.platform, b.bytes)).collect();
+    let platforms: Vec<(&str, Binary)> = c
+        .binaries
+        .iter()
+        .map(|b| (b.platform.folder(), *b))
+        .collect();
+    // In folder order, as every earlier FMU listed them.
     let platforms = sorted_unique(&platforms, "platform")?;
     if platforms.is_empty() {
         return Err(invalid("an FMU needs at least one binary"));
-    }
-    for (p, _) in &platforms {
-        // FMI 3.0 platform tuples, used by FMI 2.0.4 for other platforms, have a '-'.
-        let ok = |ch: char| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-';
-        if p.is_empty() || !p.chars().all(ok) {
-            return Err(invalid(format!("invalid platform folder '{p}'")));
-        }
     }
 
     let mut zip = ZipWriter::new(Cursor::new(Vec::new()));
@@ -221,10 +209,9 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
         file,
     )?;
     zip.add_directory("binaries/", dir)?;
-    for (p, bytes) in &platforms {
+    for (p, b) in &platforms {
         zip.add_directory(format!("binaries/{p}/"), dir)?;
-        let name = format!("binaries/{p}/{id}.{}", library_extension(p));
-        put(&mut zip, &name, bytes, exe)?;
+        put(&mut zip, &b.platform.library_path(id), b.bytes, exe)?;
     }
     if c.documentation_html.is_some() || !docs.is_empty() {
         zip.add_directory("documentation/", dir)?;
@@ -259,7 +246,7 @@ mod tests {
     }
 
     const LINUX: [Binary<'static>; 1] = [Binary {
-        platform: "linux64",
+        platform: Platform::Linux64,
         bytes: ELF,
     }];
 
@@ -282,7 +269,7 @@ mod tests {
         let res: [(&str, &[u8]); 2] = [("z/config.toml", b"x = 1\n"), ("a.txt", &big)];
         let win = [
             Binary {
-                platform: "win64",
+                platform: Platform::Win64,
                 bytes: b"MZ",
             },
             LINUX[0],
@@ -377,11 +364,6 @@ mod tests {
             e.to_string().contains("duplicate platform 'linux64'"),
             "{e}"
         );
-        let bad = [Binary {
-            platform: "../x",
-            bytes: ELF,
-        }];
-        assert!(fmu_bytes(&contents(&[], &bad)).is_err());
         // documentation files: relative paths, and index.html is documentation_html's
         for (name, why) in [
             ("../LICENSE", "invalid resource path"),

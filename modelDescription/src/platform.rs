@@ -26,6 +26,17 @@ impl Platform {
     /// Every platform, in the order an FMU lists them.
     pub const ALL: [Platform; 3] = [Platform::Linux64, Platform::Win64, Platform::Aarch64Linux];
 
+    /// The platform this program runs on, if it is one of [`Platform::ALL`]: where a host looks
+    /// for an FMU's library.
+    pub fn native() -> Option<Platform> {
+        match (std::env::consts::OS, std::env::consts::ARCH) {
+            ("linux", "x86_64") => Some(Platform::Linux64),
+            ("windows", "x86_64") => Some(Platform::Win64),
+            ("linux", "aarch64") => Some(Platform::Aarch64Linux),
+            _ => None,
+        }
+    }
+
     /// The folder under `binaries/`.
     pub fn folder(self) -> &'static str {
         match self {
@@ -35,12 +46,20 @@ impl Platform {
         }
     }
 
+    /// The file name extension of a shared library on this platform.
+    pub fn library_extension(self) -> &'static str {
+        match self {
+            Platform::Win64 => "dll",
+            Platform::Linux64 | Platform::Aarch64Linux => "so",
+        }
+    }
+
     /// `binaries/<folder>/<model_identifier>.<ext>`: the library's path in the FMU.
     pub fn library_path(self, model_identifier: &str) -> String {
         format!(
             "binaries/{}/{model_identifier}.{}",
             self.folder(),
-            crate::library_extension(self.folder())
+            self.library_extension()
         )
     }
 }
@@ -79,6 +98,10 @@ mod tests {
         assert_eq!(
             Platform::Aarch64Linux.library_path("m"),
             "binaries/aarch64-linux/m.so"
+        );
+        assert!(
+            Platform::native().is_some(),
+            "the platforms built and tested here"
         );
         let e = "arm64".parse::<Platform>().unwrap_err();
         assert!(e.contains("arm64") && e.contains("aarch64-linux"), "{e}");

@@ -23,6 +23,8 @@ pub enum ScalarType {
     Integer = 1,
     Boolean = 2,
     String = 3,
+    /// Read from FMUs a host imports; the writer refuses it (it needs a declared type).
+    Enumeration = 4,
 }
 
 impl ScalarType {
@@ -33,6 +35,7 @@ impl ScalarType {
             ScalarType::Integer => "Integer",
             ScalarType::Boolean => "Boolean",
             ScalarType::String => "String",
+            ScalarType::Enumeration => "Enumeration",
         }
     }
 }
@@ -117,6 +120,16 @@ impl Start {
             Start::Integer(_) => ScalarType::Integer,
             Start::Boolean(_) => ScalarType::Boolean,
             Start::String(_) => ScalarType::String,
+        }
+    }
+
+    /// A Real, Integer or Boolean (1 or 0) start as a number; `None` for a String.
+    pub fn as_f64(&self) -> Option<f64> {
+        match self {
+            Start::Real(x) => Some(*x),
+            Start::Integer(i) => Some(f64::from(*i)),
+            Start::Boolean(b) => Some(f64::from(u8::from(*b))),
+            Start::String(_) => None,
         }
     }
 }

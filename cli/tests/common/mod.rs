@@ -59,6 +59,11 @@ pub fn plant_fmu(dir: &Path, kind: PlantKind) -> PathBuf {
         "{}.fmu",
         modelfree_plant_fmu::description::model_identifier(kind)
     ));
-    modelfree_plant_fmu::package::package(&cfg, &[("linux64".into(), so.clone())], &out).unwrap();
+    modelfree_plant_fmu::package::package(
+        &cfg,
+        &[(model_description::Platform::Linux64, so.clone())],
+        &out,
+    )
+    .unwrap();
     out
 }

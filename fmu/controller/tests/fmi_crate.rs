@@ -20,7 +20,7 @@ fn packaged(dir: &std::path::Path) -> (std::path::PathBuf, ControllerConfig) {
     let out = dir.join("linear.fmu");
     let bytes = model_description::read_binary(&so).unwrap();
     let binaries = [model_description::Binary {
-        platform: "linux64",
+        platform: model_description::Platform::Linux64,
         bytes: &bytes,
     }];
     modelfree_fmu::package_controller(&out, &cfg, &text, &binaries).unwrap();

@@ -4,32 +4,62 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::str::FromStr;
 
-pub use fmi_schema::fmi2::{Causality, Variability};
-use fmi_schema::fmi2::{Fmi2ModelDescription, ScalarVariableElement};
+use fmi_schema::fmi2::{self as schema, Fmi2ModelDescription, ScalarVariableElement};
+/// The one description model the writer, the FMUs and this host share.
+pub use model_description::{Causality, Initial, ScalarType, Start, Variability, Variable};
 
-/// The type of a scalar variable.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum VariableKind {
-    Real,
-    Integer,
-    Boolean,
-    String,
-    Enumeration,
+fn causality(c: &schema::Causality) -> Causality {
+    match c {
+        schema::Causality::Parameter => Causality::Parameter,
+        schema::Causality::CalculatedParameter => Causality::CalculatedParameter,
+        schema::Causality::Input => Causality::Input,
+        schema::Causality::Output => Causality::Output,
+        schema::Causality::Local => Causality::Local,
+        schema::Causality::Independent => Causality::Independent,
+    }
 }
 
-/// One scalar variable.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Variable {
-    /// Full name, e.g. `y[1]`.
-    pub name: String,
-    /// Value reference.
-    pub vr: u32,
-    pub kind: VariableKind,
-    pub causality: Causality,
-    /// Declared variability (`None` when the attribute is absent: continuous by the standard).
-    pub variability: Option<Variability>,
-    /// Declared start of a Real, Integer (as f64) or Boolean (1 or 0), when given.
-    pub start: Option<f64>,
+fn variability(v: &schema::Variability) -> Variability {
+    match v {
+        schema::Variability::Constant => Variability::Constant,
+        schema::Variability::Fixed => Variability::Fixed,
+        schema::Variability::Tunable => Variability::Tunable,
+        schema::Variability::Discrete => Variability::Discrete,
+        schema::Variability::Continuous => Variability::Continuous,
+    }
+}
+
+fn initial(i: &schema::Initial) -> Initial {
+    match i {
+        schema::Initial::Exact => Initial::Exact,
+        schema::Initial::Approx => Initial::Approx,
+        schema::Initial::Calculated => Initial::Calculated,
+    }
+}
+
+/// One `ScalarVariable` as the shared [`Variable`]: an absent variability is the standard's
+/// default, continuous (FMI 2.0 §2.2.7).
+fn variable(v: &schema::ScalarVariable) -> Variable {
+    let (scalar_type, start) = match &v.elem {
+        ScalarVariableElement::Real(r) => (ScalarType::Real, r.start.map(Start::Real)),
+        ScalarVariableElement::Integer(i) => (ScalarType::Integer, i.start.map(Start::Integer)),
+        ScalarVariableElement::Boolean(b) => (ScalarType::Boolean, b.start.map(Start::Boolean)),
+        ScalarVariableElement::String => (ScalarType::String, None),
+        ScalarVariableElement::Enumeration => (ScalarType::Enumeration, None),
+    };
+    let mut var = Variable::new(
+        v.name.clone(),
+        v.value_reference,
+        scalar_type,
+        causality(&v.causality),
+        v.variability
+            .as_ref()
+            .map_or(Variability::Continuous, variability),
+    );
+    var.initial = v.initial.as_ref().map(initial);
+    var.start = start;
+    var.description = v.description.clone().unwrap_or_default();
+    var
 }
 
 /// The parts of a model description a co-simulation master uses.
@@ -57,33 +87,7 @@ impl ModelDescription {
     pub fn parse(xml: &str) -> Result<ModelDescription, String> {
         let md = Fmi2ModelDescription::from_str(xml)
             .map_err(|e| format!("modelDescription.xml: {e}"))?;
-        let variables: Vec<Variable> = md
-            .model_variables
-            .variables
-            .iter()
-            .map(|v| {
-                let (kind, start) = match &v.elem {
-                    ScalarVariableElement::Real(r) => (VariableKind::Real, r.start),
-                    ScalarVariableElement::Integer(i) => {
-                        (VariableKind::Integer, i.start.map(f64::from))
-                    }
-                    ScalarVariableElement::Boolean(b) => (
-                        VariableKind::Boolean,
-                        b.start.map(|b| f64::from(u8::from(b))),
-                    ),
-                    ScalarVariableElement::String => (VariableKind::String, None),
-                    ScalarVariableElement::Enumeration => (VariableKind::Enumeration, None),
-                };
-                Variable {
-                    name: v.name.clone(),
-                    vr: v.value_reference,
-                    kind,
-                    causality: v.causality.clone(),
-                    variability: v.variability,
-                    start,
-                }
-            })
-            .collect();
+        let variables: Vec<Variable> = md.model_variables.variables.iter().map(variable).collect();
         let by_name = variables
             .iter()
             .enumerate()
@@ -142,6 +146,7 @@ mod tests {
     <ScalarVariable name="y[1]" valueReference="0" causality="input"><Real start="0.5"/></ScalarVariable>
     <ScalarVariable name="mode" valueReference="3" causality="parameter" variability="tunable"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="u[1]" valueReference="7" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="colour" valueReference="1" causality="parameter" variability="fixed" description="which"><Enumeration declaredType="C" start="1"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure><Outputs><Unknown index="3"/></Outputs></ModelStructure>
 </fmiModelDescription>"#;
@@ -158,16 +163,36 @@ mod tests {
         );
         let y = md.variable("y[1]").unwrap();
         assert_eq!(
-            (y.vr, y.kind, y.causality.clone(), y.start),
-            (0, VariableKind::Real, Causality::Input, Some(0.5))
+            (
+                y.value_reference,
+                y.scalar_type,
+                y.causality,
+                y.start.clone()
+            ),
+            (
+                0,
+                ScalarType::Real,
+                Causality::Input,
+                Some(Start::Real(0.5))
+            )
         );
+        assert_eq!(y.variability, Variability::Continuous, "the default");
         let mode = md.variable("mode").unwrap();
         assert_eq!(
-            (mode.vr, mode.kind, mode.start),
-            (3, VariableKind::Integer, Some(2.0))
+            (mode.value_reference, mode.scalar_type, mode.start.clone()),
+            (3, ScalarType::Integer, Some(Start::Integer(2)))
         );
-        assert_eq!(mode.variability, Some(Variability::Tunable));
+        assert_eq!(mode.variability, Variability::Tunable);
+        assert_eq!(
+            md.variable("u[1]").unwrap().effective_initial(),
+            Some(Initial::Calculated)
+        );
         assert!(md.variable("nope").is_none());
+        let colour = md.variable("colour").unwrap();
+        assert_eq!(
+            (colour.scalar_type, colour.description.as_str()),
+            (ScalarType::Enumeration, "which")
+        );
     }
 
     #[test]

@@ -8,22 +8,16 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use libloading::Library;
 use modelfree_fmi2_sys as sys;
 
-use crate::description::{ModelDescription, VariableKind};
+use crate::description::{ModelDescription, ScalarType};
 use crate::fns::Fns;
 use crate::logger::Recorder;
 use crate::{call, OK};
+use model_description::Platform;
 
-/// The `binaries/` folder of the platform this host runs on (FMI 2.0's names; ARM64 Linux has
-/// none in FMI 2.0 and takes FMI 3.0's `aarch64-linux`).
-pub fn platform_folder() -> &'static str {
-    match (std::env::consts::OS, std::env::consts::ARCH) {
-        ("windows", "x86_64") => "win64",
-        ("windows", _) => "win32",
-        ("linux", "aarch64") => "aarch64-linux",
-        ("linux", "x86") => "linux32",
-        ("macos", _) => "darwin64",
-        _ => "linux64",
-    }
+/// The `binaries/` folder of the platform this host runs on, from the writer's platform table;
+/// `None` on a platform no modelfree FMU carries a binary for.
+pub fn platform_folder() -> Option<&'static str> {
+    Platform::native().map(Platform::folder)
 }
 
 /// `file:///...` URI of an absolute directory (percent-encoded by the url crate).
@@ -162,16 +156,20 @@ impl Fmu {
             .co_simulation_id()
             .map_err(|e| LoadError::new(LoadErrorKind::ModelExchangeOnly, e))?
             .to_string();
-        let platform = platform_folder();
-        let file = format!(
-            "{id}{}",
-            if platform.starts_with("win") {
-                ".dll"
-            } else {
-                std::env::consts::DLL_SUFFIX
-            }
-        );
-        let so = dir.join("binaries").join(platform).join(file);
+        let Some(platform) = Platform::native() else {
+            return Err(LoadError::new(
+                LoadErrorKind::NoBinary,
+                format!(
+                    "{}: this host ({} {}) is not one of modelfree's platforms ({})",
+                    dir.display(),
+                    std::env::consts::OS,
+                    std::env::consts::ARCH,
+                    Platform::ALL.map(Platform::folder).join(", ")
+                ),
+            ));
+        };
+        let so = dir.join(platform.library_path(&id));
+        let platform = platform.folder();
         if !so.is_file() {
             let mut present: Vec<String> = std::fs::read_dir(dir.join("binaries"))
                 .map(|d| {
@@ -235,7 +233,7 @@ impl Fmu {
     pub fn try_vr(&self, name: &str) -> Result<u32, String> {
         self.description
             .variable(name)
-            .map(|v| v.vr)
+            .map(|v| v.value_reference)
             .ok_or_else(|| format!("{}: no variable {name}", self.model_identifier))
     }
 
@@ -266,13 +264,14 @@ impl Fmu {
                 .description
                 .variable(n)
                 .ok_or_else(|| format!("{}: no variable {n}", self.model_identifier))?;
-            let st = if var.kind == VariableKind::Integer {
+            let vr = var.value_reference;
+            let st = if var.scalar_type == ScalarType::Integer {
                 let x = *v as i32;
                 // SAFETY: one value reference, one value.
-                unsafe { call!(f.set_integer)(inst.c, &var.vr, 1, &x) }
+                unsafe { call!(f.set_integer)(inst.c, &vr, 1, &x) }
             } else {
                 // SAFETY: one value reference, one value.
-                unsafe { call!(f.set_real)(inst.c, &var.vr, 1, v) }
+                unsafe { call!(f.set_real)(inst.c, &vr, 1, v) }
             };
             inst.check(n, st)?;
         }
@@ -572,7 +571,7 @@ mod tests {
     #[test]
     fn a_binary_that_expects_libpython_fails_to_load_with_the_cure() {
         let d = std::env::temp_dir().join(format!("fmi-host-nopython-{}", std::process::id()));
-        let bin = d.join("binaries").join(platform_folder());
+        let bin = d.join("binaries").join(platform_folder().unwrap());
         std::fs::create_dir_all(&bin).unwrap();
         std::fs::write(
             d.join("modelDescription.xml"),
@@ -619,7 +618,7 @@ mod tests {
         assert_eq!(e.kind, LoadErrorKind::NoBinary);
         let e = e.to_string();
         assert!(
-            e.contains(&format!("binaries/{}/", platform_folder())),
+            e.contains(&format!("binaries/{}/", platform_folder().unwrap())),
             "{e}"
         );
         assert!(e.contains("carries: win64"), "{e}");

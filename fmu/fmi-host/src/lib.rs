@@ -9,7 +9,7 @@ pub mod fmu;
 pub mod fns;
 pub mod logger;
 
-pub use description::{ModelDescription, Variable, VariableKind};
+pub use description::{Causality, ModelDescription, ScalarType, Start, Variability, Variable};
 pub use fmu::{file_uri, platform_folder, Fmu, Instance};
 pub use fns::Fns;
 pub use logger::{Record, Recorder};

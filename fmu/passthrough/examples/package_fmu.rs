@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 
 use fmi2_slave::model_description::{
-    cdylib_beside_current_exe, package_fmu, read_binary, Binary, FmuContents,
+    cdylib_beside_current_exe, package_fmu, read_binary, Binary, FmuContents, Platform,
 };
 
 fn main() -> std::process::ExitCode {
@@ -26,7 +26,7 @@ fn main() -> std::process::ExitCode {
                 model_identifier: passthrough::MODEL_IDENTIFIER,
                 model_description_xml: &passthrough::model_description_xml(),
                 binaries: &[Binary {
-                    platform: "linux64",
+                    platform: Platform::Linux64,
                     bytes: &bytes,
                 }],
                 resources: &[],

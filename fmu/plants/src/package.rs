@@ -4,6 +4,7 @@
 
 use crate::description::{description, documentation, model_identifier};
 use crate::CONFIG_FILE;
+use model_description::Platform;
 use modelfree_plant_models::{PlantConfig, PlantKind};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -11,15 +12,14 @@ use std::path::{Path, PathBuf};
 /// File name of this crate's shared library on Linux.
 pub const SHARED_LIBRARY: &str = "libmodelfree_plant_fmu.so";
 
-/// The plant's shared library for each platform folder under `binaries/` (`linux64`, `win64`,
-/// `aarch64-linux`): the path of the library to copy there.
-pub type Libraries = [(String, PathBuf)];
+/// The plant's shared library for each platform: the path of the library to copy there.
+pub type Libraries = [(Platform, PathBuf)];
 
 /// The libraries to package: `linux64` at `so_path`, plus every platform folder of `cross`
 /// (a directory written by scripts/build-cross: one sub-folder per platform, holding exactly
 /// that platform's library) when given.
-pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(String, PathBuf)>> {
-    let mut v = vec![("linux64".to_string(), so_path.to_path_buf())];
+pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(Platform, PathBuf)>> {
+    let mut v = vec![(Platform::Linux64, so_path.to_path_buf())];
     let Some(dir) = cross else { return Ok(v) };
     let read = |d: &Path| {
         std::fs::read_dir(d).map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", d.display())))
@@ -34,8 +34,15 @@ pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(String
         let files: Vec<PathBuf> = read(&e.path())?
             .map(|f| f.map(|f| f.path()))
             .collect::<io::Result<_>>()?;
+        let path = e.path();
+        let platform = folder.parse::<Platform>().map_err(|why| {
+            io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{}: {why}", path.display()),
+            )
+        });
         match files.as_slice() {
-            [one] => v.push((folder, one.clone())),
+            [one] => v.push((platform?, one.clone())),
             _ => {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
@@ -44,7 +51,7 @@ pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(String
             }
         }
     }
-    v.sort();
+    v.sort_by_key(|(p, _)| p.folder());
     Ok(v)
 }
 
@@ -57,13 +64,16 @@ pub fn package(config: &PlantConfig, libraries: &Libraries, out: &Path) -> io::R
     let (xml, _guid) = model_description::write_model_description_with_guid(&info, vars.table());
     let html = documentation(config).map_err(err)?;
     let toml = config.to_toml_string();
-    let bytes: Vec<(&str, Vec<u8>)> = libraries
+    let bytes: Vec<(Platform, Vec<u8>)> = libraries
         .iter()
-        .map(|(p, path)| Ok((p.as_str(), model_description::read_binary(path)?)))
+        .map(|(p, path)| Ok((*p, model_description::read_binary(path)?)))
         .collect::<io::Result<_>>()?;
     let binaries: Vec<model_description::Binary<'_>> = bytes
         .iter()
-        .map(|(platform, bytes)| model_description::Binary { platform, bytes })
+        .map(|(platform, bytes)| model_description::Binary {
+            platform: *platform,
+            bytes,
+        })
         .collect();
     model_description::package_fmu(
         out,

@@ -173,6 +173,11 @@ fn packaging_refuses_bad_configs() {
     let mut bad = PlantConfig::new(PlantKind::ThreeTanks);
     bad.noise.std = -1.0;
     let out = std::env::temp_dir().join("modelfree_plant_fmu_bad.fmu");
-    assert!(package::package(&bad, &[("linux64".into(), so.to_path_buf())], &out).is_err());
+    assert!(package::package(
+        &bad,
+        &[(model_description::Platform::Linux64, so.to_path_buf())],
+        &out
+    )
+    .is_err());
     assert!(!out.exists());
 }

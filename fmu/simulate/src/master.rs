@@ -16,12 +16,12 @@
 use std::fmt;
 use std::path::Path;
 
-use fmi_host::description::{Causality, VariableKind};
+use fmi_host::description::{Causality, ScalarType};
 use fmi_host::{Fmu, Instance, Record};
 
 use crate::error::SimError;
 use crate::inputs::InputTable;
-use crate::names::{causality_name, kind_name, Names, Side, Var};
+use crate::names::{Names, Side, Var};
 
 /// One connection: an output of one FMU feeds an input of the other, every communication
 /// point.
@@ -191,7 +191,9 @@ impl Coupling {
                 continue;
             }
             match names.plant.variable(n) {
-                Some(v) if v.causality == Causality::Output && v.kind == VariableKind::Real => {
+                Some(v)
+                    if v.causality == Causality::Output && v.scalar_type == ScalarType::Real =>
+                {
                     connections.push(Connection {
                         from: Var {
                             side: Side::Plant,
@@ -213,7 +215,7 @@ impl Coupling {
                 continue;
             }
             match names.plant.variable(n) {
-                Some(v) if v.causality == Causality::Input && v.kind == VariableKind::Real => {
+                Some(v) if v.causality == Causality::Input && v.scalar_type == ScalarType::Real => {
                     let to = Var {
                         side: Side::Plant,
                         var: v.clone(),
@@ -282,7 +284,7 @@ impl Coupling {
                 names
                     .controller
                     .variable("sample_period")
-                    .and_then(|v| v.start)
+                    .and_then(|v| v.start.as_ref()?.as_f64())
             })
             .filter(|&x| x > 0.0);
         sample_period
@@ -317,19 +319,19 @@ impl Coupling {
         if run.outputs.is_empty() {
             let mut v = names.with_causality(Side::Controller, Causality::Output);
             v.extend(names.with_causality(Side::Plant, Causality::Output));
-            v.retain(|v| numeric(v.var.kind));
+            v.retain(|v| numeric(v.var.scalar_type));
             return Ok(v);
         }
         run.outputs
             .iter()
             .map(|n| {
                 let v = names.resolve(n)?;
-                if numeric(v.var.kind) {
+                if numeric(v.var.scalar_type) {
                     Ok(v)
                 } else {
                     Err(SimError::Causality(format!(
                         "{n}: a {} variable cannot be recorded (Real, Integer and Boolean can)",
-                        kind_name(v.var.kind)
+                        v.var.scalar_type.xml_name()
                     )))
                 }
             })
@@ -403,10 +405,10 @@ impl<'c> Session<'c> {
     }
 }
 
-fn numeric(k: VariableKind) -> bool {
+fn numeric(k: ScalarType) -> bool {
     matches!(
         k,
-        VariableKind::Real | VariableKind::Integer | VariableKind::Boolean
+        ScalarType::Real | ScalarType::Integer | ScalarType::Boolean
     )
 }
 
@@ -415,13 +417,13 @@ fn check_connection(from: &Var, to: &Var) -> Result<(), SimError> {
     if !from.is(Causality::Output) {
         return Err(SimError::Causality(format!(
             "{f}={t}: {f} is an {}, not an output (a connection reads an output and sets an input)",
-            causality_name(&from.var.causality)
+            from.var.causality.xml_name()
         )));
     }
     if !to.is(Causality::Input) {
         return Err(SimError::Causality(format!(
             "{f}={t}: {t} is an {}, not an input (a connection reads an output and sets an input)",
-            causality_name(&to.var.causality)
+            to.var.causality.xml_name()
         )));
     }
     if from.side == to.side {
@@ -431,11 +433,11 @@ fn check_connection(from: &Var, to: &Var) -> Result<(), SimError> {
         )));
     }
     for v in [from, to] {
-        if v.var.kind != VariableKind::Real {
+        if v.var.scalar_type != ScalarType::Real {
             return Err(SimError::Causality(format!(
                 "{f}={t}: {} is {}; only Real variables are connected",
                 v.qualified(),
-                kind_name(v.var.kind)
+                v.var.scalar_type.xml_name()
             )));
         }
     }

@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use fmi_host::description::{Causality, ModelDescription, Variable, VariableKind};
+use fmi_host::description::{Causality, ModelDescription, Variable};
 
 use crate::error::SimError;
 
@@ -59,29 +59,6 @@ impl Var {
     /// Whether its causality is `c`.
     pub fn is(&self, c: Causality) -> bool {
         self.var.causality == c
-    }
-}
-
-/// The causality's name in modelDescription.xml.
-pub fn causality_name(c: &Causality) -> &'static str {
-    match c {
-        Causality::Parameter => "parameter",
-        Causality::CalculatedParameter => "calculatedParameter",
-        Causality::Input => "input",
-        Causality::Output => "output",
-        Causality::Local => "local",
-        Causality::Independent => "independent",
-    }
-}
-
-/// The type's name in modelDescription.xml.
-pub fn kind_name(k: VariableKind) -> &'static str {
-    match k {
-        VariableKind::Real => "Real",
-        VariableKind::Integer => "Integer",
-        VariableKind::Boolean => "Boolean",
-        VariableKind::String => "String",
-        VariableKind::Enumeration => "Enumeration",
     }
 }
 

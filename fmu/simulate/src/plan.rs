@@ -1,13 +1,13 @@
 //! One run resolved against a [`Coupling`]: value references, buffers, the time grid, and the
 //! exchange loop ([`crate::master`] documents its call order).
 
-use fmi_host::description::{Causality, Variability, VariableKind};
+use fmi_host::description::{Causality, ScalarType, Variability};
 use fmi_host::{Instance, Record};
 
 use crate::error::{status_name, SimError};
 use crate::inputs::InputTable;
 use crate::master::{Cached, Coupling, Flow, Observer, Run};
-use crate::names::{causality_name, kind_name, Side, Var};
+use crate::names::{Side, Var};
 
 /// Where an input's value comes from.
 #[derive(Clone, Copy, Debug)]
@@ -106,27 +106,27 @@ impl<'r> Plan<'r> {
         for (name, x) in &run.start_values {
             let v = names.resolve(name)?;
             let settable = match v.var.causality {
-                Causality::Parameter => v.var.variability != Some(Variability::Constant),
+                Causality::Parameter => v.var.variability != Variability::Constant,
                 Causality::Input => true,
                 _ => false,
             };
             if !settable {
                 return Err(SimError::Causality(format!(
                     "{name}: an {} of the {}; start values are for parameters and inputs",
-                    causality_name(&v.var.causality),
+                    v.var.causality.xml_name(),
                     v.side
                 )));
             }
-            match v.var.kind {
-                VariableKind::Real => {}
-                VariableKind::Integer if x.fract() == 0.0 && x.abs() <= i32::MAX as f64 => {}
-                VariableKind::Boolean if *x == 0.0 || *x == 1.0 => {}
-                k @ (VariableKind::Integer | VariableKind::Boolean) => {
+            match v.var.scalar_type {
+                ScalarType::Real => {}
+                ScalarType::Integer if x.fract() == 0.0 && x.abs() <= i32::MAX as f64 => {}
+                ScalarType::Boolean if *x == 0.0 || *x == 1.0 => {}
+                k @ (ScalarType::Integer | ScalarType::Boolean) => {
                     return Err(SimError::Usage(format!(
                         "{name} = {x}: {} is {} (give {})",
                         v.qualified(),
-                        kind_name(k),
-                        if k == VariableKind::Integer {
+                        k.xml_name(),
+                        if k == ScalarType::Integer {
                             "a whole number"
                         } else {
                             "true, false, 1 or 0"
@@ -136,7 +136,7 @@ impl<'r> Plan<'r> {
                 k => {
                     return Err(SimError::Causality(format!(
                         "{name}: a {} variable; start values are numbers",
-                        kind_name(k)
+                        k.xml_name()
                     )))
                 }
             }
@@ -148,13 +148,13 @@ impl<'r> Plan<'r> {
         for k in c.connections() {
             let from = idx(k.from.side);
             let at = calls[from].get_vr.len();
-            calls[from].get_vr.push(k.from.var.vr);
+            calls[from].get_vr.push(k.from.var.value_reference);
             let src = match k.from.side {
                 Side::Plant => Src::Plant(at),
                 Side::Controller => Src::Controller(at),
             };
             let to = &mut calls[idx(k.to.side)];
-            to.set_vr.push(k.to.var.vr);
+            to.set_vr.push(k.to.var.value_reference);
             to.set_src.push(src);
         }
         let table = run.inputs.as_ref();
@@ -166,13 +166,13 @@ impl<'r> Plan<'r> {
                         t.source
                     ))
                 })?;
-                if !v.is(Causality::Input) || v.var.kind != VariableKind::Real {
+                if !v.is(Causality::Input) || v.var.scalar_type != ScalarType::Real {
                     return Err(SimError::Causality(format!(
                         "{}: column {name}: {} is a {} {}, and the input file sets Real inputs",
                         t.source,
                         v.qualified(),
-                        kind_name(v.var.kind),
-                        causality_name(&v.var.causality)
+                        v.var.scalar_type.xml_name(),
+                        v.var.causality.xml_name()
                     )));
                 }
                 if let Some(k) = c.connections().iter().find(|k| k.to == v) {
@@ -183,7 +183,7 @@ impl<'r> Plan<'r> {
                     )));
                 }
                 let to = &mut calls[idx(v.side)];
-                to.set_vr.push(v.var.vr);
+                to.set_vr.push(v.var.value_reference);
                 to.set_src.push(Src::Table(col));
             }
         }
@@ -193,21 +193,21 @@ impl<'r> Plan<'r> {
         let mut rec = Vec::with_capacity(outputs.len());
         for v in &outputs {
             let k = &mut calls[idx(v.side)];
-            rec.push(match (v.var.kind, v.side) {
-                (VariableKind::Real, Side::Controller) => {
-                    k.get_vr.push(v.var.vr);
+            rec.push(match (v.var.scalar_type, v.side) {
+                (ScalarType::Real, Side::Controller) => {
+                    k.get_vr.push(v.var.value_reference);
                     Rec::Real(v.side, k.get_vr.len() - 1)
                 }
-                (VariableKind::Real, Side::Plant) => {
-                    k.rec_vr.push(v.var.vr);
+                (ScalarType::Real, Side::Plant) => {
+                    k.rec_vr.push(v.var.value_reference);
                     Rec::Real(v.side, k.rec_vr.len() - 1)
                 }
-                (VariableKind::Integer, _) => {
-                    k.int_vr.push(v.var.vr);
+                (ScalarType::Integer, _) => {
+                    k.int_vr.push(v.var.value_reference);
                     Rec::Int(v.side, k.int_vr.len() - 1)
                 }
                 _ => {
-                    k.bool_vr.push(v.var.vr);
+                    k.bool_vr.push(v.var.value_reference);
                     Rec::Bool(v.side, k.bool_vr.len() - 1)
                 }
             });
@@ -277,10 +277,10 @@ impl<'r> Plan<'r> {
             return Err(fail(&inst, "fmi2EnterInitializationMode".into(), s));
         }
         for (v, x) in &self.start[idx(side)] {
-            let vr = [v.var.vr];
-            let s = match v.var.kind {
-                VariableKind::Integer => inst.set_integer(&vr, &[*x as i32]),
-                VariableKind::Boolean => inst.set_boolean(&vr, &[*x as i32]),
+            let vr = [v.var.value_reference];
+            let s = match v.var.scalar_type {
+                ScalarType::Integer => inst.set_integer(&vr, &[*x as i32]),
+                ScalarType::Boolean => inst.set_boolean(&vr, &[*x as i32]),
                 _ => inst.set_real(&vr, &[*x]),
             };
             if !ok(s) {

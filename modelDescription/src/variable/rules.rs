@@ -76,6 +76,12 @@ pub(super) fn validate(v: &Variable) -> Result<(), TableError> {
             ),
         )
     })?;
+    if v.scalar_type == ScalarType::Enumeration {
+        return Err(invalid(
+            v,
+            "Enumeration variables are not written (they need a declared type)",
+        ));
+    }
     if v.variability == Variability::Continuous && v.scalar_type != ScalarType::Real {
         return Err(invalid(v, "only Real variables may be continuous"));
     }

@@ -73,7 +73,7 @@ pub struct VariableTable {
     /// (type, vr) -> position: a dense table per type for value references
     /// below [`DENSE_VR_LIMIT`] (O(1) lookups on the FMI hot path), a map
     /// for larger ones.
-    dense: [Vec<u32>; 4],
+    dense: [Vec<u32>; 5],
     sparse: HashMap<(ScalarType, u32), usize>,
     /// Declared dependencies of outputs (continuous-time phase), by index.
     output_deps: HashMap<usize, Vec<usize>>,

@@ -181,3 +181,26 @@ fn settable() {
     assert!(!t.by_name("u").unwrap().is_settable());
     assert!(t.by_name("gain").unwrap().is_settable());
 }
+
+#[test]
+fn an_enumeration_is_read_by_hosts_but_not_written() {
+    let mut t = table();
+    let e = t
+        .add(
+            Variable::new(
+                "colour",
+                4,
+                ScalarType::Enumeration,
+                Causality::Parameter,
+                Variability::Fixed,
+            )
+            .with_start(Start::Integer(1)),
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("colour") && e.contains("Enumeration"), "{e}");
+    assert!(t.by_vr(ScalarType::Enumeration, 4).is_none());
+    assert_eq!(Start::Boolean(true).as_f64(), Some(1.0));
+    assert_eq!(Start::Integer(-3).as_f64(), Some(-3.0));
+    assert_eq!(Start::String("x".into()).as_f64(), None);
+}

@@ -207,7 +207,7 @@ pub fn package_example(name: &str, out: &Path) -> Result<(), String> {
     let so = md::cdylib_beside_current_exe("modelfree_fmu").map_err(|e| e.to_string())?;
     let bytes = md::read_binary(&so).map_err(|e| e.to_string())?;
     let binaries = [md::Binary {
-        platform: "linux64",
+        platform: md::Platform::Linux64,
         bytes: &bytes,
     }];
     modelfree_fmu::package_controller(out, &cfg, &text, &binaries).map_err(|e| e.to_string())

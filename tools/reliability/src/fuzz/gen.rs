@@ -69,6 +69,8 @@ impl Vars {
                 }
                 ScalarType::Boolean => v.bool_all.push(vr),
                 ScalarType::String => v.string_all.push(vr),
+                // The writer refuses Enumeration: no modelfree FMU has one.
+                ScalarType::Enumeration => {}
             }
         }
         v
