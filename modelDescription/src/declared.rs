@@ -3,6 +3,13 @@
 
 use crate::variable::{TableError, Variable, VariableTable};
 
+/// A binding that names its variable: the one place a model writes its variables' names, so
+/// that every tool that reads or writes one asks the binding instead of spelling it out.
+pub trait Named {
+    /// The variable's name in the model description, e.g. `u[2]`.
+    fn name(&self) -> String;
+}
+
 /// A variable table and, for every variable, the model's own name for it: `B` is the model's
 /// binding, usually an enum carrying the channel index. Value references are handed out here,
 /// densely from 0 in the order of declaration, so that no model counts them by hand and a
@@ -45,6 +52,16 @@ impl<B: Copy + PartialEq> Declared<B> {
         let name = var.name.clone();
         self.declare(binding, var)
             .unwrap_or_else(|e| panic!("variable {name} of the model's own table: {e}"))
+    }
+
+    /// [`Declared::add`] of a variable its binding names (whatever name `var` carried is
+    /// replaced).
+    pub fn add_named(&mut self, binding: B, mut var: Variable) -> u32
+    where
+        B: Named,
+    {
+        var.name = binding.name();
+        self.add(binding, var)
     }
 
     /// The variable table (what modelDescription.xml lists).

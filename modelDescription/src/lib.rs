@@ -14,7 +14,7 @@ mod platform;
 mod variable;
 mod xml;
 
-pub use declared::Declared;
+pub use declared::{Declared, Named};
 pub use doc::{write_documentation_html, write_documentation_page, DocSection, VariableGroup};
 pub use guid::guid_from;
 pub use info::{BaseUnit, CoSimulationCapabilities, DefaultExperiment, ModelInfo, Unit};

@@ -10,6 +10,7 @@ use fmi2_slave::model_description::{
 use modelfree_core::controller::config::{channel_label, input_label};
 use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
 
+mod names;
 mod tune;
 use tune::tune_variables;
 
@@ -168,8 +169,14 @@ pub fn limit_from_fmi(v: f64) -> f64 {
     }
 }
 
-fn real(name: String, c: Causality, v: Variability, start: Option<f64>, desc: String) -> Variable {
-    let mut var = Variable::new(name, 0, ScalarType::Real, c, v).with_description(desc);
+/// A variable of type `t`, to be named and numbered by [`Declared::add_named`] from its binding.
+fn unnamed(t: ScalarType, c: Causality, v: Variability) -> Variable {
+    Variable::new(String::new(), 0, t, c, v)
+}
+
+/// A Real variable (see [`unnamed`]).
+fn real(c: Causality, v: Variability, start: Option<f64>, desc: String) -> Variable {
+    let mut var = unnamed(ScalarType::Real, c, v).with_description(desc);
     if let Some(s) = start {
         var = var.with_start(Start::Real(s));
     }
@@ -190,10 +197,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     let ip = |i: usize| input_label(cfg, i);
     // Inputs.
     for j in 0..m {
-        b.add(
+        b.add_named(
             Binding::Y(j),
             real(
-                format!("y[{}]", j + 1),
                 inp,
                 cont,
                 Some(0.0),
@@ -205,31 +211,23 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         let c = &cfg.channel[j];
         match cfg.reference {
             ReferenceSource::External => {
-                b.add(
+                b.add_named(
                     Binding::YRef(j),
                     real(
-                        format!("y_ref[{}]", j + 1),
                         inp,
                         cont,
                         Some(c.initial_reference),
                         format!("Reference y* of {}", ch(j)),
                     ),
                 );
-                b.add(
+                b.add_named(
                     Binding::DyRef(j),
-                    real(
-                        format!("dy_ref[{}]", j + 1),
-                        inp,
-                        cont,
-                        Some(0.0),
-                        format!("dy*/dt of {} (1/s)", ch(j)),
-                    ),
+                    real(inp, cont, Some(0.0), format!("dy*/dt of {} (1/s)", ch(j))),
                 );
                 if c.order == 2 {
-                    b.add(
+                    b.add_named(
                         Binding::DdyRef(j),
                         real(
-                            format!("ddy_ref[{}]", j + 1),
                             inp,
                             cont,
                             Some(0.0),
@@ -239,10 +237,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
                 }
             }
             ReferenceSource::Generator => {
-                b.add(
+                b.add_named(
                     Binding::Setpoint(j),
                     real(
-                        format!("setpoint[{}]", j + 1),
                         inp,
                         cont,
                         Some(c.initial_reference),
@@ -257,10 +254,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     }
     if cfg.u_applied {
         for i in 0..m {
-            b.add(
+            b.add_named(
                 Binding::UApplied(i),
                 real(
-                    format!("u_applied[{}]", i + 1),
                     inp,
                     cont,
                     Some(cfg.input[i].u0),
@@ -273,10 +269,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         }
     }
     for i in 0..m {
-        b.add(
+        b.add_named(
             Binding::UManual(i),
             real(
-                format!("u_manual[{}]", i + 1),
                 inp,
                 cont,
                 Some(cfg.input[i].u0),
@@ -286,23 +281,16 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     }
     // Outputs.
     for i in 0..m {
-        b.add(
+        b.add_named(
             Binding::U(i),
-            real(
-                format!("u[{}]", i + 1),
-                out,
-                cont,
-                None,
-                format!("Control of {}", ip(i)),
-            ),
+            real(out, cont, None, format!("Control of {}", ip(i))),
         );
     }
     for j in 0..m {
         let n = cfg.channel[j].order;
-        b.add(
+        b.add_named(
             Binding::F(j),
             real(
-                format!("F[{}]", j + 1),
                 out,
                 cont,
                 None,
@@ -312,20 +300,13 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
                 ),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::Yf(j),
-            real(
-                format!("y_f[{}]", j + 1),
-                out,
-                cont,
-                None,
-                format!("Denoised output of {}", ch(j)),
-            ),
+            real(out, cont, None, format!("Denoised output of {}", ch(j))),
         );
-        b.add(
+        b.add_named(
             Binding::Dy(j),
             real(
-                format!("dy[{}]", j + 1),
                 out,
                 cont,
                 None,
@@ -333,10 +314,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
             ),
         );
         if n == 2 {
-            b.add(
+            b.add_named(
                 Binding::Ddy(j),
                 real(
-                    format!("ddy[{}]", j + 1),
                     out,
                     cont,
                     None,
@@ -344,10 +324,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
                 ),
             );
         }
-        b.add(
+        b.add_named(
             Binding::RefUsed(j),
             real(
-                format!("y_ref_used[{}]", j + 1),
                 out,
                 cont,
                 None,
@@ -355,23 +334,15 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
             ),
         );
     }
-    b.add(
+    b.add_named(
         Binding::BadSamples,
-        Variable::new(
-            "bad_samples",
-            0,
-            ScalarType::Integer,
-            out,
-            Variability::Discrete,
-        )
-        .with_description("Consecutive NaN/infinite measurement samples (u is held while > 0)"),
+        unnamed(ScalarType::Integer, out, Variability::Discrete)
+            .with_description("Consecutive NaN/infinite measurement samples (u is held while > 0)"),
     );
     for i in 0..m {
-        b.add(
+        b.add_named(
             Binding::URunaway(i),
-            Variable::new(
-                format!("u_runaway[{}]", i + 1),
-                0,
+            unnamed(
                 ScalarType::Boolean,
                 out,
                 Variability::Discrete,
@@ -385,10 +356,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     // Parameters.
     for j in 0..m {
         for i in 0..m {
-            b.add(
+            b.add_named(
                 Binding::Alpha(j, i),
                 real(
-                    format!("alpha[{},{}]", j + 1, i + 1),
                     par,
                     tun,
                     Some(cfg.alpha[j][i]),
@@ -403,50 +373,45 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     }
     for j in 0..m {
         let c = &cfg.channel[j];
-        b.add(
+        b.add_named(
             Binding::Beta(j),
             real(
-                format!("beta[{}]", j + 1),
                 par,
                 tun,
                 Some(c.beta),
                 format!("beta: offset of the ultra-local model of {}", ch(j)),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::Kp(j),
             real(
-                format!("Kp[{}]", j + 1),
                 par,
                 tun,
                 Some(c.kp),
                 format!("K_P of {} (1/s^{})", ch(j), c.order),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::Ki(j),
             real(
-                format!("Ki[{}]", j + 1),
                 par,
                 tun,
                 Some(c.ki),
                 format!("K_I of {} (1/s^{})", ch(j), c.order + 1),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::Kd(j),
             real(
-                format!("Kd[{}]", j + 1),
                 par,
                 tun,
                 Some(c.kd),
                 format!("K_D of {} (1/s^{})", ch(j), c.order - 1),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::TransitionTime(j),
             real(
-                format!("transition_time[{}]", j + 1),
                 par,
                 tun,
                 Some(c.transition_time),
@@ -455,10 +420,9 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
             .with_unit("s")
             .with_min(0.0),
         );
-        b.add(
+        b.add_named(
             Binding::Window(j),
             real(
-                format!("window[{}]", j + 1),
                 par,
                 fixed,
                 Some(c.estimator.window),
@@ -474,34 +438,30 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
     for i in 0..m {
         let u = &cfg.input[i];
         let umin = real(
-            format!("u_min[{}]", i + 1),
             par,
             tun,
             Some(limit_to_fmi(u.u_min)),
             format!("Lower limit of {}", ip(i)),
         );
         let umax = real(
-            format!("u_max[{}]", i + 1),
             par,
             tun,
             Some(limit_to_fmi(u.u_max)),
             format!("Upper limit of {}", ip(i)),
         );
         let rate = real(
-            format!("rate_max[{}]", i + 1),
             par,
             tun,
             Some(limit_to_fmi(u.rate_max)),
             format!("Largest |du/dt| of {} (units/s; inf = none)", ip(i)),
         );
-        b.add(Binding::UMin(i), umin);
-        b.add(Binding::UMax(i), umax);
-        b.add(Binding::RateMax(i), rate);
+        b.add_named(Binding::UMin(i), umin);
+        b.add_named(Binding::UMax(i), umax);
+        b.add_named(Binding::RateMax(i), rate);
     }
-    b.add(
+    b.add_named(
         Binding::SamplePeriod,
         real(
-            "sample_period".into(),
             par,
             fixed,
             Some(cfg.sample_period),
@@ -510,29 +470,23 @@ pub fn controller_model(cfg: &ControllerConfig) -> ControllerModel {
         .with_unit("s")
         .with_min(0.0),
     );
-    b.add(
+    b.add_named(
         Binding::Mode,
-        Variable::new("mode", 0, ScalarType::Integer, par, tun)
+        unnamed(ScalarType::Integer, par, tun)
             .with_start(Start::Integer(mode_code(cfg.mode)))
             .with_min(0.0)
             .with_max(3.0)
             .with_description("0 = automatic (intelligent PID), 1 = manual (u = u_manual, bumpless), 2 = classical PID (F = 0), 3 = tune (identification experiment from the held u, then back to 1; 0 afterwards applies its proposal)"),
     );
     for j in 0..m {
-        b.add(
+        b.add_named(
             Binding::RMax(j),
-            Variable::new(
-                format!("r_max[{}]", j + 1),
-                0,
-                ScalarType::Real,
-                Causality::CalculatedParameter,
-                fixed,
-            )
-            .with_initial(Initial::Calculated)
-            .with_description(format!(
-                "Largest alpha_true/alpha the F loop of {} tolerates (stability guard)",
-                ch(j)
-            )),
+            unnamed(ScalarType::Real, Causality::CalculatedParameter, fixed)
+                .with_initial(Initial::Calculated)
+                .with_description(format!(
+                    "Largest alpha_true/alpha the F loop of {} tolerates (stability guard)",
+                    ch(j)
+                )),
         );
     }
     tune_variables(cfg, &mut b);

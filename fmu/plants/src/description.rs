@@ -31,6 +31,25 @@ pub enum PlantVar {
     Param(usize),
 }
 
+impl PlantVar {
+    /// The variable's name in the plant FMU of `kind`, e.g. `y_true[2]`: made here only.
+    pub fn name(self, kind: PlantKind) -> String {
+        let element = |base: &str, i: usize| model_description::element_name(base, &[i + 1]);
+        match self {
+            PlantVar::U(i) => element("u", i),
+            PlantVar::Y(i) => element("y", i),
+            PlantVar::YTrue(i) => element("y_true", i),
+            PlantVar::UApplied(i) => element("u_applied", i),
+            PlantVar::NoiseStd => "noise_std".into(),
+            PlantVar::NoiseSeed => "noise_seed".into(),
+            PlantVar::Param(i) => match kind {
+                PlantKind::Linear2x2 => LINEAR_PARAMS.get(i).map_or("", |n| n).into(),
+                PlantKind::ThreeTanks => TANK_PARAMS.get(i).map_or("", |p| p.name).into(),
+            },
+        }
+    }
+}
+
 /// A Real plant parameter: name, unit, description.
 pub struct ParamSpec {
     /// Variable name.
@@ -263,6 +282,11 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
 
     let e = |e: model_description::TableError| e.to_string();
     let mut t = Declared::new();
+    // Every variable is named by its binding, whatever name it was built with.
+    let named = |b: PlantVar, v: Variable| Variable {
+        name: b.name(kind),
+        ..v
+    };
     let (u_unit, y_unit) = if tanks { ("m3/s", "m") } else { ("1", "1") };
     for i in 0..2 {
         let desc = if tanks {
@@ -272,7 +296,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
         };
         t.declare(
             PlantVar::U(i),
-            Variable::real_input(format!("u[{}]", i + 1), 0, 0.0)
+            named(PlantVar::U(i), Variable::real_input("", 0, 0.0))
                 .with_unit(u_unit)
                 .with_description(desc),
         )
@@ -281,7 +305,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
     for i in 0..n {
         t.declare(
             PlantVar::Y(i),
-            Variable::real_output(format!("y[{}]", i + 1), 0)
+            named(PlantVar::Y(i), Variable::real_output("", 0))
                 .with_unit(y_unit)
                 .with_description(format!(
                     "Measured output {} (true value + noise, drawn once per communication point)",
@@ -293,7 +317,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
     for i in 0..n {
         t.declare(
             PlantVar::YTrue(i),
-            Variable::real_output(format!("y_true[{}]", i + 1), 0)
+            named(PlantVar::YTrue(i), Variable::real_output("", 0))
                 .with_unit(y_unit)
                 .with_description(format!("Noise-free output {}", i + 1)),
         )
@@ -302,7 +326,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
     for i in 0..2 {
         t.declare(
             PlantVar::UApplied(i),
-            Variable::real_output(format!("u_applied[{}]", i + 1), 0)
+            named(PlantVar::UApplied(i), Variable::real_output("", 0))
                 .with_unit(u_unit)
                 .with_description(format!(
                     "Input {} as applied to the plant (after the pump limits)",
@@ -313,23 +337,31 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
     }
     t.declare(
         PlantVar::NoiseStd,
-        Variable::real_parameter("noise_std", 0, Variability::Fixed, config.noise.std)
-            .with_unit(y_unit)
-            .with_min(0.0)
-            .with_description("Standard deviation of the additive Gaussian output noise"),
+        named(
+            PlantVar::NoiseStd,
+            Variable::real_parameter("", 0, Variability::Fixed, config.noise.std),
+        )
+        .with_unit(y_unit)
+        .with_min(0.0)
+        .with_description("Standard deviation of the additive Gaussian output noise"),
     )
     .map_err(e)?;
     t.declare(
         PlantVar::NoiseSeed,
-        Variable::new(
-            "noise_seed",
-            0,
-            ScalarType::Integer,
-            Causality::Parameter,
-            Variability::Fixed,
-        )
-        .with_start(Start::Integer(seed_to_i32(config.noise.seed)?))
-        .with_description("Seed of the noise generator (SplitMix64 + xoshiro256++, polar method)"),
+        named(
+            PlantVar::NoiseSeed,
+            Variable::new(
+                "",
+                0,
+                ScalarType::Integer,
+                Causality::Parameter,
+                Variability::Fixed,
+            )
+            .with_start(Start::Integer(seed_to_i32(config.noise.seed)?))
+            .with_description(
+                "Seed of the noise generator (SplitMix64 + xoshiro256++, polar method)",
+            ),
+        ),
     )
     .map_err(e)?;
     match kind {
@@ -344,13 +376,16 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
             for (i, name) in LINEAR_PARAMS.iter().enumerate() {
                 t.declare(
                     PlantVar::Param(i),
-                    Variable::real_parameter(*name, 0, Variability::Fixed, x0[i])
-                        .with_unit("1")
-                        .with_description(format!(
-                            "Initial state {} of the minimal realisation (controller canonical \
+                    named(
+                        PlantVar::Param(i),
+                        Variable::real_parameter(*name, 0, Variability::Fixed, x0[i]),
+                    )
+                    .with_unit("1")
+                    .with_description(format!(
+                        "Initial state {} of the minimal realisation (controller canonical \
                              form per entry: x[1..3] G11, x[4..7] G21, x[8..11] G22)",
-                            i + 1
-                        )),
+                        i + 1
+                    )),
                 )
                 .map_err(e)?;
             }
@@ -372,21 +407,21 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
                 if let Some(m) = spec.max {
                     v = v.with_max(m);
                 }
-                t.declare(PlantVar::Param(i), v).map_err(e)?;
+                t.declare(PlantVar::Param(i), named(PlantVar::Param(i), v))
+                    .map_err(e)?;
             }
         }
     }
     // No direct feedthrough to y and y_true (strictly proper / states); u_applied = limits(u).
     let deps = t.table_mut();
     for i in 0..n {
-        deps.declare_output_dependencies(&format!("y[{}]", i + 1), &[])
-            .map_err(e)?;
-        deps.declare_output_dependencies(&format!("y_true[{}]", i + 1), &[])
-            .map_err(e)?;
+        for out in [PlantVar::Y(i), PlantVar::YTrue(i)] {
+            deps.declare_output_dependencies(&out.name(kind), &[])
+                .map_err(e)?;
+        }
     }
     for i in 0..2 {
-        let name = format!("u_applied[{}]", i + 1);
-        let input = format!("u[{}]", i + 1);
+        let (name, input) = (PlantVar::UApplied(i).name(kind), PlantVar::U(i).name(kind));
         deps.declare_output_dependencies(&name, &[input.as_str()])
             .map_err(e)?;
     }

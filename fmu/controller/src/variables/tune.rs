@@ -1,13 +1,11 @@
 //! The identification experiment's variables (`tune_*`): its settings, and what it measured
 //! and proposes.
 
-use fmi2_slave::model_description::{
-    Causality, Declared, ScalarType, Start, Variability, Variable,
-};
+use fmi2_slave::model_description::{Causality, Declared, ScalarType, Start, Variability};
 use modelfree_core::controller::config::{channel_label, input_label};
 use modelfree_core::controller::ControllerConfig;
 
-use super::{real, Binding};
+use super::{real, unnamed, Binding};
 
 /// The identification experiment's parameters and outputs (`tune_*`).
 pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) {
@@ -18,10 +16,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
     let ip = |i: usize| input_label(cfg, i);
     let settings = modelfree_core::tune::Settings::from_config(cfg);
     for i in 0..m {
-        b.add(
+        b.add_named(
             Binding::TuneAmplitude(i),
             real(
-                format!("tune_amplitude[{}]", i + 1),
                 par,
                 tun,
                 Some(settings.amplitude[i]),
@@ -34,10 +31,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
         );
     }
     for j in 0..m {
-        b.add(
+        b.add_named(
             Binding::TuneTimeConstant(j),
             real(
-                format!("tune_time_constant[{}]", j + 1),
                 par,
                 tun,
                 Some(settings.time_constant[j]),
@@ -49,10 +45,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
             .with_unit("s")
             .with_min(0.0),
         );
-        b.add(
+        b.add_named(
             Binding::TuneDeviationLimit(j),
             real(
-                format!("tune_deviation_limit[{}]", j + 1),
                 par,
                 tun,
                 Some(settings.deviation_limit[j]),
@@ -64,10 +59,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
             .with_min(0.0),
         );
     }
-    b.add(
+    b.add_named(
         Binding::TuneRestTime,
         real(
-            "tune_rest_time".to_string(),
             par,
             tun,
             Some(settings.rest_time),
@@ -76,24 +70,23 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
         .with_unit("s")
         .with_min(0.0),
     );
-    b.add(
+    b.add_named(
         Binding::TuneApply,
-        Variable::new("tune_apply", 0, ScalarType::Boolean, par, tun)
+        unnamed(ScalarType::Boolean, par, tun)
             .with_start(Start::Boolean(false))
             .with_description(
                 "Apply a successful tune experiment's proposal at once (else mode = 0 applies it)",
             ),
     );
-    b.add(
+    b.add_named(
         Binding::TuneStatus,
-        Variable::new("tune_status", 0, ScalarType::Integer, out, disc).with_description(
+        unnamed(ScalarType::Integer, out, disc).with_description(
             "Tune experiment: 0 not run, 1 running, 2 done (proposal ready), 3 applied; negative: refused, nothing changed (-1 saturated, -2 no measurable response, -3 noise too large, -4 wrong direction / non-minimum phase, -5 relative degree > 2, -6 singular alpha, -7 bad sample, -8 aborted, -9 no rest, -10 settings, -11 deviation limit, -12 dead time too long, -13 not shown stable, -14 not at rest; the log says why and what to set)",
         ),
     );
-    b.add(
+    b.add_named(
         Binding::TuneDuration,
         real(
-            "tune_duration".into(),
             out,
             disc,
             None,
@@ -102,20 +95,18 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
         .with_unit("s"),
     );
     for j in 0..m {
-        b.add(
+        b.add_named(
             Binding::TuneDeviation(j),
             real(
-                format!("tune_deviation[{}]", j + 1),
                 out,
                 disc,
                 None,
                 format!("Predicted worst deviation of {} during the tune experiment (from expected_plant_gain, else alpha)", ch(j)),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::TuneDeviationMeasured(j),
             real(
-                format!("tune_deviation_measured[{}]", j + 1),
                 out,
                 disc,
                 None,
@@ -125,25 +116,17 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
                 ),
             ),
         );
-        b.add(
+        b.add_named(
             Binding::TuneOrder(j),
-            Variable::new(
-                format!("tune_order[{}]", j + 1),
-                0,
-                ScalarType::Integer,
-                out,
-                disc,
-            )
-            .with_description(format!(
+            unnamed(ScalarType::Integer, out, disc).with_description(format!(
                 "Order n (relative degree) the tune experiment found for {}",
                 ch(j)
             )),
         );
         for i in 0..m {
-            b.add(
+            b.add_named(
                 Binding::TuneAlphaMeasured(j, i),
                 real(
-                    format!("tune_alpha_measured[{},{}]", j + 1, i + 1),
                     out,
                     disc,
                     None,
@@ -156,10 +139,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
             );
         }
         for i in 0..m {
-            b.add(
+            b.add_named(
                 Binding::TuneAlpha(j, i),
                 real(
-                    format!("tune_alpha[{},{}]", j + 1, i + 1),
                     out,
                     disc,
                     None,
@@ -171,10 +153,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
                 ),
             );
         }
-        b.add(
+        b.add_named(
             Binding::TuneWindow(j),
             real(
-                format!("tune_window[{}]", j + 1),
                 out,
                 disc,
                 None,
@@ -182,10 +163,9 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
             )
             .with_unit("s"),
         );
-        b.add(
+        b.add_named(
             Binding::TuneNoise(j),
             real(
-                format!("tune_noise[{}]", j + 1),
                 out,
                 disc,
                 None,
@@ -195,33 +175,30 @@ pub(super) fn tune_variables(cfg: &ControllerConfig, b: &mut Declared<Binding>) 
                 ),
             ),
         );
-        for (bind, name, what) in [
+        for (bind, what) in [
             (
                 Binding::TuneDeadTime(j),
-                "tune_dead_time",
                 "Dead time the tune experiment measured on",
             ),
             (
                 Binding::TuneTau(j),
-                "tune_tau",
                 "Closed-loop time constant the proposed gains are placed at (tune_time_constant, or slower for the dead time) for",
             ),
         ] {
-            b.add(
+            b.add_named(
                 bind,
-                real(format!("{name}[{}]", j + 1), out, disc, None, format!("{what} {}", ch(j)))
+                real(out, disc, None, format!("{what} {}", ch(j)))
                     .with_unit("s"),
             );
         }
-        for (bind, name, what) in [
-            (Binding::TuneKp(j), "tune_Kp", "K_P"),
-            (Binding::TuneKi(j), "tune_Ki", "K_I"),
-            (Binding::TuneKd(j), "tune_Kd", "K_D"),
+        for (bind, what) in [
+            (Binding::TuneKp(j), "K_P"),
+            (Binding::TuneKi(j), "K_I"),
+            (Binding::TuneKd(j), "K_D"),
         ] {
-            b.add(
+            b.add_named(
                 bind,
                 real(
-                    format!("{name}[{}]", j + 1),
                     out,
                     disc,
                     None,
