@@ -7,6 +7,8 @@
 
 use std::path::{Path, PathBuf};
 
+use model_description::Named;
+use modelfree_fmu::variables::Binding;
 use modelfree_simulate::{Coupling, Flow, Observer, Run, Side, SimError, Trace};
 use plotters::prelude::*;
 
@@ -65,8 +67,8 @@ impl Plot {
         }
         let md = coupling.names().of(Side::Controller);
         let has = |n: &str| md.variable(n).is_some();
-        let channels = (1..).take_while(|j| has(&format!("y[{j}]"))).count();
-        let inputs = (1..).take_while(|i| has(&format!("u[{i}]"))).count();
+        let channels = (0..).take_while(|&j| has(&Binding::Y(j).name())).count();
+        let inputs = (0..).take_while(|&i| has(&Binding::U(i).name())).count();
         if channels == 0 || inputs == 0 {
             return Err(SimError::UnknownVariable(format!(
                 "--plot {shown}: the controller ({}) has no y[1] or no u[1] to plot",
@@ -80,15 +82,16 @@ impl Plot {
         let u_panel = |title: String, range: std::ops::RangeInclusive<usize>| Panel {
             title,
             lines: range
-                .map(|i| line(format!("u[{i}]"), format!("u[{i}]")))
+                .map(|i| line(format!("u[{i}]"), Binding::U(i - 1).name()))
                 .collect(),
             height: PANEL * 2 / 3,
         };
         let mut panels = Vec::new();
         for j in 1..=channels {
-            let mut lines = vec![line(format!("y[{j}]"), format!("y[{j}]"))];
-            if has(&format!("y_ref_used[{j}]")) {
-                lines.push(line(format!("y*[{j}]"), format!("y_ref_used[{j}]")));
+            let mut lines = vec![line(format!("y[{j}]"), Binding::Y(j - 1).name())];
+            let reference = Binding::RefUsed(j - 1).name();
+            if has(&reference) {
+                lines.push(line(format!("y*[{j}]"), reference));
             }
             panels.push(Panel {
                 title: format!("channel {j}: y[{j}] and the reference y*[{j}]"),

@@ -9,6 +9,7 @@ use clap::Args;
 use modelfree_core::controller::ControllerConfig;
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
+use modelfree_fmu::variables::Binding;
 use modelfree_simulate::progress::{Pace, REPORT_EVERY};
 use modelfree_simulate::{parse_connection, Coupling, Flow, Observer, Run, Side, SimError, Trace};
 
@@ -114,6 +115,8 @@ fn start_values(
     cfg: &mut ControllerConfig,
 ) -> Result<Vec<(String, f64)>, String> {
     let names = coupling.names();
+    // The controller's table for this configuration: what each name stands for.
+    let model = modelfree_fmu::variables::controller_model(cfg);
     let mut plant = Vec::new();
     for p in given.chunks(2) {
         let v = names.resolve(&p[0]).map_err(sim)?;
@@ -123,33 +126,36 @@ fn start_values(
             plant.push((q, x));
             continue;
         }
-        let index = |prefix: &str| -> Option<usize> {
-            let k: usize = v
-                .var
-                .name
-                .strip_prefix(prefix)?
-                .strip_suffix(']')?
-                .parse()
-                .ok()?;
-            k.checked_sub(1)
-        };
-        if let Some(i) = index("u_manual[").filter(|&i| i < cfg.input.len()) {
-            cfg.input[i].u0 = x;
-        } else if let Some(i) = index("tune_amplitude[").filter(|&i| i < cfg.input.len()) {
-            cfg.input[i].tune_amplitude = Some(x);
-        } else if let Some(j) = index("tune_time_constant[").filter(|&j| j < cfg.channel.len()) {
-            cfg.channel[j].tune_time_constant = Some(x);
-        } else if let Some(j) = index("tune_deviation_limit[").filter(|&j| j < cfg.channel.len()) {
+        let binding = model
+            .vars
+            .table()
+            .vr(&v.var.name)
+            .and_then(|vr| model.vars.binding(vr));
+        match binding {
+            Some(Binding::UManual(i)) => cfg.input[i].u0 = x,
+            Some(Binding::TuneAmplitude(i)) => cfg.input[i].tune_amplitude = Some(x),
+            Some(Binding::TuneTimeConstant(j)) => cfg.channel[j].tune_time_constant = Some(x),
             // 0 is the FMU's "no limit"; the configuration says it by leaving the key out.
-            cfg.channel[j].tune_deviation_limit = (x != 0.0).then_some(x);
-        } else if v.var.name == "tune_rest_time" {
+            Some(Binding::TuneDeviationLimit(j)) => {
+                cfg.channel[j].tune_deviation_limit = (x != 0.0).then_some(x)
+            }
             // 0 is the FMU's "as long as the experiment", the key left out.
-            cfg.tune_rest_time = (x != 0.0).then_some(x);
-        } else {
-            return Err(format!(
-                "--start-value {q}: set it in the configuration (the tuned one is written from it); \
-                 the controller takes only u_manual[i], tune_amplitude[i], tune_time_constant[j], tune_deviation_limit[j] and tune_rest_time here"
-            ));
+            Some(Binding::TuneRestTime) => cfg.tune_rest_time = (x != 0.0).then_some(x),
+            _ => {
+                let takes = [
+                    (Binding::UManual(0), "i"),
+                    (Binding::TuneAmplitude(0), "i"),
+                    (Binding::TuneTimeConstant(0), "j"),
+                    (Binding::TuneDeviationLimit(0), "j"),
+                ]
+                .map(|(b, k)| format!("{}[{k}]", b.base()));
+                return Err(format!(
+                    "--start-value {q}: set it in the configuration (the tuned one is written from it); \
+                     the controller takes only {} and {} here",
+                    takes.join(", "),
+                    Binding::TuneRestTime.base()
+                ));
+            }
         }
     }
     cfg.validate().map_err(|e| format!("--start-value: {e}"))?;

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use fmi2_slave::model_description::VariableTable;
+use fmi2_slave::model_description::{Named, VariableTable};
 use fmi2_slave::{InstantiateContext, LogStatus, Model, ModelError, ModelResult};
 use modelfree_core::controller::{stability, ControllerConfig};
 
@@ -190,7 +190,7 @@ impl Model for ControllerFmu {
                 let mut cfg = self.cfg.clone();
                 cfg.channel[j].estimator.window = v;
                 cfg.validate()
-                    .map_err(|e| err(format!("window[{}] = {v}: {e}", j + 1)))?;
+                    .map_err(|e| err(format!("{} = {v}: {e}", Binding::Window(j).name())))?;
                 self.cfg = cfg;
                 self.rebuild = true;
                 Ok(())

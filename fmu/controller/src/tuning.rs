@@ -9,6 +9,7 @@ use modelfree_core::tune::{self, Status};
 
 use crate::variables::Binding;
 use crate::ControllerFmu;
+use fmi2_slave::model_description::Named;
 
 /// The tune outcome as one readable block (formatted only if the logger delivers it).
 struct Block<'a>(&'a tune::State, f64);
@@ -175,7 +176,7 @@ impl ControllerFmu {
         for (i, logged) in self.runaway_logged.iter_mut().enumerate() {
             if let Some(r) = self.ctrl.runaway(i) {
                 if r.t.to_bits() != logged.to_bits() {
-                    let name = format!("u[{}]", i + 1);
+                    let name = Binding::U(i).name();
                     self.logger.log_fmt(
                         LogStatus::Warning,
                         "logRunaway",

@@ -11,6 +11,8 @@ use modelfree_core::controller::config::{channel_label, input_label};
 use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
 
 mod names;
+/// What names a variable: `Binding::U(1).name()` is `u[2]`.
+pub use fmi2_slave::model_description::Named;
 mod tune;
 use tune::tune_variables;
 

@@ -243,8 +243,8 @@ impl Fmu {
     }
 
     /// Value references of several variables.
-    pub fn vrs(&self, names: &[&str]) -> Vec<u32> {
-        names.iter().map(|n| self.vr(n)).collect()
+    pub fn vrs<S: AsRef<str>>(&self, names: &[S]) -> Vec<u32> {
+        names.iter().map(|n| self.vr(n.as_ref())).collect()
     }
 
     /// Instantiate (co-simulation, logging off), set up at t = 0 (no stop time), set `start`

@@ -18,6 +18,7 @@ use std::path::Path;
 
 use fmi_host::description::{Causality, ScalarType};
 use fmi_host::{Fmu, Instance, Record};
+use model_description::parse_element;
 
 use crate::error::SimError;
 use crate::inputs::InputTable;
@@ -138,6 +139,19 @@ pub fn parse_connection(s: &str) -> Result<(String, String), SimError> {
         })
 }
 
+/// The default rule's arrays that the plant feeds: each controller input element of one of
+/// them (`y[j]`, `u_applied[i]`) is connected to the plant's Real output of the same name. The
+/// controller's and the plants' variable tables name them; `cli/tests/names.rs` checks that
+/// they agree.
+pub const FED_BY_PLANT: [&str; 2] = ["y", "u_applied"];
+
+/// The default rule's arrays that feed the plant: each controller output element (`u[i]`) is
+/// connected to the plant's Real input of the same name.
+pub const FEEDS_PLANT: [&str; 1] = ["u"];
+
+/// The controller parameter that gives the default communication step (s), when positive.
+pub const SAMPLE_PERIOD: &str = "sample_period";
+
 impl Coupling {
     /// Loads both FMUs (each an `.fmu` file or an extracted FMU's folder) and resolves the
     /// connections: the explicit ones (`(output, input)` as
@@ -186,7 +200,7 @@ impl Coupling {
         let mut notes = Vec::new();
         for input in names.with_causality(Side::Controller, Causality::Input) {
             let n = &input.var.name;
-            let wanted = ["y[", "u_applied["].iter().any(|p| n.starts_with(p));
+            let wanted = FED_BY_PLANT.contains(&parse_element(n).0);
             if !wanted || connections.iter().any(|k| k.to == input) {
                 continue;
             }
@@ -211,7 +225,8 @@ impl Coupling {
         }
         for output in names.with_causality(Side::Controller, Causality::Output) {
             let n = &output.var.name;
-            if !n.starts_with("u[") || connections.iter().any(|k| k.from == output) {
+            let wanted = FEEDS_PLANT.contains(&parse_element(n).0);
+            if !wanted || connections.iter().any(|k| k.from == output) {
                 continue;
             }
             match names.plant.variable(n) {
@@ -277,13 +292,13 @@ impl Coupling {
             .find(|(n, _)| {
                 names
                     .resolve(n)
-                    .is_ok_and(|v| v.side == Side::Controller && v.var.name == "sample_period")
+                    .is_ok_and(|v| v.side == Side::Controller && v.var.name == SAMPLE_PERIOD)
             })
             .map(|(_, x)| *x)
             .or_else(|| {
                 names
                     .controller
-                    .variable("sample_period")
+                    .variable(SAMPLE_PERIOD)
                     .and_then(|v| v.start.as_ref()?.as_f64())
             })
             .filter(|&x| x > 0.0);

@@ -27,6 +27,10 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use fmi_host::{Fmu, Instance};
 use modelfree_bench::setup::{config_with_taps, Inputs, Regime, TAPS};
 use modelfree_core::controller::{Controller, Reference, Sample};
+use modelfree_fmu::variables::{
+    Binding::{Setpoint, U, Y},
+    Named,
+};
 
 const H: f64 = 0.01;
 
@@ -168,8 +172,8 @@ fn c_api(c: &mut Criterion) {
             .expect("instantiate controller");
         let mut cy = Cycle {
             inst,
-            vr_in: fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]),
-            vr_out: fmu.vrs(&["u[1]", "u[2]"]),
+            vr_in: fmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name())),
+            vr_out: fmu.vrs(&[U(0), U(1)].map(|b| b.name())),
             values: vec![0.0; 4],
             out: vec![0.0; 2],
             k: 0,
@@ -206,8 +210,8 @@ fn fmu_state(c: &mut Criterion) {
         let mut inst = fmu
             .instance("controller", &[])
             .expect("instantiate controller");
-        let vr_in = fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]);
-        let vr_out = fmu.vrs(&["u[1]", "u[2]"]);
+        let vr_in = fmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name()));
+        let vr_out = fmu.vrs(&[U(0), U(1)].map(|b| b.name()));
         let mut u = [0.0; 2];
         for k in 0..3 * taps + 10 {
             let y = inputs.y(k as u64);

@@ -9,6 +9,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use fmi2_slave::sys;
 use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::__fmi2_exports as fmi;
+use modelfree_fmu::variables::{
+    Binding::{Setpoint, U, Y},
+    Named,
+};
 
 /// A resources/ directory holding config.toml for one configuration (removed on drop), and
 /// what fmi2Instantiate needs for it.
@@ -176,8 +180,13 @@ impl Drop for Controller {
 pub fn cycle_vrs(cfg: &ControllerConfig) -> ([u32; 4], [u32; 2]) {
     let vr = |n: &str| value_reference(cfg, n);
     (
-        [vr("y[1]"), vr("y[2]"), vr("setpoint[1]"), vr("setpoint[2]")],
-        [vr("u[1]"), vr("u[2]")],
+        [
+            vr(&Y(0).name()),
+            vr(&Y(1).name()),
+            vr(&Setpoint(0).name()),
+            vr(&Setpoint(1).name()),
+        ],
+        [vr(&U(0).name()), vr(&U(1).name())],
     )
 }
 

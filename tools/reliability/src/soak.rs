@@ -12,6 +12,10 @@ use modelfree_core::estimator::{Estimator, EstimatorSpec};
 use crate::host::{Fixture, Inst, Recorder, OK};
 use crate::mem::rss_bytes;
 use crate::rng::Rng;
+use modelfree_fmu::variables::{
+    Binding::{Ddy, Dy, Setpoint, Yf, F, U, Y},
+    Named,
+};
 
 /// The soak configuration: examples/linear2x2.toml with long windows (3 s and 2 s, 300 and
 /// 200 taps at Ts = 0.01 s), so that the estimators run on the sliding-moment engine, and
@@ -84,14 +88,12 @@ pub fn soak_fmu(cycles: u64, checkpoints: u64) -> SoakReport {
     let rec = Recorder::new();
     let inst = Inst::ready(&fx, "soak", &rec, 0.0).expect("instance");
     let in_vrs = [
-        fx.vr("y[1]"),
-        fx.vr("y[2]"),
-        fx.vr("setpoint[1]"),
-        fx.vr("setpoint[2]"),
+        fx.vr(&Y(0).name()),
+        fx.vr(&Y(1).name()),
+        fx.vr(&Setpoint(0).name()),
+        fx.vr(&Setpoint(1).name()),
     ];
-    let out_names = [
-        "u[1]", "u[2]", "F[1]", "F[2]", "y_f[1]", "dy[1]", "y_f[2]", "dy[2]", "ddy[2]",
-    ];
+    let out_names = [U(0), U(1), F(0), F(1), Yf(0), Dy(0), Yf(1), Dy(1), Ddy(1)].map(|b| b.name());
     let out_vrs: Vec<u32> = out_names.iter().map(|n| fx.vr(n)).collect();
     let mut out = vec![0.0; out_vrs.len()];
     let mut hist: Vec<VecDeque<f64>> = lens.iter().map(|&l| VecDeque::with_capacity(l)).collect();

@@ -21,6 +21,10 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use fmi_host::Fmu;
+use modelfree_fmu::variables::{
+    Binding::{Setpoint, U, Y},
+    Named,
+};
 use serde_json::json;
 
 const H: f64 = 0.01;
@@ -45,10 +49,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// One scenario (20 s, the demo's run) on fresh instances; returns the seconds spent in the
 /// stepping loop (instantiation and freeing are not timed) and the trajectory.
 fn scenario(cfmu: &Fmu, pfmu: &Fmu, record: bool) -> (f64, Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let c_in = cfmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]);
-    let c_out = cfmu.vrs(&["u[1]", "u[2]"]);
-    let p_in = pfmu.vrs(&["u[1]", "u[2]"]);
-    let p_out = pfmu.vrs(&["y[1]", "y[2]"]);
+    let c_in = cfmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name()));
+    let c_out = cfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
+    let p_in = pfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
+    let p_out = pfmu.vrs(&[Y(0), Y(1)].map(|b| b.name()));
     let mut ctrl = cfmu.instance("controller", &[]).expect("controller");
     let mut plant = pfmu.instance("plant", &PLANT_START).expect("plant");
     let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
@@ -94,10 +98,10 @@ fn main() {
     let dir = modelfree_bench::fmu_dir();
     let cfmu = Fmu::load(&dir.join("controller_linear2x2.fmu")).expect("controller FMU");
     let pfmu = Fmu::load(&dir.join("linear2x2.fmu")).expect("plant FMU");
-    let c_in = cfmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]);
-    let c_out = cfmu.vrs(&["u[1]", "u[2]"]);
-    let p_in = pfmu.vrs(&["u[1]", "u[2]"]);
-    let p_out = pfmu.vrs(&["y[1]", "y[2]"]);
+    let c_in = cfmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name()));
+    let c_out = cfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
+    let p_in = pfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
+    let p_out = pfmu.vrs(&[Y(0), Y(1)].map(|b| b.name()));
     let steps = per_run * SCENARIO_STEPS;
 
     let (_, trace_y, trace_u) = scenario(&cfmu, &pfmu, true);

@@ -14,6 +14,10 @@ use std::time::Instant;
 use fmi_host::{Fmu, Instance};
 use modelfree_bench::setup::{config_with_taps, Inputs, Regime};
 use modelfree_core::controller::{Controller, Reference, Sample};
+use modelfree_fmu::variables::{
+    Binding::{Setpoint, U, Y},
+    Named,
+};
 
 const H: f64 = 0.01;
 
@@ -157,8 +161,8 @@ fn fmu_cycles(fmu_name: &str, r: Regime, pattern: Pattern, n: u64, inputs: &Inpu
         (fmu.vrs(&["y"]), fmu.vrs(&["u"]))
     } else {
         (
-            fmu.vrs(&["y[1]", "y[2]", "setpoint[1]", "setpoint[2]"]),
-            fmu.vrs(&["u[1]", "u[2]"]),
+            fmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name())),
+            fmu.vrs(&[U(0), U(1)].map(|b| b.name())),
         )
     };
     let mut out = vec![0.0; vr_out.len()];

@@ -3,7 +3,8 @@
 use crate::host::Fixture;
 use crate::rng::Rng;
 use fmi2_slave::fmustate::{self, checksum, HEADER_LEN, TRAILER_LEN};
-use fmi2_slave::model_description::{Causality, ScalarType, Variability};
+use fmi2_slave::model_description::{parse_element, Causality, ScalarType, Variability};
+use modelfree_fmu::variables::{Binding, Named};
 
 use super::exec::*;
 use super::ops::*;
@@ -52,7 +53,9 @@ impl Vars {
                     v.real_all.push(vr);
                     match var.causality {
                         Causality::Output => v.real_outputs.push(vr),
-                        Causality::Input if var.name.starts_with("y[") => v.y.push(vr),
+                        Causality::Input if parse_element(&var.name).0 == Binding::Y(0).base() => {
+                            v.y.push(vr)
+                        }
                         Causality::Input => v.inputs_other.push(vr),
                         Causality::Parameter if var.variability == Variability::Tunable => {
                             v.tunables.push((vr, var.name.clone()))
@@ -63,7 +66,7 @@ impl Vars {
                 }
                 ScalarType::Integer => {
                     v.int_all.push(vr);
-                    if var.name == "mode" {
+                    if var.name == Binding::Mode.name() {
                         v.mode = Some(vr);
                     }
                 }

@@ -7,6 +7,10 @@
 //! Prints `status <call> <n>` lines and the log; exit 0 when every call returned.
 
 use fmi_host::call;
+use modelfree_fmu::variables::{
+    Binding::{UMax, UMin, Y},
+    Named,
+};
 use reliability::host::{Fixture, Inst, Recorder};
 
 /// The hostile sequences.
@@ -41,7 +45,7 @@ pub fn main(case: Case) {
 
 fn crafted_limits(fx: &Fixture, inst: &Inst<'_>) {
     let (lo, hi) = (-123.25f64, 456.75f64);
-    let vrs = [fx.vr("u_min[1]"), fx.vr("u_max[1]")];
+    let vrs = [fx.vr(&UMin(0).name()), fx.vr(&UMax(0).name())];
     println!("status fmi2SetReal {}", inst.set_real(&vrs, &[lo, hi]));
     let f = &fx.fns;
     let mut st = std::ptr::null_mut();
@@ -81,7 +85,7 @@ fn crafted_limits(fx: &Fixture, inst: &Inst<'_>) {
                 "status fmi2SetFMUstate {}",
                 call!(f.set_fmu_state)(inst.c, crafted)
             );
-            inst.set_real(&[fx.vr("y[1]")], &[0.5]);
+            inst.set_real(&[fx.vr(&Y(0).name())], &[0.5]);
             println!("status fmi2DoStep {}", inst.do_step(0.0, 0.01));
             call!(f.free_fmu_state)(inst.c, &mut crafted);
         }
