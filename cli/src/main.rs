@@ -12,7 +12,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use model_description::{Binary, Platform};
-use modelfree_core::controller::ControllerConfig;
+use modelfree_core::controller::Validated;
 use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
 
 mod plot;
@@ -133,9 +133,10 @@ fn parse_binary(s: &str) -> Result<(Platform, PathBuf), String> {
     Ok((p.parse()?, PathBuf::from(file)))
 }
 
-pub(crate) fn load(path: &Path) -> Result<(ControllerConfig, String), String> {
+/// Reads and validates a configuration: the one validation of it a command makes.
+pub(crate) fn load(path: &Path) -> Result<(Validated, String), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let cfg = ControllerConfig::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let cfg = Validated::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok((cfg, text))
 }
 

@@ -605,7 +605,13 @@ fn offline_analysis_of_the_record_matches() {
     cfg.input[0].tune_amplitude = Some(1.0);
     let mut c = Controller::new(&cfg).unwrap();
     let (us, ys) = record_tune(&mut c, &mut first_order());
-    let out = offline::analyze(&cfg, c.tune_settings(), &us, &ys).unwrap();
+    let out = offline::analyze(
+        &cfg.clone().validated().unwrap(),
+        c.tune_settings(),
+        &us,
+        &ys,
+    )
+    .unwrap();
     assert!(out.result.is_ok(), "{:?}", out.result);
     assert_eq!(out.state.proposal, c.tune_state().proposal);
 }
@@ -691,7 +697,7 @@ fn a_deviation_limit_stops_the_experiment_with_u_back_at_its_held_value() {
     assert_eq!(us.last().unwrap(), &vec![0.0, 0.0]);
     // The analysis of the same record stops at the same sample, for the same reason.
     let settings = tune::Settings::from_config(&cfg);
-    let out = offline::analyze(&cfg, &settings, &us, &ys).unwrap();
+    let out = offline::analyze(&cfg.clone().validated().unwrap(), &settings, &us, &ys).unwrap();
     assert_eq!(out.result, Err(s.failure.clone()));
 }
 

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use modelfree_core::controller::config::channel_label;
-use modelfree_core::controller::ControllerConfig;
+use modelfree_core::controller::{ControllerConfig, Validated};
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 
@@ -210,7 +210,7 @@ pub fn from_csv(config: &Path, data: &Path, out: &Path, keep_window: bool) -> Re
         &tuned,
     );
     show(&lines);
-    write_config(&format!("{lines}{}", tuned.to_toml()), out)
+    write_config(&format!("{lines}{}", tuned.to_toml()), &tuned, out)
 }
 
 /// The tuned configuration, or the refusal (naming `source`) when the experiment did not
@@ -220,7 +220,7 @@ pub fn proposal(
     outcome: &offline::Outcome,
     source: &str,
     keep_window: bool,
-) -> Result<ControllerConfig, String> {
+) -> Result<Validated, String> {
     if let Err(f) = &outcome.result {
         return Err(format!(
             "{source}: tune refused, nothing written: {}",
@@ -235,10 +235,16 @@ pub fn proposal(
     Ok(tuned)
 }
 
-/// Writes a tuned configuration's text after checking that it reads back.
-pub fn write_config(text: &str, out: &Path) -> Result<(), String> {
-    ControllerConfig::from_toml(text)
+/// Writes a tuned configuration's text after checking that it reads back as `tuned` (validated
+/// when it was made, so equal means valid).
+pub fn write_config(text: &str, tuned: &Validated, out: &Path) -> Result<(), String> {
+    let back = ControllerConfig::parse_toml(text)
         .map_err(|e| format!("tuned configuration does not read back: {e}"))?;
+    if back != **tuned {
+        return Err(
+            "tuned configuration does not read back as written (please report this)".into(),
+        );
+    }
     std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {}", out.display());
     Ok(())

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use modelfree_core::controller::ControllerConfig;
+use modelfree_core::controller::{ControllerConfig, Validated};
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 use modelfree_fmu::variables::Binding;
@@ -158,7 +158,6 @@ fn start_values(
             }
         }
     }
-    cfg.validate().map_err(|e| format!("--start-value: {e}"))?;
     Ok(plant)
 }
 
@@ -179,8 +178,8 @@ pub(super) fn package(
 
 /// The plan the controller's experiment follows from the configuration's u0, or why it cannot
 /// start.
-fn planned(cfg: &ControllerConfig) -> Result<tune::Plan, tune::Failure> {
-    let ctrl = modelfree_core::controller::Controller::new(cfg)
+fn planned(cfg: &Validated) -> Result<tune::Plan, tune::Failure> {
+    let ctrl = modelfree_core::controller::Controller::from_validated(cfg)
         .map_err(|e| tune::Failure::Settings(e.to_string()))?;
     let t = ctrl.tunables();
     let mut plan = ctrl.tune_state().plan.clone();
@@ -215,12 +214,17 @@ pub fn from_plant(
         .map_err(sim)?;
     let (_dir, controller) = package(&given)?;
     let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
-    let mut cfg = given.clone();
-    let plant_start = start_values(&coupling, &args.start_value, &mut cfg)?;
-    let (_dir, controller) = if cfg == given {
-        (_dir, controller)
+    let mut changed = given.clone().into_inner();
+    let plant_start = start_values(&coupling, &args.start_value, &mut changed)?;
+    // Validated again only when --start-value changed it: it is a new configuration then.
+    let (cfg, (_dir, controller)) = if changed == *given {
+        (given, (_dir, controller))
     } else {
-        package(&cfg)?
+        let cfg = changed
+            .validated()
+            .map_err(|e| format!("--start-value: {e}"))?;
+        let fmu = package(&cfg)?;
+        (cfg, fmu)
     };
     let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
 
@@ -385,5 +389,5 @@ pub fn from_plant(
     }
     super::show(&text);
     text.push_str(&tuned.to_toml());
-    super::write_config(&text, out)
+    super::write_config(&text, &tuned, out)
 }

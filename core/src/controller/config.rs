@@ -9,9 +9,11 @@ use alloc::vec::Vec;
 use serde::{Deserialize, Serialize};
 
 mod error;
+mod validated;
 #[cfg(feature = "std")]
 use error::toml_error;
 pub use error::ConfigError;
+pub use validated::Validated;
 
 /// Most taps the estimator windows of one configuration may have, per window and in total over
 /// the channels. Design cost is linear in the taps (kernels, estimators, and the stability
@@ -362,9 +364,15 @@ impl ControllerConfig {
     /// Parse TOML text and validate it.
     #[cfg(feature = "std")]
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let cfg: ControllerConfig = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
+        let cfg = Self::parse_toml(text)?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Parse TOML text without validating it (see [`ControllerConfig::validated`]).
+    #[cfg(feature = "std")]
+    pub fn parse_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| toml_error(text, &e))
     }
 
     /// TOML text of this configuration.

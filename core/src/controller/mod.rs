@@ -31,7 +31,9 @@ mod state;
 mod step;
 mod tuning;
 
-pub use config::{AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource};
+pub use config::{
+    AntiWindup, ControllerConfig, ErrorFrom, FForm, Mode, ReferenceSource, Validated,
+};
 pub use runaway::Runaway;
 pub use state::{Head, State, Undo};
 
@@ -269,9 +271,19 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// Build a controller from a configuration (validated here too).
+    /// Build a controller from a configuration, validating it first.
     pub fn new(cfg: &ControllerConfig) -> Result<Self, config::ConfigError> {
         cfg.validate()?;
+        Self::build(cfg)
+    }
+
+    /// Build a controller from a configuration validated already (the estimator designs may
+    /// still refuse it).
+    pub fn from_validated(cfg: &Validated) -> Result<Self, config::ConfigError> {
+        Self::build(cfg)
+    }
+
+    fn build(cfg: &ControllerConfig) -> Result<Self, config::ConfigError> {
         let m = cfg.m();
         let ts = cfg.design_period();
         let specs: Vec<EstimatorSpec> = cfg

@@ -3,7 +3,7 @@
 
 use super::{Design, Failure, Margins, Proposal, Settings, State};
 use crate::controller::stability;
-use crate::controller::ControllerConfig;
+use crate::controller::{ControllerConfig, Validated};
 use crate::estimator;
 
 /// The result of analysing a record.
@@ -29,7 +29,7 @@ impl Outcome {
 /// t_k (rows of m values), sampled every `cfg.design_period()` s. The estimators are the
 /// configuration's (as the controller runs them).
 pub fn analyze(
-    cfg: &ControllerConfig,
+    cfg: &Validated,
     settings: &Settings,
     u: &[alloc::vec::Vec<f64>],
     y: &[alloc::vec::Vec<f64>],
@@ -41,7 +41,7 @@ pub fn analyze(
 /// is judged as the experiment judged it (held while y drifted, refused when y never came to
 /// rest; see [`Design::rest`]), so that both conclude alike.
 pub fn analyze_experiment(
-    cfg: &ControllerConfig,
+    cfg: &Validated,
     settings: &Settings,
     plan: &super::Plan,
     u: &[alloc::vec::Vec<f64>],
@@ -51,13 +51,12 @@ pub fn analyze_experiment(
 }
 
 fn analyze_with(
-    cfg: &ControllerConfig,
+    cfg: &Validated,
     settings: &Settings,
     plan: Option<&super::Plan>,
     u: &[alloc::vec::Vec<f64>],
     y: &[alloc::vec::Vec<f64>],
 ) -> Result<Outcome, crate::controller::config::ConfigError> {
-    cfg.validate()?;
     let ts = cfg.design_period();
     let mut designs = alloc::vec::Vec::new();
     for c in &cfg.channel {
@@ -142,7 +141,7 @@ pub fn tuned_config(
     cfg: &ControllerConfig,
     p: &Proposal,
     advised: bool,
-) -> Result<ControllerConfig, crate::controller::config::ConfigError> {
+) -> Result<Validated, crate::controller::config::ConfigError> {
     let mut out = cfg.clone();
     let m = cfg.m();
     let ts = cfg.design_period();
@@ -171,8 +170,7 @@ pub fn tuned_config(
             out.alpha[j][i] = p.alpha_measured[j * m + i] * cfg.tuner_margin() / r_max;
         }
     }
-    out.validate()?;
-    Ok(out)
+    out.validated()
 }
 
 /// The configuration `modelfree tune` writes: with the advised windows when `advised`, its
@@ -184,8 +182,7 @@ pub fn checked_config(
     cfg: &ControllerConfig,
     p: &Proposal,
     advised: bool,
-) -> Result<(ControllerConfig, Option<alloc::string::String>), crate::controller::config::ConfigError>
-{
+) -> Result<(Validated, Option<alloc::string::String>), crate::controller::config::ConfigError> {
     if advised {
         match super::propose::slowed_down(cfg, &mut p.clone(), true) {
             Ok(out) => return Ok((out, None)),

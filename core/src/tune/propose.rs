@@ -353,7 +353,7 @@ pub fn slowed_down(
     cfg: &crate::controller::ControllerConfig,
     p: &mut Proposal,
     advised: bool,
-) -> Result<crate::controller::ControllerConfig, Failure> {
+) -> Result<crate::controller::Validated, Failure> {
     let ts = cfg.design_period();
     for j in 0..p.order.len() {
         let tau =

@@ -16,7 +16,7 @@
 //! Each run is a few thousand controller samples, once per experiment.
 
 use crate::controller::config::{Mode, ReferenceSource};
-use crate::controller::{Controller, ControllerConfig, Reference, Sample};
+use crate::controller::{Controller, Reference, Sample, Validated};
 use alloc::format;
 use alloc::string::String;
 use alloc::vec;
@@ -97,22 +97,25 @@ fn ideal_overshoot(n: usize) -> f64 {
 /// Simulate `cfg` (a tuned configuration) on `model`, its gains ×`gain` and its dead times
 /// `dead` (samples); `tau` is each channel's placed time constant (s), for the horizon.
 pub fn simulate(
-    cfg: &ControllerConfig,
+    cfg: &Validated,
     model: &Model,
     gain: f64,
     dead: &[usize],
     tau: &[f64],
 ) -> Result<Vec<Channel>, String> {
-    let mut cfg = cfg.clone();
-    cfg.reference = ReferenceSource::External;
-    cfg.mode = Mode::Automatic;
-    for i in &mut cfg.input {
-        i.u_min = f64::NEG_INFINITY;
-        i.u_max = f64::INFINITY;
-        i.rate_max = f64::INFINITY;
-        i.u0 = 0.0;
-    }
-    let mut ctrl = Controller::new(&cfg).map_err(|e| format!("{e}"))?;
+    // The loop alone, from rest: an external reference, automatic, no limits; none of these
+    // can make a valid configuration invalid.
+    let cfg = cfg.changed(|cfg| {
+        cfg.reference = ReferenceSource::External;
+        cfg.mode = Mode::Automatic;
+        for i in &mut cfg.input {
+            i.u_min = f64::NEG_INFINITY;
+            i.u_max = f64::INFINITY;
+            i.rate_max = f64::INFINITY;
+            i.u0 = 0.0;
+        }
+    });
+    let mut ctrl = Controller::from_validated(&cfg).map_err(|e| format!("{e}"))?;
     let m = cfg.m();
     let ts = cfg.design_period();
     let dmax = dead.iter().copied().max().unwrap_or(0);
@@ -203,7 +206,7 @@ pub fn simulate(
 /// first channel that is not and why. `high` is each channel's dead time with its uncertainty
 /// (samples, θ + 2σ rounded up).
 pub fn verify(
-    cfg: &ControllerConfig,
+    cfg: &Validated,
     model: &Model,
     high: &[usize],
     tau: &[f64],

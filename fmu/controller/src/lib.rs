@@ -21,7 +21,7 @@
 use std::sync::Arc;
 
 use fmi2_slave::{Logger, ModelError, ModelResult};
-use modelfree_core::controller::{stability, Controller, ControllerConfig};
+use modelfree_core::controller::{stability, Controller, Validated};
 
 pub mod description;
 pub mod fmu_state;
@@ -44,7 +44,7 @@ pub const CONFIG_FILE: &str = "config.toml";
 /// The controller FMU instance: what the configuration fixes, the controller, and the FMU's
 /// own [`fmu_state::Data`] (everything an FMU state holds besides the controller's parts).
 pub struct ControllerFmu {
-    cfg: ControllerConfig,
+    cfg: Validated,
     config_text: Arc<str>,
     model: ControllerModel,
     r_max: Vec<f64>,
@@ -84,12 +84,13 @@ impl ControllerFmu {
     /// The instance for a validated configuration; `margins` is its stability report
     /// (computed by the caller, which decides whether to log its warnings).
     fn build(
-        cfg: ControllerConfig,
+        cfg: Validated,
         config_text: Arc<str>,
         logger: Logger,
         margins: &[stability::ChannelMargin],
     ) -> ModelResult<Self> {
-        let ctrl = Controller::new(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
+        let ctrl =
+            Controller::from_validated(&cfg).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
         let inputs = Inputs::start_values(&cfg);
         let tunables = postcard::to_allocvec(ctrl.tunables()).map_err(err)?;
         let plan_scratch = ctrl.tune_state().plan.clone();

@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use fmi2_slave::model_description::{Named, VariableTable};
 use fmi2_slave::{InstantiateContext, LogStatus, Model, ModelError, ModelResult};
-use modelfree_core::controller::{stability, ControllerConfig};
+use modelfree_core::controller::{stability, Validated};
 
 use crate::fmu_state::{self, Structure};
 use crate::sampling::Inputs;
@@ -23,7 +23,7 @@ impl Model for ControllerFmu {
         let path = dir.join(CONFIG_FILE);
         let text = std::fs::read_to_string(&path)
             .map_err(|e| err(format!("cannot read {}: {e}", path.display())))?;
-        let cfg = ControllerConfig::from_toml(&text)
+        let cfg = Validated::from_toml(&text)
             .map_err(|e| err(format!("resources/{CONFIG_FILE}: {e}")))?;
         let d = describe(&cfg);
         if d.guid != ctx.guid {
@@ -187,23 +187,23 @@ impl Model for ControllerFmu {
             Binding::UMax(i) => self.tune_limits(i, |l| l.u_max = limit_from_fmi(v)),
             Binding::RateMax(i) => self.tune_limits(i, |l| l.rate_max = limit_from_fmi(v)),
             Binding::Window(j) => {
-                let mut cfg = self.cfg.clone();
+                let mut cfg = self.cfg.clone().into_inner();
                 cfg.channel[j].estimator.window = v;
-                cfg.validate()
+                self.cfg = cfg
+                    .validated()
                     .map_err(|e| err(format!("{} = {v}: {e}", Binding::Window(j).name())))?;
-                self.cfg = cfg;
                 self.rebuild = true;
                 Ok(())
             }
             Binding::SamplePeriod => {
-                let mut cfg = self.cfg.clone();
+                let mut cfg = self.cfg.clone().into_inner();
                 cfg.sample_period = v;
                 if v == 0.0 && cfg.nominal_step.is_none() {
                     cfg.nominal_step = Some(self.cfg.design_period());
                 }
-                cfg.validate()
+                self.cfg = cfg
+                    .validated()
                     .map_err(|e| err(format!("sample_period = {v}: {e}")))?;
-                self.cfg = cfg;
                 self.rebuild = true;
                 Ok(())
             }
@@ -331,7 +331,7 @@ impl ControllerFmu {
             // stability report are those of this instance already.
             return self.take(d);
         };
-        let mut cfg = self.cfg.clone();
+        let mut cfg = self.cfg.clone().into_inner();
         if saved.windows.len() != cfg.m() {
             return Err("windows of another number of channels".into());
         }
@@ -339,6 +339,8 @@ impl ControllerFmu {
             c.estimator.window = *win;
         }
         cfg.sample_period = saved.sample_period;
+        // A saved state is untrusted bytes: its windows and period are checked as a host's are.
+        let cfg = cfg.validated().map_err(|e| e.to_string())?;
         let margins = stability::report(&cfg);
         let mut next =
             ControllerFmu::build(cfg, self.config_text.clone(), self.logger.clone(), &margins)
@@ -351,8 +353,9 @@ impl ControllerFmu {
 
     /// Rebuild the controller after a structural setting changed (before initialisation),
     /// keeping the tunables set (the tracking times follow the new windows).
-    fn restructure(&mut self, cfg: ControllerConfig) -> ModelResult<()> {
-        let mut fresh = modelfree_core::controller::Controller::new(&cfg).map_err(err)?;
+    fn restructure(&mut self, cfg: Validated) -> ModelResult<()> {
+        let mut fresh =
+            modelfree_core::controller::Controller::from_validated(&cfg).map_err(err)?;
         let mut tunables = self.ctrl.tunables().clone();
         tunables
             .tracking_time
