@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use model_description::{Binary, Platform};
+use modelfree_core::controller::Validated;
 use modelfree_simulate::batch::{read_runs, run_batch};
 use modelfree_simulate::progress::Reporting;
 use modelfree_simulate::{
@@ -107,6 +108,12 @@ pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
         });
     }
     let (cfg, text) = crate::load(path).map_err(SimError::Io)?;
+    packaged(&cfg, &text, path)
+}
+
+/// `cfg` (whose TOML is `text`; `path` names it in messages) packaged with this executable's
+/// binary for the platform it runs on, in a temporary directory.
+pub fn packaged(cfg: &Validated, text: &str, path: &Path) -> Result<ControllerFmu, SimError> {
     let native = Platform::native();
     let folder = native.map_or(std::env::consts::ARCH, Platform::folder);
     let binaries = crate::embedded_binaries();
@@ -125,7 +132,7 @@ pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
         .tempdir()
         .map_err(|e| SimError::Io(format!("temporary directory: {e}")))?;
     let fmu = dir.path().join(format!("{}.fmu", cfg.name));
-    modelfree_fmu::package_controller(&fmu, &cfg, &text, &[Binary { platform, bytes }])
+    modelfree_fmu::package_controller(&fmu, cfg, text, &[Binary { platform, bytes }])
         .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
     Ok(ControllerFmu {
         path: fmu,

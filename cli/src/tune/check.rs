@@ -4,8 +4,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use modelfree_core::controller::config::{channel_label, ReferenceSource};
-use modelfree_core::controller::{runaway, ControllerConfig};
+use modelfree_core::controller::config::channel_label;
+use modelfree_core::controller::{runaway, Validated};
 use modelfree_core::numbers::{sig, Num};
 use modelfree_core::tune;
 use modelfree_simulate::{Coupling, InputTable, Run, Trace};
@@ -16,7 +16,7 @@ use crate::progress::Bar;
 /// What a closed-loop check runs: the tuned loop on the plant, from the operating point.
 pub(super) struct Check<'a> {
     /// The tuned configuration.
-    pub tuned: &'a ControllerConfig,
+    pub tuned: &'a Validated,
     /// The plant FMU, its connections and its start values.
     pub plant: &'a Path,
     /// See `plant`.
@@ -167,9 +167,8 @@ fn check_run(run: &Check) -> Result<Checked, String> {
     } = *run;
     let m = tuned.m();
     let ts = tuned.design_period();
-    let mut cfg = tuned.clone();
-    cfg.reference = ReferenceSource::External;
-    let (_dir, controller) = package(&cfg)?;
+    let cfg = tuned.with_external_reference();
+    let controller = package(&cfg)?;
     let coupling = Coupling::load(&controller.path, plant, connect).map_err(sim)?;
     let tau: Vec<f64> = cfg
         .channel

@@ -162,18 +162,11 @@ fn start_values(
 }
 
 /// The configuration packaged as a controller FMU in a temporary directory (removed with the
-/// returned guard).
-pub(super) fn package(
-    cfg: &ControllerConfig,
-) -> Result<(tempfile::TempDir, crate::simulate::ControllerFmu), String> {
-    let dir = tempfile::Builder::new()
-        .prefix("modelfree-tune-")
-        .tempdir()
-        .map_err(|e| format!("temporary directory: {e}"))?;
-    let path = dir.path().join(format!("{}.toml", cfg.name));
-    std::fs::write(&path, cfg.to_toml()).map_err(|e| format!("{}: {e}", path.display()))?;
-    let fmu = crate::simulate::controller_fmu(&path).map_err(sim)?;
-    Ok((dir, fmu))
+/// returned value).
+pub(super) fn package(cfg: &Validated) -> Result<crate::simulate::ControllerFmu, String> {
+    let shown = PathBuf::from(format!("{}.toml", cfg.name));
+    let fmu = crate::simulate::packaged(cfg, &cfg.to_toml(), &shown).map_err(sim)?;
+    Ok(fmu)
 }
 
 /// The plan the controller's experiment follows from the configuration's u0, or why it cannot
@@ -212,13 +205,13 @@ pub fn from_plant(
         .map(|s| parse_connection(s))
         .collect::<Result<Vec<_>, _>>()
         .map_err(sim)?;
-    let (_dir, controller) = package(&given)?;
+    let controller = package(&given)?;
     let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
     let mut changed = given.clone().into_inner();
     let plant_start = start_values(&coupling, &args.start_value, &mut changed)?;
     // Validated again only when --start-value changed it: it is a new configuration then.
-    let (cfg, (_dir, controller)) = if changed == *given {
-        (given, (_dir, controller))
+    let (cfg, controller) = if changed == *given {
+        (given, controller)
     } else {
         let cfg = changed
             .validated()

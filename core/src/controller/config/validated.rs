@@ -33,6 +33,12 @@ impl Validated {
         Validated(cfg)
     }
 
+    /// The same configuration tracking an external reference (`y_ref[j]`, ...) instead of its
+    /// generator's: valid whenever this one is, since no check depends on the reference's source.
+    pub fn with_external_reference(&self) -> Validated {
+        self.changed(|cfg| cfg.reference = super::ReferenceSource::External)
+    }
+
     /// The configuration, to change (and validate again).
     pub fn into_inner(self) -> ControllerConfig {
         self.0
