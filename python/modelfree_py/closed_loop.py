@@ -91,6 +91,17 @@ class FmuComponent:
     def vr(self, names: Sequence[str]) -> list[int]:
         return [self.vars[n].valueReference for n in names]
 
+    def elements(self, base: str, causality: str | None = None) -> list[str]:
+        """The names of array ``base``'s elements in index order, as modelDescription.xml
+        lists them (``u`` -> ``["u[1]", "u[2]"]``): the FMU's variable table names them, this
+        code never spells one out. Only those of ``causality`` when given."""
+        found = []
+        for name, v in self.vars.items():
+            head, _, rest = name.partition("[")
+            if head == base and rest.endswith("]") and rest[:-1].isdigit() and (causality is None or v.causality == causality):
+                found.append((int(rest[:-1]), name))
+        return [name for _, name in sorted(found)]
+
     def set(self, values: dict) -> None:
         reals = {k: v for k, v in values.items() if self.vars[k].type == "Real"}
         ints = {k: v for k, v in values.items() if self.vars[k].type == "Integer"}
@@ -129,14 +140,16 @@ class ControllerFmu:
         start = dict(start_values or {})
         start.setdefault("mode", mode)
         self.fmu = FmuComponent(path, "controller", start)
-        self.m = sum(1 for n in self.fmu.vars if n.startswith("u[") and self.fmu.vars[n].causality == "output")
-        self.channels = [f"[{j + 1}]" for j in range(self.m)]
-        self.extra = [f"{n}[{j + 1}]" for n in ("y_ref_used", "F", "y_f", "dy", "ddy", "u_runaway") for j in range(self.m) if f"{n}[{j + 1}]" in self.fmu.vars]
-        self.u_names = [f"u[{i + 1}]" for i in range(self.m)]
+        self.u_names = self.fmu.elements("u", "output")
+        self.m = len(self.u_names)
+        self.y_names = self.fmu.elements("y", "input")
+        self.setpoint_names = self.fmu.elements("setpoint", "input")
+        # Recorded beside u, channel by channel as before: y_ref_used[1], y_ref_used[2], F[1], ...
+        self.extra = [n for base in ("y_ref_used", "F", "y_f", "dy", "ddy", "u_runaway") for n in self.fmu.elements(base, "output")]
 
     def control(self, t: float, y: Sequence[float], setpoints: Sequence[float]) -> tuple[list[float], dict]:
-        values = {f"y[{j + 1}]": y[j] for j in range(self.m)}
-        values.update({f"setpoint[{j + 1}]": setpoints[j] for j in range(self.m) if f"setpoint[{j + 1}]" in self.fmu.vars})
+        values = dict(zip(self.y_names, y))
+        values.update(zip(self.setpoint_names, setpoints))
         self.fmu.set(values)
         out = self.fmu.get(self.u_names + self.extra)
         return out[: self.m], dict(zip(self.extra, out[self.m :]))
@@ -209,16 +222,17 @@ class PlantFmu:
 
     def __init__(self, path, start_values: dict | None = None):
         self.fmu = FmuComponent(path, "plant", start_values)
-        self.ny = sum(1 for n in self.fmu.vars if n.startswith("y[") and self.fmu.vars[n].causality == "output")
-        self.nu = sum(1 for n in self.fmu.vars if n.startswith("u[") and self.fmu.vars[n].causality == "input")
-        self.names = [f"y[{j + 1}]" for j in range(self.ny)] + [f"y_true[{j + 1}]" for j in range(self.ny)]
+        measured, true = self.fmu.elements("y", "output"), self.fmu.elements("y_true", "output")
+        self.u_names = self.fmu.elements("u", "input")
+        self.ny, self.nu = len(measured), len(self.u_names)
+        self.names = measured + true
 
     def outputs(self) -> tuple[list[float], list[float]]:
         v = self.fmu.get(self.names)
         return v[: self.ny], v[self.ny :]
 
     def set_inputs(self, u) -> None:
-        self.fmu.set({f"u[{i + 1}]": u[i] for i in range(self.nu)})
+        self.fmu.set(dict(zip(self.u_names, u)))
 
     def step(self, t, h) -> None:
         self.fmu.do_step(t, h)
