@@ -4,7 +4,7 @@
 use model_description::parse_element;
 use modelfree_plant_fmu::description::{description, PlantVar};
 use modelfree_plant_models::{PlantConfig, PlantKind};
-use modelfree_simulate::master::{FED_BY_PLANT, FEEDS_PLANT};
+use modelfree_simulate::master::{FED_BY_PLANT, FEEDS_PLANT, PLANT_Y_TRUE};
 
 #[test]
 fn the_plants_declare_the_default_rules_names() {
@@ -23,6 +23,7 @@ fn the_plants_declare_the_default_rules_names() {
             [base(PlantVar::Y(0)), base(PlantVar::UApplied(0))]
         );
         assert_eq!(FEEDS_PLANT.map(String::from), [base(PlantVar::U(0))]);
+        assert_eq!(PLANT_Y_TRUE, base(PlantVar::YTrue(0)));
         assert_eq!(PlantVar::YTrue(1).name(kind), "y_true[2]");
     }
 }

@@ -10,8 +10,9 @@ use modelfree_core::numbers::{sig, Num};
 use modelfree_core::tune;
 use modelfree_simulate::{Coupling, InputTable, Run, Trace};
 
-use super::plant::{has, package, secs, sim};
+use super::plant::{has, in_controller, package, plant_y_true, secs, sim};
 use crate::progress::Bar;
+use modelfree_fmu::variables::Binding;
 
 /// What a closed-loop check runs: the tuned loop on the plant, from the operating point.
 pub(super) struct Check<'a> {
@@ -200,19 +201,24 @@ fn check_run(run: &Check) -> Result<Checked, String> {
                 .iter()
                 .map(|&t| y_op[j] + if t >= at[j] { steps[j] } else { 0.0 })
                 .collect();
-            (format!("controller.y_ref[{}]", j + 1), v)
+            (in_controller(Binding::YRef(j)), v)
         })
         .collect();
     let inputs = InputTable::new("the check's reference steps", time, columns).map_err(sim)?;
-    let truth = (0..m).all(|j| has(&coupling, &format!("plant.y_true[{}]", j + 1)));
-    let (what, yname) = if truth {
-        ("the plant's noise-free y_true", "plant.y_true")
+    let truth = (0..m).all(|j| has(&coupling, &plant_y_true(j)));
+    let (what, mut outputs): (_, Vec<String>) = if truth {
+        (
+            "the plant's noise-free y_true",
+            (0..m).map(plant_y_true).collect(),
+        )
     } else {
-        ("the measured y", "controller.y")
+        (
+            "the measured y",
+            (0..m).map(|j| in_controller(Binding::Y(j))).collect(),
+        )
     };
-    let mut outputs: Vec<String> = (0..m).map(|j| format!("{yname}[{}]", j + 1)).collect();
-    outputs.extend((0..m).map(|j| format!("controller.y_ref[{}]", j + 1)));
-    outputs.extend((0..m).map(|i| format!("controller.u[{}]", i + 1)));
+    outputs.extend((0..m).map(|j| in_controller(Binding::YRef(j))));
+    outputs.extend((0..m).map(|i| in_controller(Binding::U(i))));
     let start: Vec<(String, f64)> = plant_start.to_vec();
     let run = Run {
         start_time: 0.0,

@@ -6,10 +6,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use model_description::{element_name, Named};
 use modelfree_core::controller::{ControllerConfig, Validated};
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
 use modelfree_fmu::variables::Binding;
+use modelfree_simulate::master::PLANT_Y_TRUE;
 use modelfree_simulate::progress::{Pace, REPORT_EVERY};
 use modelfree_simulate::{parse_connection, Coupling, Flow, Observer, Run, Side, SimError, Trace};
 
@@ -189,6 +191,16 @@ pub(super) fn has(coupling: &Coupling, name: &str) -> bool {
         .is_ok_and(|v| v.side == Side::Plant)
 }
 
+/// The qualified name of a controller variable, e.g. `controller.u[1]`.
+pub(super) fn in_controller(b: Binding) -> String {
+    format!("{}.{}", Side::Controller, b.name())
+}
+
+/// `plant.y_true[j+1]`.
+pub(super) fn plant_y_true(j: usize) -> String {
+    format!("{}.{}", Side::Plant, element_name(PLANT_Y_TRUE, &[j + 1]))
+}
+
 /// `modelfree tune CONFIG --plant PLANT -o TUNED`.
 pub fn from_plant(
     config: &Path,
@@ -222,29 +234,21 @@ pub fn from_plant(
     let coupling = Coupling::load(&controller.path, plant, &connect).map_err(sim)?;
 
     // The experiment: mode = 3 from the first sample, one communication point per sample.
-    let idx = |j: usize| j + 1;
-    let mut columns = vec![
-        "controller.tune_status".to_string(),
-        "controller.tune_duration".to_string(),
-    ];
-    columns.extend((0..m).map(|i| format!("controller.u[{}]", idx(i))));
-    columns.extend((0..m).map(|j| format!("controller.y[{}]", idx(j))));
-    columns.extend((0..m).map(|i| format!("controller.tune_amplitude[{}]", idx(i))));
-    columns.extend((0..m).map(|j| format!("controller.tune_time_constant[{}]", idx(j))));
-    columns.extend((0..m * m).map(|k| {
-        format!(
-            "controller.tune_alpha_measured[{},{}]",
-            k / m + 1,
-            k % m + 1
-        )
-    }));
-    columns.extend((0..m).map(|j| format!("controller.tune_deviation[{}]", idx(j))));
-    columns.extend((0..m).map(|j| format!("controller.y_f[{}]", idx(j))));
-    let truth = (0..m).all(|j| has(&coupling, &format!("plant.y_true[{}]", idx(j))));
+    use Binding::*;
+    let mut wanted = vec![TuneStatus, TuneDuration];
+    wanted.extend((0..m).map(U));
+    wanted.extend((0..m).map(Y));
+    wanted.extend((0..m).map(TuneAmplitude));
+    wanted.extend((0..m).map(TuneTimeConstant));
+    wanted.extend((0..m * m).map(|k| TuneAlphaMeasured(k / m, k % m)));
+    wanted.extend((0..m).map(TuneDeviation));
+    wanted.extend((0..m).map(Yf));
+    let mut columns: Vec<String> = wanted.into_iter().map(in_controller).collect();
+    let truth = (0..m).all(|j| has(&coupling, &plant_y_true(j)));
     if truth {
-        columns.extend((0..m).map(|j| format!("plant.y_true[{}]", idx(j))));
+        columns.extend((0..m).map(plant_y_true));
     }
-    let mut start = vec![("controller.mode".to_string(), 3.0)];
+    let mut start = vec![(in_controller(Mode), 3.0)];
     start.extend(plant_start.iter().cloned());
     let run = Run {
         start_time: 0.0,

@@ -149,6 +149,10 @@ pub const FED_BY_PLANT: [&str; 2] = ["y", "u_applied"];
 /// connected to the plant's Real input of the same name.
 pub const FEEDS_PLANT: [&str; 1] = ["u"];
 
+/// The plants' noise-free outputs (`y_true[j]`), which the tools score tracking against when a
+/// plant has them (`cli/tests/plant_names.rs` checks the plants' table names them so).
+pub const PLANT_Y_TRUE: &str = "y_true";
+
 /// The controller parameter that gives the default communication step (s), when positive.
 pub const SAMPLE_PERIOD: &str = "sample_period";
 
