@@ -14,12 +14,6 @@ use crate::logger::Recorder;
 use crate::{call, OK};
 use model_description::Platform;
 
-/// The `binaries/` folder of the platform this host runs on, from the writer's platform table;
-/// `None` on a platform no modelfree FMU carries a binary for.
-pub fn platform_folder() -> Option<&'static str> {
-    Platform::native().map(Platform::folder)
-}
-
 /// `file:///...` URI of an absolute directory (percent-encoded by the url crate).
 pub fn file_uri(dir: &Path) -> String {
     let abs = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
@@ -571,7 +565,9 @@ mod tests {
     #[test]
     fn a_binary_that_expects_libpython_fails_to_load_with_the_cure() {
         let d = std::env::temp_dir().join(format!("fmi-host-nopython-{}", std::process::id()));
-        let bin = d.join("binaries").join(platform_folder().unwrap());
+        let bin = d
+            .join("binaries")
+            .join(Platform::native().unwrap().folder());
         std::fs::create_dir_all(&bin).unwrap();
         std::fs::write(
             d.join("modelDescription.xml"),
@@ -618,7 +614,10 @@ mod tests {
         assert_eq!(e.kind, LoadErrorKind::NoBinary);
         let e = e.to_string();
         assert!(
-            e.contains(&format!("binaries/{}/", platform_folder().unwrap())),
+            e.contains(&format!(
+                "binaries/{}/",
+                Platform::native().unwrap().folder()
+            )),
             "{e}"
         );
         assert!(e.contains("carries: win64"), "{e}");

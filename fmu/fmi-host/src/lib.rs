@@ -10,7 +10,7 @@ pub mod fns;
 pub mod logger;
 
 pub use description::{Causality, ModelDescription, ScalarType, Start, Variability, Variable};
-pub use fmu::{file_uri, platform_folder, Fmu, Instance};
+pub use fmu::{file_uri, Fmu, Instance};
 pub use fns::Fns;
 pub use logger::{Record, Recorder};
 pub use modelfree_fmi2_sys as sys;
