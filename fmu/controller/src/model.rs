@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use fmi2_slave::model_description::{Named, VariableTable};
-use fmi2_slave::{InstantiateContext, LogStatus, Model, ModelError, ModelResult};
+use fmi2_slave::{InstantiateContext, LogStatus, Model, ModelError, ModelResult, Standard};
 use modelfree_core::controller::{stability, Validated};
 
 use crate::fmu_state::{self, Structure};
@@ -26,10 +26,17 @@ impl Model for ControllerFmu {
         let cfg = Validated::from_toml(&text)
             .map_err(|e| err(format!("resources/{CONFIG_FILE}: {e}")))?;
         let d = describe(&cfg);
-        if d.guid != ctx.guid {
+        let own = ctx
+            .expected_token(&d.model.info, d.model.vars.table())
+            .map_err(err)?;
+        if own != ctx.guid {
             return Err(err(format!(
-                "GUID mismatch: the host passed {}, resources/{CONFIG_FILE} and this binary give {} (the configuration or the binary is not the one this modelDescription.xml was made from)",
-                ctx.guid, d.guid
+                "{} mismatch: the host passed {}, resources/{CONFIG_FILE} and this binary give {own} (the configuration or the binary is not the one this modelDescription.xml was made from)",
+                match ctx.standard {
+                    Standard::Fmi2 => "GUID",
+                    Standard::Fmi3 => "instantiation token",
+                },
+                ctx.guid
             )));
         }
         let margins = stability::report(&cfg);

@@ -32,7 +32,13 @@ fn instance(edit: impl Fn(String) -> String) -> Instance<ControllerFmu> {
         crate::variables::LOG_CATEGORIES,
         false,
     );
-    let mut i = Instance::new("t", &describe(&cfg).guid, Some(&uri), logger).unwrap();
+    let mut i = Instance::new(
+        "t",
+        &describe(&cfg).guid,
+        Some(fmi2_slave::ResourceLocation::Uri(&uri)),
+        logger,
+    )
+    .unwrap();
     assert_eq!(i.setup_experiment(None, 0.0, None), Status::Ok);
     assert_eq!(i.enter_initialization_mode(), Status::Ok);
     assert_eq!(i.exit_initialization_mode(), Status::Ok);

@@ -48,7 +48,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::sys;
 
-use crate::instance::{Instance, Status, INSTANCE_MAGIC};
+use crate::instance::{Instance, ResourceLocation, Status, INSTANCE_MAGIC};
 use crate::logger::{LogStatus, Logger};
 use crate::model::Model;
 use crate::state::Call;
@@ -95,10 +95,34 @@ unsafe fn instance_ptr<M: Model>(c: sys::fmi2Component) -> Option<*mut Instance<
 ///
 /// # Safety
 /// `c` must satisfy the module contract.
-unsafe fn with_instance<M: Model>(
+pub(crate) unsafe fn with_instance<M: Model>(
     c: sys::fmi2Component,
     call: Call,
     f: impl FnOnce(&mut Instance<M>) -> Status,
+) -> sys::fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe { guarded(c, f, |inst: &Instance<M>| inst.name(call)) }
+}
+
+/// [`with_instance`] for a function named as it is (an FMI 3.0 function with no 2.0 call).
+///
+/// # Safety
+/// `c` must satisfy the module contract.
+pub(crate) unsafe fn with_instance_as<M: Model>(
+    c: sys::fmi2Component,
+    function: &'static str,
+    f: impl FnOnce(&mut Instance<M>) -> Status,
+) -> sys::fmi2Status {
+    // SAFETY: forwarded contract.
+    unsafe { guarded(c, f, |_: &Instance<M>| function) }
+}
+
+/// # Safety
+/// `c` must satisfy the module contract.
+unsafe fn guarded<M: Model>(
+    c: sys::fmi2Component,
+    f: impl FnOnce(&mut Instance<M>) -> Status,
+    function: impl FnOnce(&Instance<M>) -> &'static str,
 ) -> sys::fmi2Status {
     // SAFETY: forwarded contract.
     let Some(p) = (unsafe { instance_ptr::<M>(c) }) else {
@@ -114,7 +138,10 @@ unsafe fn with_instance<M: Model>(
             // SAFETY: the reference created inside the closure is gone
             // (unwound); `p` is still the live instance.
             let inst = unsafe { &mut *p };
-            let _ = catch_unwind(AssertUnwindSafe(|| inst.poison(call, msg)));
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                let name = function(inst);
+                inst.poison(name, msg)
+            }));
             to_sys(Status::Fatal)
         }
     }
@@ -125,21 +152,21 @@ unsafe fn with_instance<M: Model>(
 ///
 /// # Safety
 /// If non-NULL, `ptr` points to at least `n` valid `T`.
-unsafe fn slice<'a, T, M: Model>(
+pub(crate) unsafe fn slice<'a, T, M: Model>(
     inst: &Instance<M>,
     call: Call,
     what: &str,
     ptr: *const T,
-    n: usize,
+    (count, n): (&str, usize),
 ) -> Result<&'a [T], Status> {
     if n == 0 {
         return Ok(&[]);
     }
     if ptr.is_null() {
-        return Err(inst.refuse(call, format_args!("{what} is NULL with nvr = {n}")));
+        return Err(inst.refuse(call, format_args!("{what} is NULL with {count} = {n}")));
     }
     if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(inst.refuse(call, format_args!("nvr = {n} is too large")));
+        return Err(inst.refuse(call, format_args!("{count} = {n} is too large")));
     }
     // SAFETY: non-NULL, length checked against isize::MAX; the host
     // guarantees `n` readable elements (FMI contract).
@@ -151,21 +178,21 @@ unsafe fn slice<'a, T, M: Model>(
 /// # Safety
 /// If non-NULL, `ptr` points to at least `n` writable `T` not aliased by any
 /// other argument.
-unsafe fn slice_mut<'a, T, M: Model>(
+pub(crate) unsafe fn slice_mut<'a, T, M: Model>(
     inst: &Instance<M>,
     call: Call,
     what: &str,
     ptr: *mut T,
-    n: usize,
+    (count, n): (&str, usize),
 ) -> Result<&'a mut [T], Status> {
     if n == 0 {
         return Ok(&mut []);
     }
     if ptr.is_null() {
-        return Err(inst.refuse(call, format_args!("{what} is NULL with nvr = {n}")));
+        return Err(inst.refuse(call, format_args!("{what} is NULL with {count} = {n}")));
     }
     if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(inst.refuse(call, format_args!("nvr = {n} is too large")));
+        return Err(inst.refuse(call, format_args!("{count} = {n} is too large")));
     }
     // SAFETY: as for `slice`, plus the host's promise of exclusive access.
     Ok(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
@@ -249,7 +276,8 @@ pub unsafe fn instantiate<M: Model>(
         };
         // SAFETY: NULL or NUL-terminated by contract.
         let res = unsafe { cstr_lossy(resource_location) };
-        match Instance::<M>::new(&name, &guid, res.as_deref(), logger.clone()) {
+        let res = res.as_deref().map(ResourceLocation::Uri);
+        match Instance::<M>::new(&name, &guid, res, logger.clone()) {
             Some(inst) => Box::into_raw(Box::new(inst)) as sys::fmi2Component,
             None => std::ptr::null_mut(),
         }
@@ -281,7 +309,7 @@ pub unsafe fn free_instance<M: Model>(c: sys::fmi2Component) {
         // the magic is cleared first so a second free is detected.
         let inst = unsafe { &mut *p };
         inst.logger()
-            .log(LogStatus::Ok, "logCalls", "fmi2FreeInstance");
+            .log(LogStatus::Ok, "logCalls", inst.name(Call::FreeInstance));
         inst.magic = 0;
         // SAFETY: reconstructs the Box exactly once (magic now cleared).
         drop(unsafe { Box::from_raw(p) });
@@ -299,7 +327,8 @@ pub unsafe fn set_debug_logging<M: Model>(
     let call = Call::SetDebugLogging;
     let body = |inst: &mut Instance<M>| {
         // SAFETY: `categories` is NULL or holds `n` pointers (contract).
-        let cats = match unsafe { slice(inst, call, "categories", categories, n) } {
+        let cats = match unsafe { slice(inst, call, "categories", categories, ("nCategories", n)) }
+        {
             Ok(s) => s,
             Err(s) => return s,
         };

@@ -209,6 +209,17 @@ pub const FMI3_CALLS: &[(&str, Fmi3Call)] = &[
     ),
 ];
 
+/// The FMI 3.0 function that runs `call` (the first of [`FMI3_CALLS`] whose
+/// [`Fmi3Call::Via`] has it: `fmi3EnterInitializationMode` for `fmi2SetupExperiment`), or the
+/// 2.0 name for the calls no 3.0 function runs (status inquiries, cancel, input derivatives).
+pub fn function_of(call: Call) -> &'static str {
+    FMI3_CALLS
+        .iter()
+        .find(|(_, c)| matches!(c, Fmi3Call::Via(calls) if calls.contains(&call)))
+        .map(|&(n, _)| n)
+        .unwrap_or_else(|| call.name())
+}
+
 /// What [`FMI3_CALLS`] says of `function` (None: not an FMI 3.0 function).
 pub fn call(function: &str) -> Option<Fmi3Call> {
     FMI3_CALLS
@@ -319,6 +330,32 @@ impl ValueMap {
     /// (each variable once): the capacity that keeps [`ValueMap::expand`] from allocating.
     pub fn total_elements(&self) -> usize {
         self.by_vr.iter().flatten().map(|v| v.elements.len()).sum()
+    }
+}
+
+/// What an FMI 3.0 instance keeps for its value calls: the [`ValueMap`], and room for the
+/// expanded value references and for booleans as 2.0 integers, reserved so that a call over
+/// each variable at most once does not allocate.
+#[derive(Debug, Clone)]
+pub struct Arrays {
+    /// The FMU's FMI 3.0 value references.
+    pub map: ValueMap,
+    /// The 2.0 value references of the current call.
+    pub vrs: Vec<u32>,
+    /// Booleans of the current call as `fmi2Boolean`.
+    pub flags: Vec<i32>,
+}
+
+impl Arrays {
+    /// The arrays of `table`'s FMI 3.0 rendering.
+    pub fn of(table: &VariableTable) -> Arrays {
+        let map = ValueMap::of(table);
+        let n = map.total_elements();
+        Arrays {
+            map,
+            vrs: Vec::with_capacity(n),
+            flags: Vec::with_capacity(n),
+        }
     }
 }
 

@@ -22,7 +22,7 @@ use std::fmt;
 use std::path::PathBuf;
 
 use crate::fmustate;
-use crate::logger::{LogStatus, Logger};
+use crate::logger::{LogStatus, Logger, Standard};
 use crate::model::{InstantiateContext, Model, ModelError};
 use crate::state::{Call, State};
 use crate::uri::resource_uri_to_path;
@@ -59,23 +59,35 @@ fn time_tol(t: f64) -> f64 {
     TIME_TOL * t.abs().max(1.0)
 }
 
-/// Displays the allowed states of a call, for log messages.
-struct Allowed(Call);
+/// Displays the allowed states of a call in the instance's standard, for log messages.
+struct Allowed(Call, Standard);
 
 impl fmt::Display for Allowed {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let states = self.0.allowed_states();
-        if states.is_empty() {
+        let mut names: Vec<&str> = Vec::new();
+        for s in self.0.allowed_states() {
+            // FMI 3.0 has no asynchronous step states: theirs stand for StepMode.
+            let unreachable = matches!(s, State::StepInProgress | State::StepCanceled);
+            let name = self.1.state_name(*s);
+            let shown = !(self.1 == Standard::Fmi3 && unreachable);
+            if shown && !names.contains(&name) {
+                names.push(name);
+            }
+        }
+        if names.is_empty() {
             return f.write_str("none");
         }
-        for (i, s) in states.iter().enumerate() {
-            if i > 0 {
-                f.write_str(", ")?;
-            }
-            f.write_str(s.name())?;
-        }
-        Ok(())
+        f.write_str(&names.join(", "))
     }
+}
+
+/// Where the host says the FMU's resources are.
+#[derive(Debug, Clone, Copy)]
+pub enum ResourceLocation<'a> {
+    /// FMI 2.0 `fmuResourceLocation`: a `file:` URI.
+    Uri(&'a str),
+    /// FMI 3.0 `resourcePath`: a native absolute path, with a trailing separator.
+    Path(&'a str),
 }
 
 /// An FMU instance wrapping a model.
@@ -98,41 +110,62 @@ pub struct Instance<M: Model> {
     strings: Vec<CString>,
     /// rules[position in the variable table]: what fmi2Set* checks, precomputed.
     rules: Vec<SetRule>,
+    /// An FMI 3.0 instance's array value references and scratch space (None for 2.0).
+    pub(crate) arrays: Option<Box<crate::fmi3::Arrays>>,
 }
 
 impl<M: Model> Instance<M> {
-    /// `fmi2Instantiate` after the FFI checks: decodes the resource
-    /// location and instantiates the model. Errors are logged.
+    /// `fmi2Instantiate` / `fmi3InstantiateCoSimulation` after the FFI checks: decodes the
+    /// resource location and instantiates the model. `guid` is the 2.0 GUID or the 3.0
+    /// instantiation token. Errors are logged.
     pub fn new(
         instance_name: &str,
         guid: &str,
-        resource_location: Option<&str>,
+        resource_location: Option<ResourceLocation<'_>>,
         logger: Logger,
     ) -> Option<Instance<M>> {
+        let function = logger.standard().instantiate_name();
         let resource_dir = match resource_location {
             None => {
-                logger.warning(
-                    "fmi2Instantiate: fmuResourceLocation is NULL; the model gets no resource directory",
+                logger.log_fmt(
+                    LogStatus::Warning,
+                    "logStatusWarning",
+                    format_args!(
+                        "{function}: {} is NULL; the model gets no resource directory",
+                        match logger.standard() {
+                            Standard::Fmi2 => "fmuResourceLocation",
+                            Standard::Fmi3 => "resourcePath",
+                        }
+                    ),
                 );
                 None
             }
-            Some(uri) => match resource_uri_to_path(uri) {
-                Ok(p) => Some(p),
-                Err(e) => {
-                    logger.log_fmt(
-                        LogStatus::Warning,
-                        "logStatusWarning",
-                        format_args!(
-                            "fmi2Instantiate: fmuResourceLocation {e}; the model gets no resource directory"
-                        ),
-                    );
-                    None
+            Some(location) => {
+                let (parameter, dir) = match location {
+                    ResourceLocation::Uri(uri) => {
+                        ("fmuResourceLocation", resource_uri_to_path(uri))
+                    }
+                    ResourceLocation::Path(p) => ("resourcePath", native_resource_path(p)),
+                };
+                match dir {
+                    Ok(p) => Some(p),
+                    Err(e) => {
+                        logger.log_fmt(
+                            LogStatus::Warning,
+                            "logStatusWarning",
+                            format_args!(
+                                "{function}: {parameter} {e}; the model gets no resource directory"
+                            ),
+                        );
+                        None
+                    }
                 }
-            },
+            }
         };
         let ctx = InstantiateContext {
             instance_name,
             guid,
+            standard: logger.standard(),
             resource_dir: resource_dir.as_deref(),
             logger: &logger,
         };
@@ -142,7 +175,7 @@ impl<M: Model> Instance<M> {
                 logger.log_fmt(
                     LogStatus::Error,
                     "logStatusError",
-                    format_args!("fmi2Instantiate: {}", e.message()),
+                    format_args!("{function}: {}", e.message()),
                 );
                 return None;
             }
@@ -151,7 +184,11 @@ impl<M: Model> Instance<M> {
             LogStatus::Ok,
             "logCalls",
             format_args!(
-                "fmi2Instantiate: instance '{instance_name}', GUID {guid}, resource directory {}",
+                "{function}: instance '{instance_name}', {} {guid}, resource directory {}",
+                match logger.standard() {
+                    Standard::Fmi2 => "GUID",
+                    Standard::Fmi3 => "instantiation token",
+                },
                 resource_dir
                     .as_deref()
                     .map(|p| p.display().to_string())
@@ -163,9 +200,12 @@ impl<M: Model> Instance<M> {
             .iter()
             .map(|v| SetRule::of(&model, v))
             .collect();
+        let arrays = (logger.standard() == Standard::Fmi3)
+            .then(|| Box::new(crate::fmi3::Arrays::of(model.variables())));
         Some(Instance {
             magic: INSTANCE_MAGIC,
             rules,
+            arrays,
             model,
             state: State::Instantiated,
             guid_hash: fmustate::fnv1a64(guid.as_bytes()),
@@ -202,14 +242,40 @@ impl<M: Model> Instance<M> {
 
     // ---- helpers -------------------------------------------------------
 
+    /// The host's name of `call`, in the standard the instance speaks.
+    pub(crate) fn name(&self, call: Call) -> &'static str {
+        self.logger.standard().call_name(call)
+    }
+
     /// Logs a refusal and returns `fmi2Error`; the instance is unchanged.
     pub(crate) fn refuse(&self, call: Call, what: fmt::Arguments<'_>) -> Status {
+        self.refuse_as(self.name(call), what)
+    }
+
+    /// [`Instance::refuse`] for a function named as it is.
+    pub(crate) fn refuse_as(&self, function: &str, what: fmt::Arguments<'_>) -> Status {
         self.logger.log_fmt(
             LogStatus::Error,
             "logStatusError",
-            format_args!("{}: {} (state {})", call.name(), what, self.state.name()),
+            format_args!(
+                "{function}: {what} (state {})",
+                self.logger.standard().state_name(self.state)
+            ),
         );
         Status::Error
+    }
+
+    /// The answer to a call in state Fatal: logged, `fmi2Fatal`.
+    pub(crate) fn fatal_refusal(&self, function: &str) -> Status {
+        self.logger.log_fmt(
+            LogStatus::Fatal,
+            "logStatusFatal",
+            format_args!(
+                "{function}: the instance is in state Fatal after an earlier fatal error; only {} is allowed",
+                self.name(Call::FreeInstance)
+            ),
+        );
+        Status::Fatal
     }
 
     /// The state-table check every call starts with.
@@ -218,21 +284,13 @@ impl<M: Model> Instance<M> {
             return Ok(());
         }
         if self.state == State::Fatal {
-            self.logger.log_fmt(
-                LogStatus::Fatal,
-                "logStatusFatal",
-                format_args!(
-                    "{}: the instance is in state Fatal after an earlier fatal error; only fmi2FreeInstance is allowed",
-                    call.name()
-                ),
-            );
-            return Err(Status::Fatal);
+            return Err(self.fatal_refusal(self.name(call)));
         }
         Err(self.refuse(
             call,
             format_args!(
                 "illegal call sequence: allowed only in state(s) {}",
-                Allowed(call)
+                Allowed(call, self.logger.standard())
             ),
         ))
     }
@@ -254,7 +312,7 @@ impl<M: Model> Instance<M> {
         self.logger.log_fmt(
             log_status,
             cat,
-            format_args!("{}: {}", call.name(), e.message()),
+            format_args!("{}: {}", self.name(call), e.message()),
         );
         match e {
             ModelError::Fatal(_) => self.state = State::Fatal,
@@ -265,15 +323,12 @@ impl<M: Model> Instance<M> {
     }
 
     /// Called by the FFI layer after a panic in this instance.
-    pub(crate) fn poison(&mut self, call: Call, message: &str) {
+    pub(crate) fn poison(&mut self, function: &str, message: &str) {
         self.state = State::Fatal;
         self.logger.log_fmt(
             LogStatus::Fatal,
             "logStatusFatal",
-            format_args!(
-                "{}: internal error (panic: {message}); instance is now unusable",
-                call.name()
-            ),
+            format_args!("{function}: internal error (panic: {message}); instance is now unusable"),
         );
     }
 
@@ -286,7 +341,8 @@ impl<M: Model> Instance<M> {
         match self.logger.set_debug_logging(on, categories) {
             Ok(()) => {
                 self.trace(format_args!(
-                    "fmi2SetDebugLogging: loggingOn={on}, categories={categories:?}"
+                    "{}: loggingOn={on}, categories={categories:?}",
+                    self.name(Call::SetDebugLogging)
                 ));
                 Status::Ok
             }
@@ -329,7 +385,8 @@ impl<M: Model> Instance<M> {
             }
         }
         self.trace(format_args!(
-            "fmi2SetupExperiment: tolerance={tolerance:?}, startTime={start_time}, stopTime={stop_time:?}"
+            "{}: tolerance={tolerance:?}, startTime={start_time}, stopTime={stop_time:?}",
+            self.name(call)
         ));
         if let Err(e) = self
             .model
@@ -350,7 +407,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.enter(call) {
             return s;
         }
-        self.trace(format_args!("fmi2EnterInitializationMode"));
+        self.trace(format_args!("{}", self.name(call)));
         if !self.experiment_set_up {
             // FMI requires fmi2SetupExperiment first; hosts that skip it get
             // start time 0 and no stop time, as if they had called it so.
@@ -375,7 +432,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.enter(call) {
             return s;
         }
-        self.trace(format_args!("fmi2ExitInitializationMode"));
+        self.trace(format_args!("{}", self.name(call)));
         if let Err(e) = self.model.exit_initialization() {
             return self.model_failed(call, e, true);
         }
@@ -389,7 +446,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.enter(call) {
             return s;
         }
-        self.trace(format_args!("fmi2Terminate"));
+        self.trace(format_args!("{}", self.name(call)));
         if let Err(e) = self.model.terminate() {
             return self.model_failed(call, e, true);
         }
@@ -402,10 +459,11 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.enter(call) {
             return s;
         }
-        self.trace(format_args!("fmi2Reset"));
+        self.trace(format_args!("{}", self.name(call)));
         let ctx = InstantiateContext {
             instance_name: &self.instance_name,
             guid: &self.guid,
+            standard: self.logger.standard(),
             resource_dir: self.resource_dir.as_deref(),
             logger: &self.logger,
         };
@@ -454,7 +512,8 @@ impl<M: Model> Instance<M> {
             }
         }
         self.trace(format_args!(
-            "fmi2DoStep: currentCommunicationPoint={t}, communicationStepSize={h}"
+            "{}: currentCommunicationPoint={t}, communicationStepSize={h}",
+            self.name(call)
         ));
         match self.model.do_step(t, h) {
             Ok(()) => {
@@ -490,4 +549,25 @@ impl<M: Model> Instance<M> {
     pub fn check_call(&self, call: Call) -> Result<(), Status> {
         self.enter(call)
     }
+
+    /// The time of the last successful step (`fmi2LastSuccessfulTime`, 3.0's `lastSuccessfulTime`).
+    pub fn last_successful_time(&self) -> f64 {
+        self.last_successful_time
+    }
+
+    /// Whether the model asked to end the simulation (`fmi2Terminated`, 3.0's
+    /// `terminateSimulation`).
+    pub fn terminated(&self) -> bool {
+        self.terminated
+    }
+}
+
+/// FMI 3.0 `resourcePath` as a directory: an absolute native path (the trailing separator the
+/// standard puts is harmless to `Path`).
+fn native_resource_path(p: &str) -> Result<PathBuf, String> {
+    let path = PathBuf::from(p);
+    if p.is_empty() || !path.is_absolute() {
+        return Err(format!("'{p}' is not an absolute path"));
+    }
+    Ok(path)
 }

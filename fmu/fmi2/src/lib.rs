@@ -63,7 +63,9 @@
 #[cfg(panic = "abort")]
 compile_error!("modelfree-fmi2 requires panic = \"unwind\" (see the workspace [profile] settings)");
 
+mod export3;
 pub mod ffi;
+pub mod ffi3;
 pub mod fmi3;
 pub mod fmustate;
 pub mod instance;
@@ -74,13 +76,15 @@ pub mod state;
 mod tests;
 pub mod uri;
 
-pub use instance::{Instance, Status};
-pub use logger::{LogStatus, Logger, LAYER_LOG_CATEGORIES};
+pub use instance::{Instance, ResourceLocation, Status};
+pub use logger::{LogStatus, Logger, Standard, LAYER_LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, ModelError, ModelResult};
 pub use model_description;
 /// The FMI 2.0 C types, from `fmu/fmi2-sys` (shared with the host, `fmu/fmi-host`).
 pub use modelfree_fmi2_sys as sys;
 pub use modelfree_fmi2_sys::FMI2_CS_FUNCTIONS;
+/// The FMI 3.0 C types, from `fmu/fmi3-sys`.
+pub use modelfree_fmi3_sys as sys3;
 pub use state::{Call, State, STATE_TABLE};
 pub use uri::resource_uri_to_path;
 

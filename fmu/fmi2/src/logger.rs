@@ -1,9 +1,11 @@
-//! The instance logger: forwards messages to the host's `fmi2CallbackLogger`.
+//! The instance logger: forwards messages to the host's `fmi2CallbackLogger` (FMI 2.0) or
+//! `fmi3LogMessageCallback` (FMI 3.0), and knows which of the two standards the instance
+//! speaks ([`Standard`]), so that messages name the host's functions and states.
 //!
 //! At instantiate the layer copies the host's logger function pointer and its
-//! `componentEnvironment` (which is only ever passed back, never
+//! `componentEnvironment` / `instanceEnvironment` (which is only ever passed back, never
 //! dereferenced), and copies the instance name. No other host pointer is
-//! kept.
+//! kept. An FMI 3.0 host may pass no callback: its instance then logs nothing.
 //!
 //! Filtering: messages with status `OK` are *debug logging* in the sense of
 //! the standard and are delivered only when their category is enabled
@@ -20,6 +22,58 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use crate::sys;
+
+/// The FMI standard an instance was created through: it decides the callback and the function
+/// and state names of messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Standard {
+    /// FMI 2.0 (`fmi2Instantiate`).
+    Fmi2,
+    /// FMI 3.0 (`fmi3InstantiateCoSimulation`).
+    Fmi3,
+}
+
+impl Standard {
+    /// The name of the host's function that `call` stands for in this standard.
+    pub fn call_name(self, call: crate::state::Call) -> &'static str {
+        match self {
+            Standard::Fmi2 => call.name(),
+            Standard::Fmi3 => crate::fmi3::function_of(call),
+        }
+    }
+
+    /// The name of state `s` in this standard.
+    pub fn state_name(self, s: crate::state::State) -> &'static str {
+        match self {
+            Standard::Fmi2 => s.name(),
+            Standard::Fmi3 => crate::fmi3::state_of(s),
+        }
+    }
+
+    /// The function that creates an instance.
+    pub fn instantiate_name(self) -> &'static str {
+        match self {
+            Standard::Fmi2 => "fmi2Instantiate",
+            Standard::Fmi3 => "fmi3InstantiateCoSimulation",
+        }
+    }
+}
+
+/// The FMI 3.0 log callback with the `Option` removed.
+pub type Fmi3LogFn = unsafe extern "C" fn(
+    modelfree_fmi3_sys::fmi3InstanceEnvironment,
+    modelfree_fmi3_sys::fmi3Status,
+    modelfree_fmi3_sys::fmi3String,
+    modelfree_fmi3_sys::fmi3String,
+);
+
+/// Where messages go: the host's callback of either standard, or nowhere (an FMI 3.0 host that
+/// passed no callback).
+#[derive(Clone, Copy)]
+enum Sink {
+    Fmi2(crate::ffi::LoggerFn),
+    Fmi3(Option<Fmi3LogFn>),
+}
 
 /// Status attached to a log message (FMI `fmi2Status` without `Pending`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -58,9 +112,9 @@ pub const LAYER_LOG_CATEGORIES: &[(&str, &str)] = &[
 const LOG_ALL: usize = 5;
 
 struct Inner {
-    /// Copied from the host's callback struct at instantiate (non-null).
-    callback: crate::ffi::LoggerFn,
-    /// Opaque host pointer, passed back to `callback` unchanged.
+    /// Copied from the host's callbacks at instantiate.
+    sink: Sink,
+    /// Opaque host pointer, passed back to the callback unchanged.
     env: sys::fmi2ComponentEnvironment,
     instance_name: CString,
     /// Category names: layer categories, then the model's.
@@ -69,7 +123,7 @@ struct Inner {
     mask: AtomicU64,
 }
 
-// SAFETY: `env` is an opaque token owned by the host that we never
+// SAFETY: `env` (`fmi2ComponentEnvironment` or `fmi3InstanceEnvironment`, both `void*`) is an opaque token owned by the host that we never
 // dereference; we only hand it back to the host's own callback. The callback
 // is a plain C function pointer. FMI 2.0 allows an instance to be used from
 // one thread at a time, which may change between calls, so moving the
@@ -109,12 +163,46 @@ impl Logger {
         model_categories: &'static [(&'static str, &'static str)],
         logging_on: bool,
     ) -> Logger {
+        Logger::with_sink(
+            Sink::Fmi2(callback),
+            env,
+            instance_name,
+            model_categories,
+            logging_on,
+        )
+    }
+
+    /// The logger of an FMI 3.0 instance: messages go to `callback` (none when the host passed
+    /// NULL), with `env` as `instanceEnvironment`.
+    pub fn fmi3(
+        callback: Option<Fmi3LogFn>,
+        env: modelfree_fmi3_sys::fmi3InstanceEnvironment,
+        instance_name: &str,
+        model_categories: &'static [(&'static str, &'static str)],
+        logging_on: bool,
+    ) -> Logger {
+        Logger::with_sink(
+            Sink::Fmi3(callback),
+            env,
+            instance_name,
+            model_categories,
+            logging_on,
+        )
+    }
+
+    fn with_sink(
+        sink: Sink,
+        env: sys::fmi2ComponentEnvironment,
+        instance_name: &str,
+        model_categories: &'static [(&'static str, &'static str)],
+        logging_on: bool,
+    ) -> Logger {
         let mut categories: Vec<&'static str> =
             LAYER_LOG_CATEGORIES.iter().map(|(n, _)| *n).collect();
         categories.extend(model_categories.iter().map(|(n, _)| *n));
         let logger = Logger {
             inner: Arc::new(Inner {
-                callback,
+                sink,
                 env,
                 instance_name: to_cstring(instance_name),
                 categories,
@@ -137,6 +225,14 @@ impl Logger {
     fn set_all(&self, on: bool) {
         let bits = if on { self.all_bits() } else { 0 };
         self.inner.mask.store(bits, Ordering::Relaxed);
+    }
+
+    /// The standard the instance speaks.
+    pub fn standard(&self) -> Standard {
+        match self.inner.sink {
+            Sink::Fmi2(_) => Standard::Fmi2,
+            Sink::Fmi3(_) => Standard::Fmi3,
+        }
     }
 
     /// The instance name given at instantiate.
@@ -227,21 +323,36 @@ impl Logger {
     fn deliver(&self, status: LogStatus, category: &str, message: &str) {
         let category = to_cstring(category);
         let message = to_cstring(message);
-        // SAFETY: `callback` is the non-null logger function the host gave in
-        // fmi2Instantiate, valid for the instance's lifetime (FMI 2.0 2.1.5).
-        // All string arguments are NUL-terminated CStrings alive for the
-        // call; the format is the constant "%s" with exactly one `char*`
-        // vararg, so the host's printf-style expansion reads exactly one
-        // string argument. `env` is passed back untouched.
-        unsafe {
-            (self.inner.callback)(
-                self.inner.env,
-                self.inner.instance_name.as_ptr(),
-                status.to_sys(),
-                category.as_ptr(),
-                c"%s".as_ptr(),
-                message.as_ptr() as *const c_char,
-            );
+        match self.inner.sink {
+            // SAFETY: `callback` is the non-null logger function the host gave in
+            // fmi2Instantiate, valid for the instance's lifetime (FMI 2.0 2.1.5).
+            // All string arguments are NUL-terminated CStrings alive for the
+            // call; the format is the constant "%s" with exactly one `char*`
+            // vararg, so the host's printf-style expansion reads exactly one
+            // string argument. `env` is passed back untouched.
+            Sink::Fmi2(callback) => unsafe {
+                callback(
+                    self.inner.env,
+                    self.inner.instance_name.as_ptr(),
+                    status.to_sys(),
+                    category.as_ptr(),
+                    c"%s".as_ptr(),
+                    message.as_ptr() as *const c_char,
+                );
+            },
+            // SAFETY: the non-null `fmi3LogMessageCallback` of fmi3InstantiateCoSimulation,
+            // valid for the instance's lifetime (FMI 3.0 2.3.1); both strings are
+            // NUL-terminated CStrings alive for the call (3.0 passes the message as it is, no
+            // format); `env` is passed back untouched.
+            Sink::Fmi3(Some(callback)) => unsafe {
+                callback(
+                    self.inner.env,
+                    status.to_sys(),
+                    category.as_ptr(),
+                    message.as_ptr(),
+                );
+            },
+            Sink::Fmi3(None) => {}
         }
     }
 }

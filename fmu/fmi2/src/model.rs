@@ -14,22 +14,49 @@
 
 use std::path::Path;
 
-pub use crate::logger::{LogStatus, Logger};
+pub use crate::logger::{LogStatus, Logger, Standard};
 pub use model_description::VariableTable;
 
 /// What the layer hands to [`Model::instantiate`] (and [`Model::reset`]).
 pub struct InstantiateContext<'a> {
     /// `instanceName` of `fmi2Instantiate` (non-empty).
     pub instance_name: &'a str,
-    /// `fmuGUID` passed by the host (non-empty). The model must compare it
-    /// with the GUID of its modelDescription.xml and refuse a mismatch.
+    /// `fmuGUID` (FMI 2.0) or `instantiationToken` (FMI 3.0) passed by the host (non-empty).
+    /// The model must compare it with [`InstantiateContext::expected_token`] of its description
+    /// and refuse a mismatch.
     pub guid: &'a str,
+    /// The standard the host instantiated through.
+    pub standard: Standard,
     /// Decoded `file:` path of `fmuResourceLocation`, or `None` when the
     /// host passed NULL or a non-file URI (the layer has logged a warning).
     pub resource_dir: Option<&'a Path>,
     /// The instance's logger; clone it to log later (clones share the
     /// debug-logging filter set by `fmi2SetDebugLogging`).
     pub logger: &'a Logger,
+}
+
+impl InstantiateContext<'_> {
+    /// What `guid` must be for a model described by `info` and `table`: the GUID of its 2.0
+    /// modelDescription.xml or the instantiation token of its 3.0 one, by [`Self::standard`].
+    pub fn expected_token(
+        &self,
+        info: &model_description::ModelInfo,
+        table: &VariableTable,
+    ) -> Result<String, String> {
+        token_for(self.standard, info, table)
+    }
+}
+
+/// The 2.0 GUID or the 3.0 instantiation token of a description.
+pub fn token_for(
+    standard: Standard,
+    info: &model_description::ModelInfo,
+    table: &VariableTable,
+) -> Result<String, String> {
+    match standard {
+        Standard::Fmi2 => Ok(model_description::guid_for(info, table)),
+        Standard::Fmi3 => model_description::fmi3::instantiation_token_for(info, table),
+    }
 }
 
 /// How a model call failed; maps to the FMI status returned to the host.

@@ -228,11 +228,11 @@ impl PassThrough {
 
 impl Model for PassThrough {
     fn instantiate(ctx: &InstantiateContext<'_>) -> ModelResult<Self> {
-        if ctx.guid != guid() {
+        let own = ctx.expected_token(&model_info(), variables())?;
+        if ctx.guid != own {
             return Err(ModelError::Error(format!(
-                "GUID mismatch: host passed {}, this binary has {}",
-                ctx.guid,
-                guid()
+                "GUID mismatch: host passed {}, this binary has {own}",
+                ctx.guid
             )));
         }
         Ok(PassThrough {

@@ -24,7 +24,7 @@ use description::{
     seed_from_i32, seed_to_i32, set_tank_param, tank_param, PlantVar, LINEAR_PARAMS, TANK_PARAMS,
 };
 use fmi2_slave::model::VariableTable;
-use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult};
+use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult, Standard};
 use model_description::Declared;
 use modelfree_plant_models::{AnyPlant, Plant, PlantConfig, PlantKind};
 
@@ -59,10 +59,15 @@ pub struct PlantFmu {
     u: [f64; 2],
 }
 
-/// The GUID of the model description of `config`.
+/// The GUID of the (FMI 2.0) model description of `config`.
 pub fn guid_of(config: &PlantConfig) -> Result<String, String> {
+    token_of(config, Standard::Fmi2)
+}
+
+/// What a host of `standard` passes for `config`: the 2.0 GUID or the 3.0 instantiation token.
+pub fn token_of(config: &PlantConfig, standard: Standard) -> Result<String, String> {
     let (info, vars) = description::description(config)?;
-    Ok(model_description::guid_for(&info, vars.table()))
+    fmi2_slave::model::token_for(standard, &info, vars.table())
 }
 
 /// The configuration an instance must use: `resources/plant.toml`, or else the default
@@ -83,7 +88,7 @@ fn find_config(ctx: &InstantiateContext<'_>) -> ModelResult<PlantConfig> {
     }
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
         let c = PlantConfig::new(kind);
-        if guid_of(&c).map_err(ModelError::Error)? == ctx.guid {
+        if token_of(&c, ctx.standard).map_err(ModelError::Error)? == ctx.guid {
             return Ok(c);
         }
     }
@@ -94,10 +99,12 @@ fn find_config(ctx: &InstantiateContext<'_>) -> ModelResult<PlantConfig> {
 }
 
 impl PlantFmu {
-    /// An instance for `config`, refusing a `guid` that is not the GUID of its description.
-    pub fn from_config(config: PlantConfig, guid: &str) -> ModelResult<Self> {
+    /// An instance for `config`, refusing a `guid` that is not the GUID (2.0) or instantiation
+    /// token (3.0) of its description.
+    pub fn from_config(config: PlantConfig, guid: &str, standard: Standard) -> ModelResult<Self> {
         let (info, vars) = description::description(&config).map_err(ModelError::Error)?;
-        let own = model_description::guid_for(&info, vars.table());
+        let own = fmi2_slave::model::token_for(standard, &info, vars.table())
+            .map_err(ModelError::Error)?;
         if own != guid {
             return Err(ModelError::Error(format!(
                 "GUID mismatch: the host passed {guid}, resources/{CONFIG_FILE} describes {own}"
@@ -162,7 +169,7 @@ impl PlantFmu {
 
 impl Model for PlantFmu {
     fn instantiate(ctx: &InstantiateContext<'_>) -> ModelResult<Self> {
-        Self::from_config(find_config(ctx)?, ctx.guid)
+        Self::from_config(find_config(ctx)?, ctx.guid, ctx.standard)
     }
 
     fn variables(&self) -> &VariableTable {

@@ -11,7 +11,7 @@ fn vr(m: &PlantFmu, v: PlantVar) -> u32 {
 fn instance(kind: PlantKind) -> PlantFmu {
     let c = PlantConfig::new(kind);
     let guid = guid_of(&c).unwrap();
-    PlantFmu::from_config(c, &guid).unwrap()
+    PlantFmu::from_config(c, &guid, Standard::Fmi2).unwrap()
 }
 
 #[test]
@@ -29,7 +29,7 @@ fn guid_checked_and_deterministic() {
         guid_of(&c2).unwrap(),
         "start values are in the GUID"
     );
-    assert!(PlantFmu::from_config(c, "not-the-guid").is_err());
+    assert!(PlantFmu::from_config(c, "not-the-guid", Standard::Fmi2).is_err());
 }
 
 #[test]

@@ -208,12 +208,18 @@ pub unsafe fn serialize_fmu_state<M: Model>(
         }
         // SAFETY: `out` is NULL or has `size` >= blob length writable bytes
         // (contract), not aliasing the blob (which is ours).
-        let dst =
-            match unsafe { slice_mut(inst, call, "serializedState", out as *mut u8, b.blob.len()) }
-            {
-                Ok(d) => d,
-                Err(s) => return s,
-            };
+        let dst = match unsafe {
+            slice_mut(
+                inst,
+                call,
+                "serializedState",
+                out as *mut u8,
+                ("size", b.blob.len()),
+            )
+        } {
+            Ok(d) => d,
+            Err(s) => return s,
+        };
         dst.copy_from_slice(&b.blob);
         Status::Ok
     };
@@ -242,7 +248,15 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             return inst.refuse(call, format_args!("serializedState is NULL"));
         }
         // SAFETY: `data` is non-NULL with `size` readable bytes (contract).
-        let bytes = match unsafe { slice(inst, call, "serializedState", data as *const u8, size) } {
+        let bytes = match unsafe {
+            slice(
+                inst,
+                call,
+                "serializedState",
+                data as *const u8,
+                ("size", size),
+            )
+        } {
             Ok(b) => b,
             Err(s) => return s,
         };

@@ -24,13 +24,13 @@ macro_rules! getter {
             let call = $call;
             let body = |inst: &mut Instance<M>| {
                 // SAFETY: `vr` is NULL or holds `nvr` elements (contract).
-                let vrs = match unsafe { slice(inst, call, "vr", vr, nvr) } {
+                let vrs = match unsafe { slice(inst, call, "vr", vr, ("nvr", nvr)) } {
                     Ok(s) => s,
                     Err(s) => return s,
                 };
                 // SAFETY: `value` is NULL or holds `nvr` writable,
                 // unaliased elements (contract).
-                let out = match unsafe { slice_mut(inst, call, "value", value, nvr) } {
+                let out = match unsafe { slice_mut(inst, call, "value", value, ("nvr", nvr)) } {
                     Ok(s) => s,
                     Err(s) => return s,
                 };
@@ -60,12 +60,12 @@ macro_rules! setter {
             let call = $call;
             let body = |inst: &mut Instance<M>| {
                 // SAFETY: `vr` is NULL or holds `nvr` elements (contract).
-                let vrs = match unsafe { slice(inst, call, "vr", vr, nvr) } {
+                let vrs = match unsafe { slice(inst, call, "vr", vr, ("nvr", nvr)) } {
                     Ok(s) => s,
                     Err(s) => return s,
                 };
                 // SAFETY: `value` is NULL or holds `nvr` elements (contract).
-                let vals = match unsafe { slice(inst, call, "value", value, nvr) } {
+                let vals = match unsafe { slice(inst, call, "value", value, ("nvr", nvr)) } {
                     Ok(s) => s,
                     Err(s) => return s,
                 };
@@ -93,12 +93,12 @@ pub unsafe fn set_string<M: Model>(
     let call = Call::SetString;
     let body = |inst: &mut Instance<M>| {
         // SAFETY: `vr` is NULL or holds `nvr` elements (contract).
-        let vrs = match unsafe { slice(inst, call, "vr", vr, nvr) } {
+        let vrs = match unsafe { slice(inst, call, "vr", vr, ("nvr", nvr)) } {
             Ok(s) => s,
             Err(s) => return s,
         };
         // SAFETY: `value` is NULL or holds `nvr` elements (contract).
-        let vals = match unsafe { slice(inst, call, "value", value, nvr) } {
+        let vals = match unsafe { slice(inst, call, "value", value, ("nvr", nvr)) } {
             Ok(s) => s,
             Err(s) => return s,
         };
