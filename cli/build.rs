@@ -1,13 +1,15 @@
 //! Finds the controller FMU's binaries that `modelfree` embeds, and writes
-//! `$OUT_DIR/embedded.rs` with one `include_bytes!` per platform, so that an
-//! installed `modelfree` packages on its own (README, "Platforms").
+//! `$OUT_DIR/embedded.rs` with one `include_bytes!` per platform and FMI version
+//! (`EMBEDDED` for 2.0, `EMBEDDED_FMI3` for 3.0: a library speaks one standard, the 3.0
+//! one is the controller crate built with `--features fmi3`), so that an installed
+//! `modelfree` packages on its own (README, "Platforms").
 //!
 //! - linux64: built here, by a nested `cargo build --release -p modelfree-controller`
-//!   into its own target directory (`<target>/embedded-fmu`, shared by every
-//!   profile, so it is rebuilt only when its sources change). It cannot share
+//!   into its own target directory (`<target>/embedded-fmu`, and `embedded-fmu3` for 3.0,
+//!   shared by every profile, so it is rebuilt only when its sources change). It cannot share
 //!   the outer build's directory, whose lock the outer cargo holds. The
-//!   wheels' builds (scripts/dist) name that library in `MODELFREE_FMU_LINUX64`
-//!   instead, so that every platform's `modelfree` embeds the very same bytes
+//!   wheels' builds (scripts/dist) name those libraries in `MODELFREE_FMU_LINUX64` and
+//!   `MODELFREE_FMU3_LINUX64` instead, so that every platform's `modelfree` embeds the very same bytes
 //!   (a cross build would otherwise build it with the cross toolchain's rustc).
 //! - the other platforms: the cross-built libraries that `scripts/build-cross`
 //!   left in the cache directory for these very sources
@@ -46,86 +48,140 @@ fn main() {
         "XDG_CACHE_HOME",
         "HOME",
         "MODELFREE_FMU_LINUX64",
+        "MODELFREE_FMU3_LINUX64",
         "MODELFREE_EMBED_ALL",
     ] {
         println!("cargo:rerun-if-env-changed={v}");
     }
 
-    let linux64 = match env::var_os("MODELFREE_FMU_LINUX64") {
+    let mut src = String::new();
+    let mut summary = Vec::new();
+    for v in &VERSIONS {
+        let binaries = embedded(&root, &out, v);
+        writeln!(
+            src,
+            "/// `(folder under binaries/ in a 2.0 FMU, library bytes)` of each platform's FMI {} \
+             library embedded by build.rs.\npub const {}: &[(&str, &[u8])] = &[",
+            v.number, v.constant
+        )
+        .expect("writing to a String");
+        for (folder, path) in &binaries {
+            writeln!(
+                src,
+                "    ({folder:?}, include_bytes!({:?})),",
+                path.display().to_string()
+            )
+            .expect("writing to a String");
+        }
+        src.push_str("];\n");
+        let names: Vec<&str> = binaries.iter().map(|b| b.0.as_str()).collect();
+        summary.push(format!("FMI {}: {}", v.number, names.join(", ")));
+    }
+    fs::write(out.join("embedded.rs"), src).expect("writing embedded.rs");
+    println!(
+        "cargo:rustc-env=MODELFREE_LONG_VERSION={} (FMU binaries {})",
+        env::var("CARGO_PKG_VERSION").expect("set by cargo"),
+        summary.join("; ")
+    );
+}
+
+/// One standard's libraries: where they come from and what the generated constant is called.
+struct Version {
+    /// "2.0" or "3.0".
+    number: &'static str,
+    /// The constant of embedded.rs.
+    constant: &'static str,
+    /// The variable naming a prebuilt linux64 library.
+    env_linux64: &'static str,
+    /// scripts/fmu-binaries-dir's product of the cross-built libraries.
+    product: &'static str,
+    /// The nested build's target directory (under the outer one) and features.
+    target_dir: &'static str,
+    features: &'static [&'static str],
+}
+
+const VERSIONS: [Version; 2] = [
+    Version {
+        number: "2.0",
+        constant: "EMBEDDED",
+        env_linux64: "MODELFREE_FMU_LINUX64",
+        product: "controller",
+        target_dir: "embedded-fmu",
+        features: &[],
+    },
+    Version {
+        number: "3.0",
+        constant: "EMBEDDED_FMI3",
+        env_linux64: "MODELFREE_FMU3_LINUX64",
+        product: "controller-fmi3",
+        target_dir: "embedded-fmu3",
+        features: &["--features", "fmi3"],
+    },
+];
+
+/// The libraries of `v` to embed: linux64 (named by its variable, else built here, except in a
+/// build that names the 2.0 one but not this, which embeds none: `scripts/build-fmus --demo`),
+/// then the cross-built ones found in the cache.
+fn embedded(root: &Path, out: &Path, v: &Version) -> Vec<(String, PathBuf)> {
+    let mut binaries = Vec::new();
+    let mut notes = Vec::new();
+    match env::var_os(v.env_linux64) {
         Some(p) => {
             let p = PathBuf::from(p);
             assert!(
                 p.is_file(),
-                "MODELFREE_FMU_LINUX64={} is not a file",
+                "{}={} is not a file",
+                v.env_linux64,
                 p.display()
             );
             println!("cargo:rerun-if-changed={}", p.display());
-            p
+            binaries.push(("linux64".to_string(), p));
         }
+        None if env::var_os("MODELFREE_FMU_LINUX64").is_some() => notes.push(format!(
+            "MODELFREE_FMU_LINUX64 is set but {} is not: no linux64 FMI {} library",
+            v.env_linux64, v.number
+        )),
         None => {
             let (host, target) = (env::var("HOST"), env::var("TARGET"));
             assert!(
                 host == target,
-                "cross-building modelfree for {target:?}: set MODELFREE_FMU_LINUX64 to the \
-                 host-built libmodelfree_fmu.so to embed (scripts/dist does)"
+                "cross-building modelfree for {target:?}: set {} to the host-built \
+                 libmodelfree_fmu.so to embed (scripts/dist does)",
+                v.env_linux64
             );
-            build_linux64(&root, &out)
+            binaries.push(("linux64".to_string(), build_linux64(root, out, v)));
         }
-    };
-    let mut binaries = vec![("linux64".to_string(), linux64)];
-    let cross = cross_built(&root);
-    let note = match &cross {
-        Ok((_, found)) if !found.is_empty() => None,
-        Ok((dir, _)) => Some(format!(
-            "no cross-built binaries in {} (scripts/build-cross makes them)",
+    }
+    match cross_built(root, v.product) {
+        Ok((_, found)) if !found.is_empty() => binaries.extend(found),
+        Ok((dir, _)) => notes.push(format!(
+            "no cross-built FMI {} binaries in {} (scripts/build-cross makes them)",
+            v.number,
             dir.display()
         )),
-        Err(e) => Some(e.clone()),
-    };
-    if let Ok((_, found)) = cross {
-        binaries.extend(found);
+        Err(e) => notes.push(e),
     }
-    if let Some(note) = note {
+    for note in notes {
         // scripts/dist builds the wheels with the cross-built binaries there: a wheel whose
         // executable carried linux64 only would be a silent step back.
         assert!(
             env::var_os("MODELFREE_EMBED_ALL").is_none(),
             "MODELFREE_EMBED_ALL is set, but {note}"
         );
-        println!("cargo:warning=modelfree embeds the linux64 FMU binary only: {note}");
+        println!("cargo:warning=modelfree embeds fewer FMU binaries: {note}");
     }
-
-    let mut src = String::from(
-        "/// `(folder under binaries/, library bytes)` of each platform embedded by build.rs.\n\
-         pub const EMBEDDED: &[(&str, &[u8])] = &[\n",
-    );
-    for (folder, path) in &binaries {
-        writeln!(
-            src,
-            "    ({folder:?}, include_bytes!({:?})),",
-            path.display().to_string()
-        )
-        .expect("writing to a String");
-    }
-    src.push_str("];\n");
-    fs::write(out.join("embedded.rs"), src).expect("writing embedded.rs");
-    let names: Vec<&str> = binaries.iter().map(|b| b.0.as_str()).collect();
-    println!(
-        "cargo:rustc-env=MODELFREE_LONG_VERSION={} (FMU binaries: {})",
-        env::var("CARGO_PKG_VERSION").expect("set by cargo"),
-        names.join(", ")
-    );
+    binaries
 }
 
-/// Builds the linux64 cdylib in release and returns its path.
-fn build_linux64(root: &Path, out: &Path) -> PathBuf {
+/// Builds the linux64 cdylib of `v` in release and returns its path.
+fn build_linux64(root: &Path, out: &Path, v: &Version) -> PathBuf {
     // The outer target directory is the ancestor of OUT_DIR that cargo
     // marks with CACHEDIR.TAG; fall back to OUT_DIR itself.
     let target = out
         .ancestors()
         .find(|d| d.join("CACHEDIR.TAG").is_file())
         .unwrap_or(out)
-        .join("embedded-fmu");
+        .join(v.target_dir);
     let cargo = env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(root)
@@ -137,6 +193,7 @@ fn build_linux64(root: &Path, out: &Path) -> PathBuf {
             "modelfree-controller",
             "--lib",
         ])
+        .args(v.features)
         .arg("--target-dir")
         .arg(&target)
         // What the outer cargo set for this build script is not for the
@@ -149,7 +206,8 @@ fn build_linux64(root: &Path, out: &Path) -> PathBuf {
         .expect("running cargo for the embedded linux64 FMU binary");
     assert!(
         status.success(),
-        "cargo build --release -p modelfree-controller failed ({status})"
+        "cargo build --release -p modelfree-controller {:?} failed ({status})",
+        v.features
     );
     target.join("release/libmodelfree_fmu.so")
 }
@@ -158,10 +216,11 @@ fn build_linux64(root: &Path, out: &Path) -> PathBuf {
 /// each complete sub-folder (no leading dot) holding exactly one file.
 type Found = (PathBuf, Vec<(String, PathBuf)>);
 
-fn cross_built(root: &Path) -> Result<Found, String> {
+fn cross_built(root: &Path, product: &str) -> Result<Found, String> {
     let script = root.join("scripts/fmu-binaries-dir");
     let res = Command::new("bash")
         .arg(&script)
+        .arg(product)
         .output()
         .map_err(|e| format!("cannot run {}: {e}", script.display()))?;
     if !res.status.success() {

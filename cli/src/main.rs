@@ -11,9 +11,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use model_description::{Binary, Platform};
+use model_description::{Binary, FmiVersion, Platform};
 use modelfree_core::controller::Validated;
-use modelfree_fmu::{describe, model_description_xml, package_controller, settings_report};
+use modelfree_fmu::{
+    describe, model_description_xml, model_description_xml_fmi3, package_controller,
+    settings_report,
+};
 
 mod plot;
 mod progress;
@@ -24,17 +27,20 @@ mod embedded {
     include!(concat!(env!("OUT_DIR"), "/embedded.rs"));
 }
 
-/// The FMU binaries this executable carries, by platform.
-fn embedded_binaries() -> BTreeMap<Platform, Cow<'static, [u8]>> {
-    embedded::EMBEDDED
-        .iter()
-        .map(|(folder, bytes)| {
-            let p = folder
-                .parse()
-                .unwrap_or_else(|e| panic!("build.rs embedded an unknown platform: {e}"));
-            (p, Cow::Borrowed(*bytes))
-        })
-        .collect()
+/// The FMU binaries of FMI `version` this executable carries, by platform.
+fn embedded_binaries(version: FmiVersion) -> BTreeMap<Platform, Cow<'static, [u8]>> {
+    match version {
+        FmiVersion::Fmi2 => embedded::EMBEDDED,
+        FmiVersion::Fmi3 => embedded::EMBEDDED_FMI3,
+    }
+    .iter()
+    .map(|(folder, bytes)| {
+        let p = folder
+            .parse()
+            .unwrap_or_else(|e| panic!("build.rs embedded an unknown platform: {e}"));
+        (p, Cow::Borrowed(*bytes))
+    })
+    .collect()
 }
 
 #[derive(Parser)]
@@ -74,16 +80,24 @@ enum Command {
         #[arg(long, value_delimiter = ',', value_name = "PLATFORM,...")]
         platforms: Option<Vec<Platform>>,
         /// Use this shared library for a platform instead of the embedded one
-        /// (repeatable), e.g. `--binary linux64=target/release/libmodelfree_fmu.so`.
+        /// (repeatable), e.g. `--binary linux64=target/release/libmodelfree_fmu.so`; it must
+        /// be built for the FMU's FMI version (`--features fmi3` for 3).
         #[arg(long, value_name = "PLATFORM=FILE", value_parser = parse_binary)]
         binary: Vec<(Platform, PathBuf)>,
+        /// The FMI version of the FMU: 2 (FMI 2.0) or 3 (FMI 3.0: arrays, platform tuples
+        /// such as x86_64-linux; README, "FMI 3.0").
+        #[arg(long, value_name = "2|3", default_value = "2")]
+        fmi_version: FmiVersion,
     },
     /// Print the FMU's modelDescription.xml.
     ModelDescription {
         /// The controller configuration (TOML).
         config: PathBuf,
+        /// The FMI version of the description: 2 or 3.
+        #[arg(long, value_name = "2|3", default_value = "2")]
+        fmi_version: FmiVersion,
     },
-    /// List the platforms whose FMU binaries this executable embeds.
+    /// List the platforms whose FMU binaries this executable embeds, for each FMI version.
     Platforms,
     /// Couple the controller with a plant FMU in closed loop and write a CSV: a
     /// co-simulation master in the style of the Reference FMUs' fmusim. Exit status: 0
@@ -156,11 +170,13 @@ fn package(
     out: Option<PathBuf>,
     platforms: Option<Vec<Platform>>,
     overrides: Vec<(Platform, PathBuf)>,
+    version: FmiVersion,
 ) -> Result<(), String> {
     let (cfg, text) = load(path)?;
-    let mut available = embedded_binaries();
+    let mut available = embedded_binaries(version);
     for (p, file) in overrides {
         let bytes = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+        check_speaks(&bytes, version).map_err(|e| format!("{}: {e}", file.display()))?;
         available.insert(p, Cow::Owned(bytes));
     }
     let wanted: Vec<Platform> = platforms.unwrap_or_else(|| available.keys().copied().collect());
@@ -169,9 +185,10 @@ fn package(
         let bytes = available.get(&p).ok_or_else(|| {
             let have: Vec<&str> = available.keys().map(|p| p.folder()).collect();
             format!(
-                "no {p} binary: this modelfree embeds {} (build it with scripts/build-fmus on a machine \
-                 with the cross toolchains, or pass --binary {p}=FILE)",
-                have.join(", ")
+                "no {p} binary for FMI {}: this modelfree embeds {} (build it with scripts/build-fmus \
+                 on a machine with the cross toolchains, or pass --binary {p}=FILE)",
+                version.number(),
+                if have.is_empty() { "none".to_string() } else { have.join(", ") }
             )
         })?;
         if !binaries.iter().any(|b| b.platform == p) {
@@ -179,22 +196,53 @@ fn package(
         }
     }
     let out = out.unwrap_or_else(|| PathBuf::from(format!("{}.fmu", cfg.name)));
-    package_controller(&out, &cfg, &text, &binaries)
+    package_controller(&out, &cfg, version, &text, &binaries)
         .map_err(|e| format!("{}: {e}", out.display()))?;
     for r in modelfree_core::controller::stability::report(&cfg) {
         if let Some(w) = r.warning {
             eprintln!("warning: {w}");
         }
     }
-    let names: Vec<&str> = binaries.iter().map(|b| b.platform.folder()).collect();
+    let names: Vec<&str> = binaries
+        .iter()
+        .map(|b| b.platform.folder_for(version))
+        .collect();
+    let d = describe(&cfg);
+    let token = model_description::token_for(version, &d.model.info, d.model.vars.table())?;
     println!(
-        "wrote {} (modelIdentifier {}, GUID {}, binaries {})",
+        "wrote {} (FMI {}, modelIdentifier {}, {} {token}, binaries {})",
         out.display(),
+        version.number(),
         cfg.name,
-        describe(&cfg).guid,
+        match version {
+            FmiVersion::Fmi2 => "GUID",
+            FmiVersion::Fmi3 => "instantiationToken",
+        },
         names.join(", ")
     );
     Ok(())
+}
+
+/// Refuses a library that does not export the FMI `version` co-simulation entry points (a 2.0
+/// library given for a 3.0 FMU, or the reverse): their names are in every such library's
+/// export table (ELF dynamic symbols, PE exports).
+fn check_speaks(library: &[u8], version: FmiVersion) -> Result<(), String> {
+    let symbol: &[u8] = match version {
+        FmiVersion::Fmi2 => b"fmi2DoStep\0",
+        FmiVersion::Fmi3 => b"fmi3DoStep\0",
+    };
+    if library.windows(symbol.len()).any(|w| w == symbol) {
+        return Ok(());
+    }
+    Err(format!(
+        "not an FMI {} library (it does not export {}); build it for this version{}",
+        version.number(),
+        String::from_utf8_lossy(&symbol[..symbol.len() - 1]),
+        match version {
+            FmiVersion::Fmi2 => " (without --features fmi3)",
+            FmiVersion::Fmi3 => " (cargo build --features fmi3)",
+        }
+    ))
 }
 
 fn main() -> ExitCode {
@@ -207,10 +255,19 @@ fn main() -> ExitCode {
             output,
             platforms,
             binary,
-        } => package(&config, output, platforms, binary),
-        Command::ModelDescription { config } => {
-            load(&config).map(|(c, _)| print!("{}", model_description_xml(&c)))
-        }
+            fmi_version,
+        } => package(&config, output, platforms, binary, fmi_version),
+        Command::ModelDescription {
+            config,
+            fmi_version,
+        } => load(&config).and_then(|(c, _)| {
+            let xml = match fmi_version {
+                FmiVersion::Fmi2 => model_description_xml(&c),
+                FmiVersion::Fmi3 => model_description_xml_fmi3(&c)?,
+            };
+            print!("{xml}");
+            Ok(())
+        }),
         Command::Tune(a) => match (&a.from_csv, &a.plant) {
             (Some(data), _) => tune::from_csv(&a.config, data, &a.output, a.keep_window),
             (None, Some(plant)) => {
@@ -219,8 +276,15 @@ fn main() -> ExitCode {
             (None, None) => unreachable!("clap requires --from-csv or --plant"),
         },
         Command::Platforms => {
-            for (p, bytes) in embedded_binaries() {
-                println!("{p}\t{} bytes", bytes.len());
+            for v in [FmiVersion::Fmi2, FmiVersion::Fmi3] {
+                for (p, bytes) in embedded_binaries(v) {
+                    println!(
+                        "{}\t{} bytes\tFMI {}",
+                        p.folder_for(v),
+                        bytes.len(),
+                        v.number()
+                    );
+                }
             }
             Ok(())
         }
@@ -240,9 +304,16 @@ mod tests {
 
     #[test]
     fn every_embedded_folder_is_a_platform_and_linux64_is_there() {
-        let b = embedded_binaries();
+        let b = embedded_binaries(FmiVersion::Fmi2);
         assert!(b.contains_key(&Platform::Linux64));
         assert_eq!(b.len(), embedded::EMBEDDED.len());
+        let b3 = embedded_binaries(FmiVersion::Fmi3);
+        assert_eq!(b3.len(), embedded::EMBEDDED_FMI3.len());
+        for (v, bins) in [(FmiVersion::Fmi2, &b), (FmiVersion::Fmi3, &b3)] {
+            for bytes in bins.values() {
+                check_speaks(bytes, v).unwrap();
+            }
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use model_description::{Binary, Platform};
+use model_description::{Binary, FmiVersion, Platform};
 use modelfree_core::controller::Validated;
 use modelfree_simulate::batch::{read_runs, run_batch};
 use modelfree_simulate::progress::Reporting;
@@ -116,7 +116,7 @@ pub fn controller_fmu(path: &Path) -> Result<ControllerFmu, SimError> {
 pub fn packaged(cfg: &Validated, text: &str, path: &Path) -> Result<ControllerFmu, SimError> {
     let native = Platform::native();
     let folder = native.map_or(std::env::consts::ARCH, Platform::folder);
-    let binaries = crate::embedded_binaries();
+    let binaries = crate::embedded_binaries(FmiVersion::Fmi2);
     let found = native.and_then(|p| Some((p, binaries.get(&p)?)));
     let (platform, bytes) = found.ok_or_else(|| {
         SimError::Load(fmi_host::fmu::LoadError {
@@ -132,8 +132,14 @@ pub fn packaged(cfg: &Validated, text: &str, path: &Path) -> Result<ControllerFm
         .tempdir()
         .map_err(|e| SimError::Io(format!("temporary directory: {e}")))?;
     let fmu = dir.path().join(format!("{}.fmu", cfg.name));
-    modelfree_fmu::package_controller(&fmu, cfg, text, &[Binary { platform, bytes }])
-        .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
+    modelfree_fmu::package_controller(
+        &fmu,
+        cfg,
+        FmiVersion::Fmi2,
+        text,
+        &[Binary { platform, bytes }],
+    )
+    .map_err(|e| SimError::Io(format!("{}: {e}", fmu.display())))?;
     Ok(ControllerFmu {
         path: fmu,
         _dir: Some(dir),

@@ -70,12 +70,13 @@ fn entry(fmu: &Path, name: &str) -> Vec<u8> {
     std::fs::read(extracted(fmu).join(name)).unwrap()
 }
 
-/// The platforms this build of modelfree embeds (`modelfree platforms`).
+/// The platforms this build of modelfree embeds FMI 2.0 libraries for (`modelfree platforms`).
 fn embedded() -> Vec<String> {
     let o = run(Path::new(MODELFREE), Path::new("."), &["platforms"]);
     assert!(o.status.success());
     text(&o.stdout)
         .lines()
+        .filter(|l| l.ends_with("\tFMI 2.0"))
         .map(|l| l.split('\t').next().unwrap().to_string())
         .collect()
 }

@@ -255,6 +255,7 @@ fn a_model_exchange_only_plant_is_named() {
     package_fmu(
         &f.path("me.fmu"),
         &FmuContents {
+            fmi_version: model_description::FmiVersion::Fmi2,
             model_identifier: "bouncer",
             model_description_xml: md,
             binaries: &[Binary {

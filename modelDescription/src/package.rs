@@ -7,7 +7,7 @@
 //! Layout:
 //! ```text
 //! modelDescription.xml
-//! binaries/<platform>/<modelIdentifier>.<so|dll|dylib>   one per platform
+//! binaries/<platform>/<modelIdentifier>.<so|dll|dylib>   one per platform (2.0 or 3.0 folders)
 //! documentation/index.html
 //! resources/<name>...
 //! ```
@@ -15,7 +15,7 @@
 use std::io::{self, Cursor, Write};
 use std::path::Path;
 
-use crate::Platform;
+use crate::{FmiVersion, Platform};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, System, ZipWriter};
 
@@ -31,6 +31,9 @@ pub struct Binary<'a> {
 /// Everything that goes into an FMU.
 #[derive(Debug, Clone, Copy)]
 pub struct FmuContents<'a> {
+    /// The standard of the description, which names the binaries' folders
+    /// ([`Platform::folder_for`]).
+    pub fmi_version: FmiVersion,
     pub model_identifier: &'a str,
     pub model_description_xml: &'a str,
     /// The shared libraries, at least one; written in platform order.
@@ -192,7 +195,7 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
     let platforms: Vec<(&str, Binary)> = c
         .binaries
         .iter()
-        .map(|b| (b.platform.folder(), *b))
+        .map(|b| (b.platform.folder_for(c.fmi_version), *b))
         .collect();
     // In folder order, as every earlier FMU listed them.
     let platforms = sorted_unique(&platforms, "platform")?;
@@ -211,7 +214,12 @@ pub fn fmu_bytes(c: &FmuContents<'_>) -> io::Result<Vec<u8>> {
     zip.add_directory("binaries/", dir)?;
     for (p, b) in &platforms {
         zip.add_directory(format!("binaries/{p}/"), dir)?;
-        put(&mut zip, &b.platform.library_path(id), b.bytes, exe)?;
+        put(
+            &mut zip,
+            &b.platform.library_path_for(c.fmi_version, id),
+            b.bytes,
+            exe,
+        )?;
     }
     if c.documentation_html.is_some() || !docs.is_empty() {
         zip.add_directory("documentation/", dir)?;
@@ -236,6 +244,7 @@ mod tests {
 
     fn contents<'a>(res: &'a [(&'a str, &'a [u8])], bins: &'a [Binary<'a>]) -> FmuContents<'a> {
         FmuContents {
+            fmi_version: FmiVersion::Fmi2,
             model_identifier: "m",
             model_description_xml: "<fmiModelDescription/>",
             binaries: bins,

@@ -11,6 +11,38 @@
 use std::fmt;
 use std::str::FromStr;
 
+/// The FMI standard an FMU, its description and its libraries follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum FmiVersion {
+    /// FMI 2.0.
+    Fmi2,
+    /// FMI 3.0.
+    Fmi3,
+}
+
+impl FmiVersion {
+    /// `fmiVersion` of modelDescription.xml, and what `fmi2GetVersion` / `fmi3GetVersion` say.
+    pub fn number(self) -> &'static str {
+        match self {
+            FmiVersion::Fmi2 => "2.0",
+            FmiVersion::Fmi3 => "3.0",
+        }
+    }
+}
+
+impl FromStr for FmiVersion {
+    type Err = String;
+
+    /// Parses `2`, `2.0`, `3` or `3.0`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "2" | "2.0" => Ok(FmiVersion::Fmi2),
+            "3" | "3.0" => Ok(FmiVersion::Fmi3),
+            _ => Err(format!("unknown FMI version '{s}' (2 or 3)")),
+        }
+    }
+}
+
 /// A platform an FMU can carry a shared library for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Platform {
@@ -46,6 +78,17 @@ impl Platform {
         }
     }
 
+    /// The folder under `binaries/` in an FMU of `version`: the 2.0 names of [`Platform::folder`],
+    /// or the FMI 3.0 platform tuples (`x86_64-linux`, `x86_64-windows`, `aarch64-linux`).
+    pub fn folder_for(self, version: FmiVersion) -> &'static str {
+        match (version, self) {
+            (FmiVersion::Fmi2, _) => self.folder(),
+            (FmiVersion::Fmi3, Platform::Linux64) => "x86_64-linux",
+            (FmiVersion::Fmi3, Platform::Win64) => "x86_64-windows",
+            (FmiVersion::Fmi3, Platform::Aarch64Linux) => "aarch64-linux",
+        }
+    }
+
     /// The file name extension of a shared library on this platform.
     pub fn library_extension(self) -> &'static str {
         match self {
@@ -54,11 +97,16 @@ impl Platform {
         }
     }
 
-    /// `binaries/<folder>/<model_identifier>.<ext>`: the library's path in the FMU.
+    /// `binaries/<folder>/<model_identifier>.<ext>`: the library's path in a 2.0 FMU.
     pub fn library_path(self, model_identifier: &str) -> String {
+        self.library_path_for(FmiVersion::Fmi2, model_identifier)
+    }
+
+    /// The library's path in an FMU of `version` ([`Platform::folder_for`]).
+    pub fn library_path_for(self, version: FmiVersion, model_identifier: &str) -> String {
         format!(
             "binaries/{}/{model_identifier}.{}",
-            self.folder(),
+            self.folder_for(version),
             self.library_extension()
         )
     }

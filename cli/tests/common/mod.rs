@@ -61,6 +61,7 @@ pub fn plant_fmu(dir: &Path, kind: PlantKind) -> PathBuf {
     ));
     modelfree_plant_fmu::package::package(
         &cfg,
+        model_description::FmiVersion::Fmi2,
         &[(model_description::Platform::Linux64, so.clone())],
         &out,
     )

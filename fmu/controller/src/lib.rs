@@ -32,7 +32,8 @@ mod tuning;
 pub mod variables;
 
 pub use description::{
-    describe, documentation_html, model_description_xml, settings_report, Description,
+    describe, documentation_html, model_description_xml, model_description_xml_fmi3,
+    settings_report, Description,
 };
 pub use package::{controller_fmu_bytes, package_controller};
 use sampling::{Inputs, Sampling};
@@ -131,7 +132,11 @@ impl ControllerFmu {
     }
 }
 
+// A library speaks one standard: the FMI 3.0 one is this crate built with `--features fmi3`.
+#[cfg(not(feature = "fmi3"))]
 fmi2_slave::export_fmi2!(crate::ControllerFmu);
+#[cfg(feature = "fmi3")]
+fmi2_slave::export_fmi3!(crate::ControllerFmu);
 
 #[cfg(test)]
 mod tests;

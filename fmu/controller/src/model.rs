@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use fmi2_slave::model_description::{Named, VariableTable};
-use fmi2_slave::{InstantiateContext, LogStatus, Model, ModelError, ModelResult, Standard};
+use fmi2_slave::{FmiVersion, InstantiateContext, LogStatus, Model, ModelError, ModelResult};
 use modelfree_core::controller::{stability, Validated};
 
 use crate::fmu_state::{self, Structure};
@@ -32,9 +32,9 @@ impl Model for ControllerFmu {
         if own != ctx.guid {
             return Err(err(format!(
                 "{} mismatch: the host passed {}, resources/{CONFIG_FILE} and this binary give {own} (the configuration or the binary is not the one this modelDescription.xml was made from)",
-                match ctx.standard {
-                    Standard::Fmi2 => "GUID",
-                    Standard::Fmi3 => "instantiation token",
+                match ctx.fmi_version {
+                    FmiVersion::Fmi2 => "GUID",
+                    FmiVersion::Fmi3 => "instantiation token",
                 },
                 ctx.guid
             )));

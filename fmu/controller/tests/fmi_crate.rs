@@ -5,6 +5,7 @@
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common};
 use fmi::traits::FmiStatus;
+use fmi2_slave::FmiVersion;
 use modelfree_core::controller::ControllerConfig;
 use modelfree_fmu::describe;
 
@@ -23,7 +24,7 @@ fn packaged(dir: &std::path::Path) -> (std::path::PathBuf, ControllerConfig) {
         platform: model_description::Platform::Linux64,
         bytes: &bytes,
     }];
-    modelfree_fmu::package_controller(&out, &cfg, &text, &binaries).unwrap();
+    modelfree_fmu::package_controller(&out, &cfg, FmiVersion::Fmi2, &text, &binaries).unwrap();
     (out, cfg)
 }
 

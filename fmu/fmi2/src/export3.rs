@@ -1,9 +1,9 @@
-//! The FMI 3.0 entry-point table: [`export_fmi3!`](crate::export_fmi3) emits every FMI 3.0
-//! common and co-simulation function (`FMI3_COMMON_FUNCTIONS` and
-//! `FMI3_CO_SIMULATION_FUNCTIONS` of `modelfree-fmi3-sys`, and no other `fmi3*` symbol) for a
-//! [`Model`](crate::Model), each forwarding to [`crate::ffi3`] and checked at compile time
-//! against its `fmi3XXXTYPE` typedef. The signatures are those of the header, parameter names
-//! included.
+//! The FMI 3.0 entry-point table: [`export_fmi3!`](crate::export_fmi3) emits every function of
+//! the FMI 3.0 headers (the four lists of `modelfree-fmi3-sys`, and no other `fmi3*` symbol)
+//! for a [`Model`](crate::Model), each forwarding to [`crate::ffi3`] and checked at compile
+//! time against its `fmi3XXXTYPE` typedef. The signatures are those of the header, parameter
+//! names included. The model-exchange and scheduled-execution functions are there too, refused:
+//! importers such as fmpy load every function of the header whatever the interface type.
 
 /// One exported FMI 3.0 function: `#[no_mangle]`, the header's signature, checked against its
 /// typedef, forwarding to `body`.
@@ -22,7 +22,7 @@ macro_rules! __fmi3_fn {
     };
 }
 
-/// Emits every FMI 3.0 common + co-simulation function for a [`Model`](crate::Model).
+/// Emits every FMI 3.0 function for a [`Model`](crate::Model) (co-simulation; the others refuse).
 ///
 /// Invoke once, at the root of a `cdylib` crate built for FMI 3.0 (a library exports one
 /// standard: build the FMI 2.0 library with [`export_fmi2!`](crate::export_fmi2) from the same
@@ -164,12 +164,34 @@ $crate::__fmi3_fn!(fmi3GetVersion() -> *const c_char;
                 fmi3EvaluateDiscreteStatesTYPE; f::refused::<M>(instance, "fmi3EvaluateDiscreteStates"));
             $crate::__fmi3_fn!(fmi3UpdateDiscreteStates(instance: fmi3Instance, discreteStatesNeedUpdate: *mut fmi3Boolean, terminateSimulation: *mut fmi3Boolean, nominalsOfContinuousStatesChanged: *mut fmi3Boolean, valuesOfContinuousStatesChanged: *mut fmi3Boolean, nextEventTimeDefined: *mut fmi3Boolean, nextEventTime: *mut fmi3Float64) -> fmi3Status;
                 fmi3UpdateDiscreteStatesTYPE; f::refused::<M>(instance, "fmi3UpdateDiscreteStates"));
+            $crate::__fmi3_fn!(fmi3EnterContinuousTimeMode(instance: fmi3Instance) -> fmi3Status;
+                fmi3EnterContinuousTimeModeTYPE; f::refused::<M>(instance, "fmi3EnterContinuousTimeMode"));
+            $crate::__fmi3_fn!(fmi3CompletedIntegratorStep(instance: fmi3Instance, noSetFMUStatePriorToCurrentPoint: fmi3Boolean, enterEventMode: *mut fmi3Boolean, terminateSimulation: *mut fmi3Boolean) -> fmi3Status;
+                fmi3CompletedIntegratorStepTYPE; f::refused::<M>(instance, "fmi3CompletedIntegratorStep"));
+            $crate::__fmi3_fn!(fmi3SetTime(instance: fmi3Instance, time: fmi3Float64) -> fmi3Status;
+                fmi3SetTimeTYPE; f::refused::<M>(instance, "fmi3SetTime"));
+            $crate::__fmi3_fn!(fmi3SetContinuousStates(instance: fmi3Instance, continuousStates: *const fmi3Float64, nContinuousStates: usize) -> fmi3Status;
+                fmi3SetContinuousStatesTYPE; f::refused::<M>(instance, "fmi3SetContinuousStates"));
+            $crate::__fmi3_fn!(fmi3GetContinuousStateDerivatives(instance: fmi3Instance, derivatives: *mut fmi3Float64, nContinuousStates: usize) -> fmi3Status;
+                fmi3GetContinuousStateDerivativesTYPE; f::refused::<M>(instance, "fmi3GetContinuousStateDerivatives"));
+            $crate::__fmi3_fn!(fmi3GetEventIndicators(instance: fmi3Instance, eventIndicators: *mut fmi3Float64, nEventIndicators: usize) -> fmi3Status;
+                fmi3GetEventIndicatorsTYPE; f::refused::<M>(instance, "fmi3GetEventIndicators"));
+            $crate::__fmi3_fn!(fmi3GetContinuousStates(instance: fmi3Instance, continuousStates: *mut fmi3Float64, nContinuousStates: usize) -> fmi3Status;
+                fmi3GetContinuousStatesTYPE; f::refused::<M>(instance, "fmi3GetContinuousStates"));
+            $crate::__fmi3_fn!(fmi3GetNominalsOfContinuousStates(instance: fmi3Instance, nominals: *mut fmi3Float64, nContinuousStates: usize) -> fmi3Status;
+                fmi3GetNominalsOfContinuousStatesTYPE; f::refused::<M>(instance, "fmi3GetNominalsOfContinuousStates"));
+            $crate::__fmi3_fn!(fmi3GetNumberOfEventIndicators(instance: fmi3Instance, nEventIndicators: *mut usize) -> fmi3Status;
+                fmi3GetNumberOfEventIndicatorsTYPE; f::refused::<M>(instance, "fmi3GetNumberOfEventIndicators"));
+            $crate::__fmi3_fn!(fmi3GetNumberOfContinuousStates(instance: fmi3Instance, nContinuousStates: *mut usize) -> fmi3Status;
+                fmi3GetNumberOfContinuousStatesTYPE; f::refused::<M>(instance, "fmi3GetNumberOfContinuousStates"));
             $crate::__fmi3_fn!(fmi3EnterStepMode(instance: fmi3Instance) -> fmi3Status;
                 fmi3EnterStepModeTYPE; f::refused::<M>(instance, "fmi3EnterStepMode"));
             $crate::__fmi3_fn!(fmi3GetOutputDerivatives(instance: fmi3Instance, valueReferences: *const fmi3ValueReference, nValueReferences: usize, orders: *const fmi3Int32, values: *mut fmi3Float64, nValues: usize) -> fmi3Status;
                 fmi3GetOutputDerivativesTYPE; f::get_output_derivatives::<M>(instance, valueReferences, nValueReferences, orders, values, nValues));
             $crate::__fmi3_fn!(fmi3DoStep(instance: fmi3Instance, currentCommunicationPoint: fmi3Float64, communicationStepSize: fmi3Float64, noSetFMUStatePriorToCurrentPoint: fmi3Boolean, eventHandlingNeeded: *mut fmi3Boolean, terminateSimulation: *mut fmi3Boolean, earlyReturn: *mut fmi3Boolean, lastSuccessfulTime: *mut fmi3Float64) -> fmi3Status;
                 fmi3DoStepTYPE; f::do_step::<M>(instance, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime));
+            $crate::__fmi3_fn!(fmi3ActivateModelPartition(instance: fmi3Instance, clockReference: fmi3ValueReference, activationTime: fmi3Float64) -> fmi3Status;
+                fmi3ActivateModelPartitionTYPE; f::refused::<M>(instance, "fmi3ActivateModelPartition"));
         }
     };
 }

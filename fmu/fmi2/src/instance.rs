@@ -22,10 +22,11 @@ use std::fmt;
 use std::path::PathBuf;
 
 use crate::fmustate;
-use crate::logger::{LogStatus, Logger, Standard};
+use crate::logger::{call_name, instantiate_name, state_name, LogStatus, Logger};
 use crate::model::{InstantiateContext, Model, ModelError};
 use crate::state::{Call, State};
 use crate::uri::resource_uri_to_path;
+use model_description::FmiVersion;
 use values::SetRule;
 
 /// Best-effort marker to detect a foreign or freed `fmi2Component`.
@@ -60,7 +61,7 @@ fn time_tol(t: f64) -> f64 {
 }
 
 /// Displays the allowed states of a call in the instance's standard, for log messages.
-struct Allowed(Call, Standard);
+struct Allowed(Call, FmiVersion);
 
 impl fmt::Display for Allowed {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -68,8 +69,8 @@ impl fmt::Display for Allowed {
         for s in self.0.allowed_states() {
             // FMI 3.0 has no asynchronous step states: theirs stand for StepMode.
             let unreachable = matches!(s, State::StepInProgress | State::StepCanceled);
-            let name = self.1.state_name(*s);
-            let shown = !(self.1 == Standard::Fmi3 && unreachable);
+            let name = state_name(self.1, *s);
+            let shown = !(self.1 == FmiVersion::Fmi3 && unreachable);
             if shown && !names.contains(&name) {
                 names.push(name);
             }
@@ -124,7 +125,7 @@ impl<M: Model> Instance<M> {
         resource_location: Option<ResourceLocation<'_>>,
         logger: Logger,
     ) -> Option<Instance<M>> {
-        let function = logger.standard().instantiate_name();
+        let function = instantiate_name(logger.fmi_version());
         let resource_dir = match resource_location {
             None => {
                 logger.log_fmt(
@@ -132,9 +133,9 @@ impl<M: Model> Instance<M> {
                     "logStatusWarning",
                     format_args!(
                         "{function}: {} is NULL; the model gets no resource directory",
-                        match logger.standard() {
-                            Standard::Fmi2 => "fmuResourceLocation",
-                            Standard::Fmi3 => "resourcePath",
+                        match logger.fmi_version() {
+                            FmiVersion::Fmi2 => "fmuResourceLocation",
+                            FmiVersion::Fmi3 => "resourcePath",
                         }
                     ),
                 );
@@ -165,7 +166,7 @@ impl<M: Model> Instance<M> {
         let ctx = InstantiateContext {
             instance_name,
             guid,
-            standard: logger.standard(),
+            fmi_version: logger.fmi_version(),
             resource_dir: resource_dir.as_deref(),
             logger: &logger,
         };
@@ -185,9 +186,9 @@ impl<M: Model> Instance<M> {
             "logCalls",
             format_args!(
                 "{function}: instance '{instance_name}', {} {guid}, resource directory {}",
-                match logger.standard() {
-                    Standard::Fmi2 => "GUID",
-                    Standard::Fmi3 => "instantiation token",
+                match logger.fmi_version() {
+                    FmiVersion::Fmi2 => "GUID",
+                    FmiVersion::Fmi3 => "instantiation token",
                 },
                 resource_dir
                     .as_deref()
@@ -200,7 +201,7 @@ impl<M: Model> Instance<M> {
             .iter()
             .map(|v| SetRule::of(&model, v))
             .collect();
-        let arrays = (logger.standard() == Standard::Fmi3)
+        let arrays = (logger.fmi_version() == FmiVersion::Fmi3)
             .then(|| Box::new(crate::fmi3::Arrays::of(model.variables())));
         Some(Instance {
             magic: INSTANCE_MAGIC,
@@ -244,7 +245,7 @@ impl<M: Model> Instance<M> {
 
     /// The host's name of `call`, in the standard the instance speaks.
     pub(crate) fn name(&self, call: Call) -> &'static str {
-        self.logger.standard().call_name(call)
+        call_name(self.logger.fmi_version(), call)
     }
 
     /// Logs a refusal and returns `fmi2Error`; the instance is unchanged.
@@ -259,7 +260,7 @@ impl<M: Model> Instance<M> {
             "logStatusError",
             format_args!(
                 "{function}: {what} (state {})",
-                self.logger.standard().state_name(self.state)
+                state_name(self.logger.fmi_version(), self.state)
             ),
         );
         Status::Error
@@ -290,7 +291,7 @@ impl<M: Model> Instance<M> {
             call,
             format_args!(
                 "illegal call sequence: allowed only in state(s) {}",
-                Allowed(call, self.logger.standard())
+                Allowed(call, self.logger.fmi_version())
             ),
         ))
     }
@@ -463,7 +464,7 @@ impl<M: Model> Instance<M> {
         let ctx = InstantiateContext {
             instance_name: &self.instance_name,
             guid: &self.guid,
-            standard: self.logger.standard(),
+            fmi_version: self.logger.fmi_version(),
             resource_dir: self.resource_dir.as_deref(),
             logger: &self.logger,
         };

@@ -77,9 +77,10 @@ mod tests;
 pub mod uri;
 
 pub use instance::{Instance, ResourceLocation, Status};
-pub use logger::{LogStatus, Logger, Standard, LAYER_LOG_CATEGORIES};
+pub use logger::{LogStatus, Logger, LAYER_LOG_CATEGORIES};
 pub use model::{InstantiateContext, Model, ModelError, ModelResult};
 pub use model_description;
+pub use model_description::FmiVersion;
 /// The FMI 2.0 C types, from `fmu/fmi2-sys` (shared with the host, `fmu/fmi-host`).
 pub use modelfree_fmi2_sys as sys;
 pub use modelfree_fmi2_sys::FMI2_CS_FUNCTIONS;

@@ -1,6 +1,6 @@
 //! The instance logger: forwards messages to the host's `fmi2CallbackLogger` (FMI 2.0) or
 //! `fmi3LogMessageCallback` (FMI 3.0), and knows which of the two standards the instance
-//! speaks ([`Standard`]), so that messages name the host's functions and states.
+//! speaks ([`FmiVersion`]), so that messages name the host's functions and states.
 //!
 //! At instantiate the layer copies the host's logger function pointer and its
 //! `componentEnvironment` / `instanceEnvironment` (which is only ever passed back, never
@@ -22,40 +22,29 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use crate::sys;
+use model_description::FmiVersion;
 
-/// The FMI standard an instance was created through: it decides the callback and the function
-/// and state names of messages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Standard {
-    /// FMI 2.0 (`fmi2Instantiate`).
-    Fmi2,
-    /// FMI 3.0 (`fmi3InstantiateCoSimulation`).
-    Fmi3,
+/// The host's name of `call` in `version`.
+pub fn call_name(version: FmiVersion, call: crate::state::Call) -> &'static str {
+    match version {
+        FmiVersion::Fmi2 => call.name(),
+        FmiVersion::Fmi3 => crate::fmi3::function_of(call),
+    }
 }
 
-impl Standard {
-    /// The name of the host's function that `call` stands for in this standard.
-    pub fn call_name(self, call: crate::state::Call) -> &'static str {
-        match self {
-            Standard::Fmi2 => call.name(),
-            Standard::Fmi3 => crate::fmi3::function_of(call),
-        }
+/// The name of state `s` in `version`.
+pub fn state_name(version: FmiVersion, s: crate::state::State) -> &'static str {
+    match version {
+        FmiVersion::Fmi2 => s.name(),
+        FmiVersion::Fmi3 => crate::fmi3::state_of(s),
     }
+}
 
-    /// The name of state `s` in this standard.
-    pub fn state_name(self, s: crate::state::State) -> &'static str {
-        match self {
-            Standard::Fmi2 => s.name(),
-            Standard::Fmi3 => crate::fmi3::state_of(s),
-        }
-    }
-
-    /// The function that creates an instance.
-    pub fn instantiate_name(self) -> &'static str {
-        match self {
-            Standard::Fmi2 => "fmi2Instantiate",
-            Standard::Fmi3 => "fmi3InstantiateCoSimulation",
-        }
+/// The function that creates a co-simulation instance in `version`.
+pub fn instantiate_name(version: FmiVersion) -> &'static str {
+    match version {
+        FmiVersion::Fmi2 => "fmi2Instantiate",
+        FmiVersion::Fmi3 => "fmi3InstantiateCoSimulation",
     }
 }
 
@@ -228,10 +217,10 @@ impl Logger {
     }
 
     /// The standard the instance speaks.
-    pub fn standard(&self) -> Standard {
+    pub fn fmi_version(&self) -> FmiVersion {
         match self.inner.sink {
-            Sink::Fmi2(_) => Standard::Fmi2,
-            Sink::Fmi3(_) => Standard::Fmi3,
+            Sink::Fmi2(_) => FmiVersion::Fmi2,
+            Sink::Fmi3(_) => FmiVersion::Fmi3,
         }
     }
 

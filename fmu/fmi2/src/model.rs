@@ -14,7 +14,8 @@
 
 use std::path::Path;
 
-pub use crate::logger::{LogStatus, Logger, Standard};
+pub use crate::logger::{LogStatus, Logger};
+pub use model_description::FmiVersion;
 pub use model_description::VariableTable;
 
 /// What the layer hands to [`Model::instantiate`] (and [`Model::reset`]).
@@ -26,7 +27,7 @@ pub struct InstantiateContext<'a> {
     /// and refuse a mismatch.
     pub guid: &'a str,
     /// The standard the host instantiated through.
-    pub standard: Standard,
+    pub fmi_version: FmiVersion,
     /// Decoded `file:` path of `fmuResourceLocation`, or `None` when the
     /// host passed NULL or a non-file URI (the layer has logged a warning).
     pub resource_dir: Option<&'a Path>,
@@ -37,25 +38,13 @@ pub struct InstantiateContext<'a> {
 
 impl InstantiateContext<'_> {
     /// What `guid` must be for a model described by `info` and `table`: the GUID of its 2.0
-    /// modelDescription.xml or the instantiation token of its 3.0 one, by [`Self::standard`].
+    /// modelDescription.xml or the instantiation token of its 3.0 one, by [`Self::fmi_version`].
     pub fn expected_token(
         &self,
         info: &model_description::ModelInfo,
         table: &VariableTable,
     ) -> Result<String, String> {
-        token_for(self.standard, info, table)
-    }
-}
-
-/// The 2.0 GUID or the 3.0 instantiation token of a description.
-pub fn token_for(
-    standard: Standard,
-    info: &model_description::ModelInfo,
-    table: &VariableTable,
-) -> Result<String, String> {
-    match standard {
-        Standard::Fmi2 => Ok(model_description::guid_for(info, table)),
-        Standard::Fmi3 => model_description::fmi3::instantiation_token_for(info, table),
+        model_description::token_for(self.fmi_version, info, table)
     }
 }
 

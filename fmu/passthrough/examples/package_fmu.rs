@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 
 use fmi2_slave::model_description::{
-    cdylib_beside_current_exe, package_fmu, read_binary, Binary, FmuContents, Platform,
+    cdylib_beside_current_exe, package_fmu, read_binary, Binary, FmiVersion, FmuContents, Platform,
 };
 
 fn main() -> std::process::ExitCode {
@@ -23,6 +23,7 @@ fn main() -> std::process::ExitCode {
         package_fmu(
             &out,
             &FmuContents {
+                fmi_version: FmiVersion::Fmi2,
                 model_identifier: passthrough::MODEL_IDENTIFIER,
                 model_description_xml: &passthrough::model_description_xml(),
                 binaries: &[Binary {

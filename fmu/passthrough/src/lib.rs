@@ -365,7 +365,11 @@ impl Model for PassThrough {
     }
 }
 
+// A library speaks one standard: the FMI 3.0 one is this crate built with `--features fmi3`.
+#[cfg(not(feature = "fmi3"))]
 fmi2_slave::export_fmi2!(crate::PassThrough);
+#[cfg(feature = "fmi3")]
+fmi2_slave::export_fmi3!(crate::PassThrough);
 
 #[cfg(test)]
 mod tests {

@@ -24,7 +24,7 @@ use description::{
     seed_from_i32, seed_to_i32, set_tank_param, tank_param, PlantVar, LINEAR_PARAMS, TANK_PARAMS,
 };
 use fmi2_slave::model::VariableTable;
-use fmi2_slave::{InstantiateContext, Model, ModelError, ModelResult, Standard};
+use fmi2_slave::{FmiVersion, InstantiateContext, Model, ModelError, ModelResult};
 use model_description::Declared;
 use modelfree_plant_models::{AnyPlant, Plant, PlantConfig, PlantKind};
 
@@ -61,13 +61,13 @@ pub struct PlantFmu {
 
 /// The GUID of the (FMI 2.0) model description of `config`.
 pub fn guid_of(config: &PlantConfig) -> Result<String, String> {
-    token_of(config, Standard::Fmi2)
+    token_of(config, FmiVersion::Fmi2)
 }
 
 /// What a host of `standard` passes for `config`: the 2.0 GUID or the 3.0 instantiation token.
-pub fn token_of(config: &PlantConfig, standard: Standard) -> Result<String, String> {
+pub fn token_of(config: &PlantConfig, version: FmiVersion) -> Result<String, String> {
     let (info, vars) = description::description(config)?;
-    fmi2_slave::model::token_for(standard, &info, vars.table())
+    model_description::token_for(version, &info, vars.table())
 }
 
 /// The configuration an instance must use: `resources/plant.toml`, or else the default
@@ -88,7 +88,7 @@ fn find_config(ctx: &InstantiateContext<'_>) -> ModelResult<PlantConfig> {
     }
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
         let c = PlantConfig::new(kind);
-        if token_of(&c, ctx.standard).map_err(ModelError::Error)? == ctx.guid {
+        if token_of(&c, ctx.fmi_version).map_err(ModelError::Error)? == ctx.guid {
             return Ok(c);
         }
     }
@@ -101,9 +101,9 @@ fn find_config(ctx: &InstantiateContext<'_>) -> ModelResult<PlantConfig> {
 impl PlantFmu {
     /// An instance for `config`, refusing a `guid` that is not the GUID (2.0) or instantiation
     /// token (3.0) of its description.
-    pub fn from_config(config: PlantConfig, guid: &str, standard: Standard) -> ModelResult<Self> {
+    pub fn from_config(config: PlantConfig, guid: &str, version: FmiVersion) -> ModelResult<Self> {
         let (info, vars) = description::description(&config).map_err(ModelError::Error)?;
-        let own = fmi2_slave::model::token_for(standard, &info, vars.table())
+        let own = model_description::token_for(version, &info, vars.table())
             .map_err(ModelError::Error)?;
         if own != guid {
             return Err(ModelError::Error(format!(
@@ -169,7 +169,7 @@ impl PlantFmu {
 
 impl Model for PlantFmu {
     fn instantiate(ctx: &InstantiateContext<'_>) -> ModelResult<Self> {
-        Self::from_config(find_config(ctx)?, ctx.guid, ctx.standard)
+        Self::from_config(find_config(ctx)?, ctx.guid, ctx.fmi_version)
     }
 
     fn variables(&self) -> &VariableTable {
@@ -301,7 +301,11 @@ impl Model for PlantFmu {
     }
 }
 
+// A library speaks one standard: the FMI 3.0 one is this crate built with `--features fmi3`.
+#[cfg(not(feature = "fmi3"))]
 fmi2_slave::export_fmi2!(crate::PlantFmu);
+#[cfg(feature = "fmi3")]
+fmi2_slave::export_fmi3!(crate::PlantFmu);
 
 #[cfg(test)]
 mod tests;

@@ -4,7 +4,7 @@
 
 use crate::description::{description, documentation, model_identifier};
 use crate::CONFIG_FILE;
-use model_description::Platform;
+use model_description::{FmiVersion, Platform};
 use modelfree_plant_models::{PlantConfig, PlantKind};
 use std::io;
 use std::path::{Path, PathBuf};
@@ -55,13 +55,28 @@ pub fn libraries(so_path: &Path, cross: Option<&Path>) -> io::Result<Vec<(Platfo
     Ok(v)
 }
 
-/// Writes the FMU of `config` to `out` with the shared libraries `libraries`.
-pub fn package(config: &PlantConfig, libraries: &Libraries, out: &Path) -> io::Result<()> {
+/// Writes the FMI `version` FMU of `config` to `out` with the shared libraries `libraries`
+/// (built for that version: `--features fmi3` for 3.0).
+pub fn package(
+    config: &PlantConfig,
+    version: FmiVersion,
+    libraries: &Libraries,
+    out: &Path,
+) -> io::Result<()> {
     let err = |e: String| io::Error::new(io::ErrorKind::InvalidInput, e);
     // Refuse configurations that would not instantiate.
     config.build().map_err(|e| err(e.to_string()))?;
     let (info, vars) = description(config).map_err(err)?;
-    let (xml, _guid) = model_description::write_model_description_with_guid(&info, vars.table());
+    let xml = match version {
+        FmiVersion::Fmi2 => {
+            model_description::write_model_description_with_guid(&info, vars.table()).0
+        }
+        FmiVersion::Fmi3 => {
+            model_description::write_model_description_fmi3_with_token(&info, vars.table())
+                .map_err(err)?
+                .0
+        }
+    };
     let html = documentation(config).map_err(err)?;
     let toml = config.to_toml_string();
     let bytes: Vec<(Platform, Vec<u8>)> = libraries
@@ -78,6 +93,7 @@ pub fn package(config: &PlantConfig, libraries: &Libraries, out: &Path) -> io::R
     model_description::package_fmu(
         out,
         &model_description::FmuContents {
+            fmi_version: version,
             model_identifier: model_identifier(config.plant),
             model_description_xml: &xml,
             binaries: &binaries,
@@ -90,11 +106,15 @@ pub fn package(config: &PlantConfig, libraries: &Libraries, out: &Path) -> io::R
 
 /// Writes `linear2x2.fmu` and `three_tanks.fmu` (default parameters, no noise) into `out_dir`;
 /// returns their paths.
-pub fn package_defaults(libraries: &Libraries, out_dir: &Path) -> io::Result<Vec<PathBuf>> {
+pub fn package_defaults(
+    version: FmiVersion,
+    libraries: &Libraries,
+    out_dir: &Path,
+) -> io::Result<Vec<PathBuf>> {
     let mut paths = Vec::new();
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
         let path = out_dir.join(format!("{}.fmu", model_identifier(kind)));
-        package(&PlantConfig::new(kind), libraries, &path)?;
+        package(&PlantConfig::new(kind), version, libraries, &path)?;
         paths.push(path);
     }
     Ok(paths)

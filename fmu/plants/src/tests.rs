@@ -11,7 +11,7 @@ fn vr(m: &PlantFmu, v: PlantVar) -> u32 {
 fn instance(kind: PlantKind) -> PlantFmu {
     let c = PlantConfig::new(kind);
     let guid = guid_of(&c).unwrap();
-    PlantFmu::from_config(c, &guid, Standard::Fmi2).unwrap()
+    PlantFmu::from_config(c, &guid, FmiVersion::Fmi2).unwrap()
 }
 
 #[test]
@@ -29,7 +29,7 @@ fn guid_checked_and_deterministic() {
         guid_of(&c2).unwrap(),
         "start values are in the GUID"
     );
-    assert!(PlantFmu::from_config(c, "not-the-guid", Standard::Fmi2).is_err());
+    assert!(PlantFmu::from_config(c, "not-the-guid", FmiVersion::Fmi2).is_err());
 }
 
 #[test]
@@ -175,6 +175,7 @@ fn packaging_refuses_bad_configs() {
     let out = std::env::temp_dir().join("modelfree_plant_fmu_bad.fmu");
     assert!(package::package(
         &bad,
+        FmiVersion::Fmi2,
         &[(model_description::Platform::Linux64, so.to_path_buf())],
         &out
     )

@@ -6,7 +6,7 @@ use std::ffi::CString;
 use std::path::{Path, PathBuf};
 
 use fmi2_slave::model_description::VariableTable;
-use fmi2_slave::sys;
+use fmi2_slave::{sys, FmiVersion};
 use modelfree_core::controller::ControllerConfig;
 
 pub use sys::{fmi2Component, fmi2FMUstate};
@@ -210,5 +210,6 @@ pub fn package_example(name: &str, out: &Path) -> Result<(), String> {
         platform: md::Platform::Linux64,
         bytes: &bytes,
     }];
-    modelfree_fmu::package_controller(out, &cfg, &text, &binaries).map_err(|e| e.to_string())
+    modelfree_fmu::package_controller(out, &cfg, FmiVersion::Fmi2, &text, &binaries)
+        .map_err(|e| e.to_string())
 }

@@ -11,8 +11,11 @@
 //! * `--cross DIR`: also package the other platforms' libraries in DIR, one sub-folder per
 //!   platform (`scripts/fmu-binaries-dir plant`, filled by scripts/build-cross);
 //! * `--config FILE --output PATH`: package one FMU for a custom `plant.toml` (the model
-//!   identifier, hence the library name inside, follows the plant kind).
+//!   identifier, hence the library name inside, follows the plant kind);
+//! * `--fmi-version 3`: FMI 3.0 FMUs (default 2); the libraries must be the FMI 3.0 build
+//!   (`--features fmi3`, given with `--so` and in `--cross`).
 
+use model_description::FmiVersion;
 use modelfree_plant_fmu::package::{libraries, package, package_defaults, SHARED_LIBRARY};
 use modelfree_plant_models::PlantConfig;
 use std::path::PathBuf;
@@ -37,6 +40,9 @@ struct Args {
     /// Where the FMU of --config goes.
     #[arg(long, requires = "config")]
     output: Option<PathBuf>,
+    /// The FMI version of the FMUs (2 or 3); the libraries must be built for it.
+    #[arg(long, default_value = "2")]
+    fmi_version: FmiVersion,
 }
 
 fn main() -> ExitCode {
@@ -71,11 +77,13 @@ fn run() -> Result<(), String> {
         (Some(c), Some(o)) => {
             let text = std::fs::read_to_string(&c).map_err(|e| format!("{}: {e}", c.display()))?;
             let cfg = PlantConfig::from_toml_str(&text).map_err(|e| e.to_string())?;
-            package(&cfg, &libs, &o).map_err(|e| e.to_string())?;
+            package(&cfg, args.fmi_version, &libs, &o).map_err(|e| e.to_string())?;
             println!("{}", o.display());
         }
         (None, None) => {
-            for p in package_defaults(&libs, &out_dir).map_err(|e| e.to_string())? {
+            for p in
+                package_defaults(args.fmi_version, &libs, &out_dir).map_err(|e| e.to_string())?
+            {
                 println!("{}", p.display());
             }
         }
