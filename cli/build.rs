@@ -75,11 +75,11 @@ fn main() {
         }
         src.push_str("];\n");
         let names: Vec<&str> = binaries.iter().map(|b| b.0.as_str()).collect();
-        summary.push(format!("FMI {}: {}", v.number, names.join(", ")));
+        summary.push(format!("FMI {} {}", v.number, names.join(", ")));
     }
     fs::write(out.join("embedded.rs"), src).expect("writing embedded.rs");
     println!(
-        "cargo:rustc-env=MODELFREE_LONG_VERSION={} (FMU binaries {})",
+        "cargo:rustc-env=MODELFREE_LONG_VERSION={} (FMU binaries: {})",
         env::var("CARGO_PKG_VERSION").expect("set by cargo"),
         summary.join("; ")
     );

@@ -109,7 +109,8 @@ fn help_and_version() {
     let version = format!("modelfree {}", env!("CARGO_PKG_VERSION"));
     let long = text(&o.stdout);
     assert!(
-        long.starts_with(&format!("{version} (FMU binaries: linux64")),
+        long.starts_with(&format!("{version} (FMU binaries: FMI 2.0 linux64"))
+            && long.contains("; FMI 3.0 linux64"),
         "{long}"
     );
     let o = run(exe, here, &["-V"]);
@@ -274,5 +275,74 @@ fn a_platform_that_is_not_embedded_is_refused_with_the_way_out() {
         std::fs::read_dir(&dir).unwrap().next().is_none(),
         "no FMU written"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--fmi-version 3`: the FMI 3.0 FMU (platform tuples, the licences under documentation/, the
+/// same description `model-description --fmi-version 3` prints), and a library of the other
+/// standard refused by name, with nothing written.
+#[test]
+fn fmi_version_3_packages_the_3_0_library_and_refuses_a_2_0_one() {
+    let dir = temp_dir("fmi3");
+    let cfg = examples().join("linear2x2.toml");
+    let cfg = cfg.to_str().unwrap();
+    let exe = Path::new(MODELFREE);
+    let (fmu3, fmu2) = (dir.join("l3.fmu"), dir.join("l2.fmu"));
+    let (p3, p2) = (fmu3.to_str().unwrap(), fmu2.to_str().unwrap());
+    let o = run(exe, &dir, &["package", cfg, "--fmi-version", "3", "-o", p3]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let said = text(&o.stdout);
+    assert!(
+        said.contains("FMI 3.0") && said.contains("instantiationToken"),
+        "{said}"
+    );
+    let names = entries(&fmu3);
+    for n in [
+        "binaries/x86_64-linux/linear2x2_ipid.so",
+        "documentation/licenses/LICENSE-MIT",
+        "documentation/index.html",
+        "resources/config.toml",
+    ] {
+        assert!(names.contains(n), "{n} missing: {names:?}");
+    }
+    assert!(!names.iter().any(|n| n.starts_with("binaries/linux64/")));
+    let so = entry(&fmu3, "binaries/x86_64-linux/linear2x2_ipid.so");
+    let has = |lib: &[u8], s: &[u8]| lib.windows(s.len()).any(|w| w == s);
+    assert!(has(&so, b"fmi3DoStep\0") && !has(&so, b"fmi2DoStep\0"));
+    let md = text(&entry(&fmu3, "modelDescription.xml"));
+    assert!(md.contains("fmiVersion=\"3.0\""), "{md}");
+    let o = run(exe, &dir, &["model-description", cfg, "--fmi-version", "3"]);
+    assert_eq!(text(&o.stdout), md);
+
+    let o = run(
+        exe,
+        &dir,
+        &["package", cfg, "-o", p2, "--platforms", "linux64"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let lib2 = dir.join("lib2.so");
+    std::fs::write(&lib2, entry(&fmu2, "binaries/linux64/linear2x2_ipid.so")).unwrap();
+    let bad = dir.join("bad.fmu");
+    let o = run(
+        exe,
+        &dir,
+        &[
+            "package",
+            cfg,
+            "--fmi-version",
+            "3",
+            "--binary",
+            &format!("linux64={}", lib2.display()),
+            "-o",
+            bad.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("lib2.so: not an FMI 3.0 library (it does not export fmi3DoStep)"),
+        "{err}"
+    );
+    assert!(!bad.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }

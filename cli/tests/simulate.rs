@@ -278,7 +278,8 @@ fn a_model_exchange_only_plant_is_named() {
 #[test]
 fn a_plant_without_a_binary_for_this_platform_is_named() {
     let f = Fixture::new("nobin");
-    f.write("fake.dll", "MZ");
+    // Not a library, but it names the entry point `modelfree package` looks for.
+    f.write("fake.dll", "MZ fmi2DoStep\0");
     let cfg = examples().join("linear2x2.toml");
     let o = f.modelfree(&[
         "package",

@@ -133,13 +133,23 @@ class FmuComponent:
                 _LOGS.pop(self._instance, None)
 
 
+def open_component(path: Path | str, instance: str, start_values: dict | None = None):
+    """The FMU at ``path`` as a component of either standard: FmuComponent for FMI 2.0,
+    fmi3_component.Fmu3Component for FMI 3.0 (the same interface)."""
+    if read_model_description(str(path)).fmiVersion.startswith("3"):
+        from modelfree_py.fmi3_component import Fmu3Component
+
+        return Fmu3Component(path, instance, start_values)
+    return FmuComponent(path, instance, start_values)
+
+
 class ControllerFmu:
-    """The controller FMU as a closed-loop controller (m channels)."""
+    """The controller FMU (FMI 2.0 or 3.0) as a closed-loop controller (m channels)."""
 
     def __init__(self, path, start_values: dict | None = None, mode: int = 0):
         start = dict(start_values or {})
         start.setdefault("mode", mode)
-        self.fmu = FmuComponent(path, "controller", start)
+        self.fmu = open_component(path, "controller", start)
         self.u_names = self.fmu.elements("u", "output")
         self.m = len(self.u_names)
         self.y_names = self.fmu.elements("y", "input")
@@ -218,10 +228,10 @@ def parameters(path: Path | str) -> dict[str, float]:
 
 
 class PlantFmu:
-    """A plant FMU (inputs u[i], outputs y[j] measured and y_true[j] noise-free)."""
+    """A plant FMU, FMI 2.0 or 3.0 (inputs u[i], outputs y[j] measured and y_true[j] noise-free)."""
 
     def __init__(self, path, start_values: dict | None = None):
-        self.fmu = FmuComponent(path, "plant", start_values)
+        self.fmu = open_component(path, "plant", start_values)
         measured, true = self.fmu.elements("y", "output"), self.fmu.elements("y_true", "output")
         self.u_names = self.fmu.elements("u", "input")
         self.ny, self.nu = len(measured), len(self.u_names)

@@ -1,0 +1,158 @@
+"""The FMI 3.0 FMUs (#27): what fmpy sees of them, what their libraries export, and that the
+controller computes the same u, to the last bit, as its FMI 2.0 build.
+
+scripts/build-fmus writes the 3.0 FMUs to target/fmus/fmi3/ beside the 2.0 ones (the controller
+of each example with `modelfree package --fmi-version 3`, both plants with package-plant-fmus
+--fmi-version 3)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import zipfile
+from pathlib import Path
+
+import fmpy
+import fmpy.fmi3
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
+from modelfree_py.demo import LINEAR, NOISE_STD, TANKS
+
+ROOT = Path(__file__).resolve().parents[2]
+HEADER = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"
+NAMES = ["controller_linear2x2", "controller_three_tanks", "linear2x2", "three_tanks"]
+
+
+@pytest.fixture(scope="module")
+def fmus() -> Path:
+    subprocess.run([str(ROOT / "scripts" / "build-fmus")], check=True, capture_output=True)
+    return ROOT / "target" / "fmus"
+
+
+def header_functions() -> set[str]:
+    """Every function of the FMI 3.0 headers (fmpy's copy): one `fmi3XXXTYPE` typedef each."""
+    names = set(re.findall(r"typedef\s+[\w\s*]+?\b(fmi3\w+)TYPE\s*\(", HEADER.read_text()))
+    assert len(names) == 75, sorted(names)
+    return names
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_validates_and_reads_it(fmus, name):
+    fmu = fmus / "fmi3" / f"{name}.fmu"
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu), validate=True)
+    assert md.fmiVersion == "3.0" and md.coSimulation is not None and md.modelExchange is None
+    assert md.instantiationToken
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_library_exports_exactly_the_header_functions(fmus, name, tmp_path):
+    with zipfile.ZipFile(fmus / "fmi3" / f"{name}.fmu") as z:
+        libs = [n for n in z.namelist() if n.startswith("binaries/x86_64-linux/") and n.endswith(".so")]
+        assert len(libs) == 1, z.namelist()
+        so = tmp_path / "lib.so"
+        so.write_bytes(z.read(libs[0]))
+    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], check=True, capture_output=True, text=True).stdout
+    exported = {line.split()[-1] for line in out.splitlines() if line.split()[-1].startswith("fmi")}
+    assert exported == header_functions()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_layout_platform_tuples_and_licences(fmus, name):
+    with zipfile.ZipFile(fmus / "fmi3" / f"{name}.fmu") as z:
+        entries = set(z.namelist())
+    folders = {n.split("/")[1] for n in entries if n.startswith("binaries/") and n.count("/") == 2 and not n.endswith("/")}
+    assert "x86_64-linux" in folders and folders <= {"x86_64-linux", "x86_64-windows", "aarch64-linux"}, folders
+    with zipfile.ZipFile(fmus / f"{name}.fmu") as z:
+        two = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") == 2 and not n.endswith("/")}
+    # The same platforms as the 2.0 FMU, under their 3.0 names.
+    tuples = {"linux64": "x86_64-linux", "win64": "x86_64-windows", "aarch64-linux": "aarch64-linux"}
+    assert folders == {tuples[f] for f in two}
+    for doc in ("documentation/index.html", "documentation/licenses/LICENSE-MIT",
+                "documentation/licenses/LICENSE-APACHE", "documentation/licenses/THIRD-PARTY-NOTICES.md"):
+        assert doc in entries, doc
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_start_value_reads_back_right_after_instantiation(fmus, name, tmp_path):
+    """Instantiated, then initialization mode (the first state in which FMI 3.0 allows a get;
+    nothing is set): every declared start, arrays whole, reads back exactly, and finite."""
+    fmu = fmus / "fmi3" / f"{name}.fmu"
+    md = read_model_description(str(fmu))
+    d = fmpy.extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    s = fmpy.fmi3.FMU3Slave(guid=md.instantiationToken, unzipDirectory=d,
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="starts")
+    s.instantiate()
+    s.enterInitializationMode()
+    problems, seen = [], 0
+    for v in md.modelVariables:
+        if v.start is None or v.type == "String":
+            continue
+        start = str(v.start).split()
+        if v.type == "Float64":
+            got, want = list(s.getFloat64([v.valueReference], nValues=len(start))), [float(x) for x in start]
+            ok = got == want and np.all(np.isfinite(got))
+        elif v.type == "Int32":
+            got, want = list(s.getInt32([v.valueReference], nValues=len(start))), [int(x) for x in start]
+            ok = got == want
+        else:
+            got = [bool(b) for b in s.getBoolean([v.valueReference], nValues=len(start))]
+            want = [x in ("true", "1") for x in start]
+            ok = got == want
+        seen += 1
+        if not ok:
+            problems.append(f"{v.name}: declared {start}, read {got}")
+    s.freeInstance()
+    assert seen and not problems, problems
+
+
+def coupled_variant(tmp_path) -> tuple[Path, Path]:
+    """The linear example with a coupled alpha, packaged as 2.0 and 3.0."""
+    text = (ROOT / "examples" / "linear2x2.toml").read_text()
+    coupled = text.replace("alpha = [[10.0, 0.0], [0.0, 10.0]]", "alpha = [[10.0, 2.0], [1.0, 10.0]]")
+    assert coupled != text
+    cfg = tmp_path / "coupled.toml"
+    cfg.write_text(coupled)
+    exe = ROOT / "target" / "release" / "modelfree"
+    out = []
+    for v in ("2", "3"):
+        fmu = tmp_path / f"coupled_fmi{v}.fmu"
+        subprocess.run([exe, "package", cfg, "--fmi-version", v, "--platforms", "linux64", "-o", fmu], check=True, capture_output=True)
+        out.append(fmu)
+    return out[0], out[1]
+
+
+@pytest.mark.parametrize("example", ["linear", "tanks", "coupled"])
+def test_u_is_bit_for_bit_that_of_the_fmi2_build_in_any_mix(fmus, example, tmp_path):
+    ex = TANKS if example == "tanks" else LINEAR
+    if example == "coupled":
+        c2, c3 = coupled_variant(tmp_path)
+    else:
+        c2, c3 = fmus / ex.controller, fmus / "fmi3" / ex.controller
+    p2, p3 = fmus / ex.plant, fmus / "fmi3" / ex.plant
+    runs = {}
+    for key, (c, p) in {"2/2": (c2, p2), "3/3": (c3, p3), "3/2": (c3, p2), "2/3": (c2, p3)}.items():
+        plant = PlantFmu(p, dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=5))
+        runs[key] = run(key, ControllerFmu(c), plant, ex.t_end, ex.h, ex.setpoints)
+        assert not runs[key].diverged, (key, runs[key].error)
+    ref = runs["2/2"]
+    assert len(ref.t) == round(ex.t_end / ex.h)
+    def bits(x):  # booleans (u_runaway) as 0.0/1.0: fmpy gives 2.0 ones as ints, 3.0 ones as bools
+        return np.asarray(x, dtype=np.float64).view(np.uint64)
+
+    for key, r in runs.items():
+        assert np.array_equal(bits(r.u), bits(ref.u)), key
+        assert np.array_equal(bits(r.y_true), bits(ref.y_true)), key
+        assert r.extra.keys() == ref.extra.keys()
+        for name, values in ref.extra.items():
+            assert np.array_equal(bits(r.extra[name]), bits(values)), (key, name)
+
+
+def test_simulate_fmu_runs_the_3_0_controller_with_array_inputs(fmus):
+    fmu = fmus / "fmi3" / "controller_linear2x2.fmu"
+    r = fmpy.simulate_fmu(str(fmu), stop_time=0.5, output_interval=0.01, start_values={"mode": 2}, output=["u", "y_f"])
+    assert len(r) == 51 and np.all(np.isfinite(r["u"]))
