@@ -113,9 +113,10 @@ def test_the_installed_command_and_python_m_print_the_crate_version(installed, t
     for cmd in ([installed / "modelfree"], [installed / "python", "-m", "modelfree"]):
         short = run([*cmd, "-V"], cwd=tmp_path, text=True).stdout
         assert short.strip() == f"modelfree {VERSION}", (cmd, short)
-        # --version also names the embedded FMU binaries: all three
+        # --version also names the embedded FMU binaries: all three, for FMI 2.0 and FMI 3.0
         long = run([*cmd, "--version"], cwd=tmp_path, text=True).stdout.strip()
-        assert long == f"modelfree {VERSION} (FMU binaries: linux64, aarch64-linux, win64)", (cmd, long)
+        three = "linux64, aarch64-linux, win64"
+        assert long == f"modelfree {VERSION} (FMU binaries: FMI 2.0 {three}; FMI 3.0 {three})", (cmd, long)
     # the exit status goes through python -m
     res = subprocess.run([installed / "python", "-m", "modelfree", "check", tmp_path / "missing.toml"], capture_output=True)
     assert res.returncode != 0 and b"missing.toml" in res.stderr
