@@ -2,7 +2,10 @@
 //! closed loop through a small C host (tests/host/closed_loop.c) built for
 //! each platform and run natively (linux64), under wine (win64) and under
 //! qemu-aarch64 (aarch64-linux); the control signals must equal the native
-//! run's bit for bit. And each binary exports exactly the FMI 2.0 functions.
+//! run's bit for bit. The FMI 3.0 FMU of the same configuration, driven
+//! through the FMI 3.0 functions by the same host built with `-DFMI3`, must
+//! print the same bits on every platform too. And each binary exports exactly
+//! the functions of its standard.
 //!
 //! A platform is tested when the packaged FMU carries it and its compiler and
 //! runner are installed; set `MODELFREE_REQUIRE_PLATFORMS=all` (scripts/test
@@ -14,7 +17,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use model_description::Platform;
+use model_description::{FmiVersion, Platform};
 use modelfree_plant_models::linear::{continuous_realisation, zoh};
 
 const MODELFREE: &str = env!("CARGO_BIN_EXE_modelfree");
@@ -71,10 +74,19 @@ fn required() -> BTreeSet<Platform> {
     }
 }
 
-/// The FMU packaged with every embedded platform, extracted into a fresh
+/// The FMI 3.0 functions: every one of the headers (the layer's call table has one row each).
+fn fmi3_functions() -> BTreeSet<String> {
+    modelfree_fmu::layer::fmi3::FMI3_CALLS
+        .iter()
+        .map(|(name, _)| name.to_string())
+        .collect()
+}
+
+/// The FMU of `version` packaged with every embedded platform, extracted into a fresh
 /// directory; returns (directory, platforms it carries).
-fn packaged(tag: &str) -> (PathBuf, Vec<Platform>) {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("platforms-{tag}"));
+fn packaged(tag: &str, version: FmiVersion) -> (PathBuf, Vec<Platform>) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("platforms-{tag}-{}", version.number()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let fmu = dir.join(format!("{ID}.fmu"));
@@ -82,6 +94,7 @@ fn packaged(tag: &str) -> (PathBuf, Vec<Platform>) {
     let o = Command::new(MODELFREE)
         .arg("package")
         .arg(&cfg)
+        .args(["--fmi-version", version.number()])
         .arg("-o")
         .arg(&fmu)
         .output()
@@ -91,7 +104,7 @@ fn packaged(tag: &str) -> (PathBuf, Vec<Platform>) {
     fmi_host::archive::extract(&fmu, &unzipped).unwrap();
     let carried = Platform::ALL
         .into_iter()
-        .filter(|p| unzipped.join(p.library_path(ID)).is_file())
+        .filter(|p| unzipped.join(p.library_path_for(version, ID)).is_file())
         .collect();
     (unzipped, carried)
 }
@@ -132,34 +145,38 @@ fn bits(x: f64) -> String {
     format!("{:016x}", x.to_bits())
 }
 
-/// (name -> valueReference) of the Real variables in modelDescription.xml.
+/// The valueReference of variable `name` in modelDescription.xml (2.0 or 3.0).
 fn value_reference(xml: &str, name: &str) -> u32 {
     let at = xml
-        .find(&format!("name=\"{name}\""))
+        .find(&format!(" name=\"{name}\""))
         .unwrap_or_else(|| panic!("{name} not in modelDescription.xml"));
-    let start = xml[..at].rfind("<ScalarVariable").unwrap();
+    let start = xml[..at].rfind('<').unwrap();
     let element = &xml[start..start + xml[start..].find('>').unwrap()];
     let v = element.split("valueReference=\"").nth(1).unwrap();
     v[..v.find('"').unwrap()].parse().unwrap()
 }
 
-/// The host's input: GUID, resource URI, steps, value references, h and the
-/// plant's exact discretisation (bit patterns).
-fn spec(fmu: &Path, resource_uri: &str) -> String {
+/// The host's input: GUID (instantiation token), resource URI (path), steps, value references,
+/// h and the plant's exact discretisation (bit patterns).
+fn spec(fmu: &Path, resource: &str, version: FmiVersion) -> String {
     let xml = std::fs::read_to_string(fmu.join("modelDescription.xml")).unwrap();
-    let guid = xml
-        .split("guid=\"")
-        .nth(1)
-        .unwrap()
-        .split('"')
-        .next()
-        .unwrap();
+    let (token, names) = match version {
+        FmiVersion::Fmi2 => (
+            "guid=\"",
+            ["y[1]", "y[2]", "setpoint[1]", "setpoint[2]", "u[1]", "u[2]"],
+        ),
+        FmiVersion::Fmi3 => (
+            "instantiationToken=\"",
+            ["y", "y", "setpoint", "setpoint", "u", "u"],
+        ),
+    };
+    let guid = xml.split(token).nth(1).unwrap().split('"').next().unwrap();
     let (a, b, c) = continuous_realisation();
     let h = 0.01;
     let (ad, bd) = zoh(&a, &b, h);
     let n = a.nrows();
-    let mut s = format!("{guid} {resource_uri} {STEPS} {n}\n");
-    for name in ["y[1]", "y[2]", "setpoint[1]", "setpoint[2]", "u[1]", "u[2]"] {
+    let mut s = format!("{guid} {resource} {STEPS} {n}\n");
+    for name in names {
         write!(s, "{} ", value_reference(&xml, name)).unwrap();
     }
     writeln!(s, "\n{}", bits(h)).unwrap();
@@ -185,11 +202,15 @@ fn native_path(p: Platform, path: &Path) -> String {
     }
 }
 
-fn resource_uri(p: Platform, fmu: &Path) -> String {
+/// The resources as a host of `version` on `p` names them: a `file:` URI (2.0), a native path
+/// with a trailing separator (3.0).
+fn resource_location(p: Platform, fmu: &Path, version: FmiVersion) -> String {
     let dir = fmu.join("resources");
-    match p {
-        Platform::Win64 => format!("file:///Z:{}", dir.display()),
-        _ => format!("file://{}", dir.display()),
+    match (version, p) {
+        (FmiVersion::Fmi2, Platform::Win64) => format!("file:///Z:{}", dir.display()),
+        (FmiVersion::Fmi2, _) => format!("file://{}", dir.display()),
+        (FmiVersion::Fmi3, Platform::Win64) => format!("{}\\", native_path(p, &dir)),
+        (FmiVersion::Fmi3, _) => format!("{}/", dir.display()),
     }
 }
 
@@ -204,10 +225,10 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&o.stdout).replace("\r\n", "\n")
 }
 
-/// Builds the host for `p`, runs the closed loop, returns its output lines.
-fn closed_loop(p: Platform, fmu: &Path, work: &Path) -> Vec<String> {
+/// Builds the host for `p` and `version`, runs the closed loop, returns its output lines.
+fn closed_loop(p: Platform, fmu: &Path, work: &Path, version: FmiVersion) -> Vec<String> {
     let t = toolchain(p);
-    let dir = work.join(p.folder());
+    let dir = work.join(format!("{}-{}", p.folder(), version.number()));
     std::fs::create_dir_all(&dir).unwrap();
     let exe = dir.join(if p == Platform::Win64 {
         "closed_loop.exe"
@@ -225,13 +246,20 @@ fn closed_loop(p: Platform, fmu: &Path, work: &Path) -> Vec<String> {
     ])
     .arg(&exe)
     .arg(Path::new(HOST).join("closed_loop.c"));
+    if version == FmiVersion::Fmi3 {
+        cc.arg("-DFMI3");
+    }
     if p != Platform::Win64 {
         cc.arg("-ldl");
     }
     run(&mut cc);
     let spec_file = dir.join("spec.txt");
-    std::fs::write(&spec_file, spec(fmu, &resource_uri(p, fmu))).unwrap();
-    let lib = fmu.join(p.library_path(ID));
+    std::fs::write(
+        &spec_file,
+        spec(fmu, &resource_location(p, fmu, version), version),
+    )
+    .unwrap();
+    let lib = fmu.join(p.library_path_for(version, ID));
     let mut cmd = match t.runner {
         [] => Command::new(&exe),
         [runner, args @ ..] => {
@@ -264,10 +292,10 @@ fn value(hex: &str) -> f64 {
 
 #[test]
 fn the_closed_loop_is_bit_identical_on_every_platform() {
-    let (fmu, carried) = packaged("loop");
+    let (fmu, carried) = packaged("loop", FmiVersion::Fmi2);
     let platforms = testable(&carried, "closed loop");
     let work = fmu.parent().unwrap().join("hosts");
-    let native = closed_loop(Platform::Linux64, &fmu, &work);
+    let native = closed_loop(Platform::Linux64, &fmu, &work, FmiVersion::Fmi2);
     assert_eq!(native.len(), STEPS);
     // a real closed loop: both outputs reach their setpoints (1 and 0.5)
     let last: Vec<f64> = native[STEPS - 1].split(' ').map(value).collect();
@@ -278,16 +306,30 @@ fn the_closed_loop_is_bit_identical_on_every_platform() {
     assert!(native
         .iter()
         .all(|l| l.split(' ').map(value).all(f64::is_finite)));
-    for p in platforms.into_iter().filter(|&p| p != Platform::Linux64) {
-        let out = closed_loop(p, &fmu, &work);
-        assert_eq!(out.len(), STEPS, "{p}");
+    let compare = |p: Platform, out: Vec<String>, what: &str| {
+        assert_eq!(out.len(), STEPS, "{what} on {p}");
         if let Some(k) = (0..STEPS).find(|&k| out[k] != native[k]) {
             panic!(
-                "{p} differs from linux64 first at step {k}: {} vs {}",
+                "{what} on {p} differs from FMI 2.0 on linux64 first at step {k}: {} vs {}",
                 out[k], native[k]
             );
         }
-        eprintln!("closed loop: {p} equals linux64 bit for bit over {STEPS} steps");
+        eprintln!(
+            "closed loop: {what} on {p} equals FMI 2.0 on linux64 bit for bit over {STEPS} steps"
+        );
+    };
+    for &p in platforms.iter().filter(|&&p| p != Platform::Linux64) {
+        compare(p, closed_loop(p, &fmu, &work, FmiVersion::Fmi2), "FMI 2.0");
+    }
+    // The FMI 3.0 FMU of the same configuration, through the 3.0 functions.
+    let (fmu3, carried3) = packaged("loop", FmiVersion::Fmi3);
+    let work3 = fmu3.parent().unwrap().join("hosts");
+    for p in testable(&carried3, "FMI 3.0 closed loop") {
+        compare(
+            p,
+            closed_loop(p, &fmu3, &work3, FmiVersion::Fmi3),
+            "FMI 3.0",
+        );
     }
 }
 
@@ -330,16 +372,21 @@ fn glibc_needed(p: Platform, lib: &Path) -> (u32, u32) {
 }
 
 #[test]
-fn every_binary_exports_exactly_the_fmi2_functions() {
-    let (fmu, carried) = packaged("symbols");
-    let want: BTreeSet<String> = FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect();
-    for p in testable(&carried, "symbol check") {
-        let got = exported(p, &fmu.join(p.library_path(ID)));
-        assert_eq!(got, want, "{p}: exported symbols");
-        if p != Platform::Win64 {
-            // README, "Platforms": both Linux binaries need glibc 2.34 or later.
-            let lib = fmu.join(p.library_path(ID));
-            assert_eq!(glibc_needed(p, &lib), (2, 34), "{p}: update the README");
+fn every_binary_exports_exactly_the_functions_of_its_standard() {
+    for version in [FmiVersion::Fmi2, FmiVersion::Fmi3] {
+        let (fmu, carried) = packaged("symbols", version);
+        let want: BTreeSet<String> = match version {
+            FmiVersion::Fmi2 => FMI2_CS_FUNCTIONS.iter().map(|s| s.to_string()).collect(),
+            FmiVersion::Fmi3 => fmi3_functions(),
+        };
+        let v = version.number();
+        for p in testable(&carried, &format!("FMI {v} symbol check")) {
+            let lib = fmu.join(p.library_path_for(version, ID));
+            assert_eq!(exported(p, &lib), want, "FMI {v} on {p}: exported symbols");
+            if p != Platform::Win64 {
+                // README, "Platforms": both Linux binaries need glibc 2.34 or later.
+                assert_eq!(glibc_needed(p, &lib), (2, 34), "{p}: update the README");
+            }
         }
     }
 }

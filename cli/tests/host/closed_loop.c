@@ -1,7 +1,9 @@
 /* The linear example's closed loop, with the controller FMU loaded from its shared library.
  * Built for each platform the FMU carries (cc, x86_64-w64-mingw32-gcc, aarch64-linux-gnu-gcc)
  * and run natively, under wine and under qemu-aarch64 by cli/tests/platforms.rs, which compares
- * the printed control signals bit for bit.
+ * the printed control signals bit for bit. Built with -DFMI3 it drives the FMI 3.0 library of
+ * the same controller through the FMI 3.0 functions (arrays: y, setpoint and u are one value
+ * reference each), and must print the same bits as the FMI 2.0 build.
  *
  * The plant is the exact zero-order-hold discretisation x <- Ad x + Bd u, y = C x, whose matrices
  * the test computes with the project's own plant crate and passes as IEEE-754 bit patterns, so
@@ -12,10 +14,13 @@
  * usage: closed_loop LIBRARY SPEC_FILE
  * SPEC_FILE, whitespace-separated: guid resource_uri steps n_states
  *   vr_y1 vr_y2 vr_setpoint1 vr_setpoint2 vr_u1 vr_u2, then the bits (hex) of h, Ad (n x n, row
- *   major), Bd (n x 2), C (2 x n).
+ *   major), Bd (n x 2), C (2 x n). For FMI 3.0: the instantiation token, the resource path (with
+ *   its trailing separator), and each array's value reference twice (vr_y vr_y vr_sp vr_sp vr_u
+ *   vr_u).
  * Output: one line per step, "u1 u2 y1 y2" as 16 hex digits each (the bits of the doubles; y
  * without the noise). */
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -48,6 +53,25 @@ typedef fmi2Status (*RealIO)(fmi2Component, const fmi2ValueReference *, size_t, 
 typedef fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
 typedef void (*FreeInstance)(fmi2Component);
 
+#ifdef FMI3
+/* The FMI 3.0 functions this host calls (fmi3FunctionTypes.h). */
+typedef void (*LogMessage)(void *, int, const char *, const char *);
+typedef void *(*Instantiate3)(const char *, const char *, const char *, bool, bool, bool, bool,
+                              const unsigned *, size_t, void *, LogMessage, void *);
+typedef int (*EnterInit3)(void *, bool, double, double, bool, double);
+typedef int (*Simple3)(void *);
+typedef int (*SetFloat64)(void *, const unsigned *, size_t, const double *, size_t);
+typedef int (*GetFloat64)(void *, const unsigned *, size_t, double *, size_t);
+typedef int (*DoStep3)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef void (*Free3)(void *);
+
+static void log_message(void *env, int status, const char *category, const char *message) {
+    (void)env;
+    fprintf(stderr, "[%d %s] %s\n", status, category, message);
+}
+#endif
+
+#ifndef FMI3
 static void logger(void *env, const char *name, fmi2Status status, const char *category,
                    const char *message, ...) {
     va_list ap;
@@ -58,6 +82,7 @@ static void logger(void *env, const char *name, fmi2Status status, const char *c
     va_end(ap);
     fputc('\n', stderr);
 }
+#endif
 
 static void die(const char *what) {
     fprintf(stderr, "closed_loop: %s\n", what);
@@ -133,6 +158,27 @@ int main(int argc, char **argv) {
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
 #endif
     if (!lib) die("cannot load the library");
+#ifdef FMI3
+    Instantiate3 instantiate = (Instantiate3)symbol(lib, "fmi3InstantiateCoSimulation");
+    EnterInit3 enter = (EnterInit3)symbol(lib, "fmi3EnterInitializationMode");
+    Simple3 exit_init = (Simple3)symbol(lib, "fmi3ExitInitializationMode");
+    Simple3 terminate = (Simple3)symbol(lib, "fmi3Terminate");
+    SetFloat64 set_real = (SetFloat64)symbol(lib, "fmi3SetFloat64");
+    GetFloat64 get_real = (GetFloat64)symbol(lib, "fmi3GetFloat64");
+    DoStep3 do_step = (DoStep3)symbol(lib, "fmi3DoStep");
+    Free3 free_instance = (Free3)symbol(lib, "fmi3FreeInstance");
+    void *comp = instantiate("ctrl", guid, uri, false, false, false, false, NULL, 0, NULL,
+                             log_message, NULL);
+    if (!comp) die("fmi3InstantiateCoSimulation failed");
+    if (enter(comp, false, 0.0, 0.0, false, 0.0) || exit_init(comp)) die("initialisation failed");
+    const unsigned in_vr[2] = {vr[0], vr[2]}; /* y, setpoint: 2 values each */
+    const unsigned out_vr[1] = {vr[4]};       /* u: 2 values */
+#define SET_INPUTS(in) set_real(comp, in_vr, 2, in, 4)
+#define GET_U(u) get_real(comp, out_vr, 1, u, 2)
+    bool event, stop, early;
+    double last;
+#define DO_STEP(t, h) do_step(comp, t, h, true, &event, &stop, &early, &last)
+#else
     Instantiate instantiate = (Instantiate)symbol(lib, "fmi2Instantiate");
     SetupExperiment setup = (SetupExperiment)symbol(lib, "fmi2SetupExperiment");
     Simple enter = (Simple)symbol(lib, "fmi2EnterInitializationMode");
@@ -151,6 +197,10 @@ int main(int argc, char **argv) {
 
     const fmi2ValueReference in_vr[4] = {vr[0], vr[1], vr[2], vr[3]};
     const fmi2ValueReference out_vr[2] = {vr[4], vr[5]};
+#define SET_INPUTS(in) set_real(comp, in_vr, 4, in)
+#define GET_U(u) get_real(comp, out_vr, 2, u)
+#define DO_STEP(t, h) do_step(comp, t, h, 1)
+#endif
     for (int k = 0; k < steps; k++) {
         double t = k * h;
         double in[4], u[2], y[2];
@@ -161,8 +211,8 @@ int main(int argc, char **argv) {
         }
         in[2] = t >= 1.0 ? 1.0 : 0.0; /* setpoint steps at t = 1 s and 3 s */
         in[3] = t >= 3.0 ? 0.5 : 0.0;
-        if (set_real(comp, in_vr, 4, in) || get_real(comp, out_vr, 2, u)) die("set/get failed");
-        if (do_step(comp, t, h, 1)) die("fmi2DoStep failed");
+        if (SET_INPUTS(in) || GET_U(u)) die("set/get failed");
+        if (DO_STEP(t, h)) die("fmi2DoStep/fmi3DoStep failed");
         for (int i = 0; i < n; i++) {
             double s = bd[i * 2] * u[0] + bd[i * 2 + 1] * u[1];
             for (int m = 0; m < n; m++) s += ad[i * n + m] * x[m];
@@ -174,7 +224,7 @@ int main(int argc, char **argv) {
             fputc(j < 3 ? ' ' : '\n', stdout);
         }
     }
-    if (terminate(comp)) die("fmi2Terminate failed");
+    if (terminate(comp)) die("terminate failed");
     free_instance(comp);
     return 0;
 }

@@ -35,6 +35,8 @@ pub use description::{
     describe, documentation_html, model_description_xml, model_description_xml_fmi3,
     settings_report, Description,
 };
+/// The generic slave layer this FMU is built on (its state table, the FMI 3.0 call table).
+pub use fmi2_slave as layer;
 pub use package::{controller_fmu_bytes, package_controller};
 use sampling::{Inputs, Sampling};
 use variables::{Binding, ControllerModel};
