@@ -226,5 +226,10 @@ int main(int argc, char **argv) {
     }
     if (terminate(comp)) die("terminate failed");
     free_instance(comp);
+    free(ad);
+    free(bd);
+    free(c);
+    free(x);
+    free(xn);
     return 0;
 }
