@@ -576,3 +576,5 @@ fn reset_goes_back_to_instantiated() {
         (fmi3Status_fmi3OK, [false, false, false], 0.5)
     );
 }
+
+mod sequences;
