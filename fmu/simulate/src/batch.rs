@@ -462,10 +462,11 @@ impl BatchRun {
             }
         };
         result.step = c.step(&run).ok();
-        if let (Some(h), Ok(stop)) = (result.step, c.stop_time(&run)) {
+        let stop = c.stop_time(&run);
+        if let (Some(h), Ok(stop)) = (result.step, &stop) {
             obs.reserve((stop - run.start_time) / h);
         }
-        let outcome = match c.stop_time(&run) {
+        let outcome = match stop {
             Ok(stop) => session.run(
                 &run,
                 &mut Reporting::new(&mut obs, run.start_time, stop, report),

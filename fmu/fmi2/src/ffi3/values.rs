@@ -39,6 +39,34 @@ unsafe fn expand<M: Model>(
         .map_err(|e| inst.refuse(call, format_args!("{e}; nothing was read or written")))
 }
 
+/// The frame of every value call: the instance (panics caught), its arrays, the state check and
+/// `vr` expanded into `arrays.vrs` ([`expand`]), then `f`.
+///
+/// # Safety
+/// Module contract; `vr` is NULL or holds `nvr` value references.
+#[allow(clippy::too_many_arguments)]
+unsafe fn value_call<M: Model>(
+    instance: sys3::fmi3Instance,
+    call: Call,
+    ty: ScalarType,
+    vr: *const sys3::fmi3ValueReference,
+    nvr: usize,
+    n_values: usize,
+    f: impl FnOnce(&mut Instance<M>, &mut Arrays) -> Status,
+) -> sys3::fmi3Status {
+    let body = |inst: &mut Instance<M>| {
+        with_arrays(inst, call, |inst, a| {
+            // SAFETY: `vr` as the contract says.
+            match unsafe { expand(inst, a, call, ty, vr, nvr, n_values) } {
+                Ok(()) => f(inst, a),
+                Err(s) => s,
+            }
+        })
+    };
+    // SAFETY: `instance` satisfies the module contract (forwarded).
+    unsafe { with_instance::<M>(instance, call, body) }
+}
+
 macro_rules! number_getter {
     ($name:ident, $call:expr, $ty:expr, $t:ty, $method:ident) => {
         /// # Safety
@@ -51,23 +79,15 @@ macro_rules! number_getter {
             values: *mut $t,
             n_values: usize,
         ) -> sys3::fmi3Status {
-            let call = $call;
-            let body = |inst: &mut Instance<M>| {
-                with_arrays(inst, call, |inst, a| {
-                    // SAFETY: `vr` as the contract says.
-                    if let Err(s) = unsafe { expand(inst, a, call, $ty, vr, nvr, n_values) } {
-                        return s;
-                    }
-                    // SAFETY: `values` is NULL or holds `n_values` writable elements.
-                    match unsafe { slice_mut(inst, call, "values", values, ("nValues", n_values)) }
-                    {
-                        Ok(out) => inst.$method(&a.vrs, out),
-                        Err(s) => s,
-                    }
-                })
+            let f = |inst: &mut Instance<M>, a: &mut Arrays| {
+                // SAFETY: `values` is NULL or holds `n_values` writable elements.
+                match unsafe { slice_mut(inst, $call, "values", values, ("nValues", n_values)) } {
+                    Ok(out) => inst.$method(&a.vrs, out),
+                    Err(s) => s,
+                }
             };
-            // SAFETY: `instance` satisfies the module contract (forwarded).
-            unsafe { with_instance::<M>(instance, call, body) }
+            // SAFETY: forwarded contract.
+            unsafe { value_call(instance, $call, $ty, vr, nvr, n_values, f) }
         }
     };
 }
@@ -84,22 +104,15 @@ macro_rules! number_setter {
             values: *const $t,
             n_values: usize,
         ) -> sys3::fmi3Status {
-            let call = $call;
-            let body = |inst: &mut Instance<M>| {
-                with_arrays(inst, call, |inst, a| {
-                    // SAFETY: `vr` as the contract says.
-                    if let Err(s) = unsafe { expand(inst, a, call, $ty, vr, nvr, n_values) } {
-                        return s;
-                    }
-                    // SAFETY: `values` is NULL or holds `n_values` elements.
-                    match unsafe { slice(inst, call, "values", values, ("nValues", n_values)) } {
-                        Ok(vals) => inst.$method(&a.vrs, vals),
-                        Err(s) => s,
-                    }
-                })
+            let f = |inst: &mut Instance<M>, a: &mut Arrays| {
+                // SAFETY: `values` is NULL or holds `n_values` elements.
+                match unsafe { slice(inst, $call, "values", values, ("nValues", n_values)) } {
+                    Ok(vals) => inst.$method(&a.vrs, vals),
+                    Err(s) => s,
+                }
             };
-            // SAFETY: `instance` satisfies the module contract (forwarded).
-            unsafe { with_instance::<M>(instance, call, body) }
+            // SAFETY: forwarded contract.
+            unsafe { value_call(instance, $call, $ty, vr, nvr, n_values, f) }
         }
     };
 }
@@ -140,32 +153,24 @@ pub unsafe fn get_boolean<M: Model>(
     n_values: usize,
 ) -> sys3::fmi3Status {
     let call = Call::GetBoolean;
-    let body = |inst: &mut Instance<M>| {
-        with_arrays(inst, call, |inst, a| {
-            // SAFETY: `vr` as the contract says.
-            if let Err(s) = unsafe { expand(inst, a, call, ScalarType::Boolean, vr, nvr, n_values) }
-            {
-                return s;
+    let f = |inst: &mut Instance<M>, a: &mut Arrays| {
+        // SAFETY: `values` is NULL or holds `n_values` writable elements.
+        let out = match unsafe { slice_mut(inst, call, "values", values, ("nValues", n_values)) } {
+            Ok(out) => out,
+            Err(s) => return s,
+        };
+        a.flags.clear();
+        a.flags.resize(n_values, 0);
+        let s = inst.get_boolean(&a.vrs, &mut a.flags);
+        if s <= Status::Warning {
+            for (o, &f) in out.iter_mut().zip(&a.flags) {
+                *o = f != 0;
             }
-            // SAFETY: `values` is NULL or holds `n_values` writable elements.
-            let out =
-                match unsafe { slice_mut(inst, call, "values", values, ("nValues", n_values)) } {
-                    Ok(out) => out,
-                    Err(s) => return s,
-                };
-            a.flags.clear();
-            a.flags.resize(n_values, 0);
-            let s = inst.get_boolean(&a.vrs, &mut a.flags);
-            if s <= Status::Warning {
-                for (o, &f) in out.iter_mut().zip(&a.flags) {
-                    *o = f != 0;
-                }
-            }
-            s
-        })
+        }
+        s
     };
-    // SAFETY: `instance` satisfies the module contract (forwarded).
-    unsafe { with_instance::<M>(instance, call, body) }
+    // SAFETY: forwarded contract.
+    unsafe { value_call(instance, call, ScalarType::Boolean, vr, nvr, n_values, f) }
 }
 
 /// `fmi3SetBoolean`. The host's bytes are read as bytes (any non-zero is true), not as Rust
@@ -181,33 +186,26 @@ pub unsafe fn set_boolean<M: Model>(
     n_values: usize,
 ) -> sys3::fmi3Status {
     let call = Call::SetBoolean;
-    let body = |inst: &mut Instance<M>| {
-        with_arrays(inst, call, |inst, a| {
-            // SAFETY: `vr` as the contract says.
-            if let Err(s) = unsafe { expand(inst, a, call, ScalarType::Boolean, vr, nvr, n_values) }
-            {
-                return s;
-            }
-            // SAFETY: `values` is NULL or holds `n_values` one-byte elements.
-            let bytes = match unsafe {
-                slice(
-                    inst,
-                    call,
-                    "values",
-                    values as *const u8,
-                    ("nValues", n_values),
-                )
-            } {
-                Ok(b) => b,
-                Err(s) => return s,
-            };
-            a.flags.clear();
-            a.flags.extend(bytes.iter().map(|&b| i32::from(b != 0)));
-            inst.set_boolean(&a.vrs, &a.flags)
-        })
+    let f = |inst: &mut Instance<M>, a: &mut Arrays| {
+        // SAFETY: `values` is NULL or holds `n_values` one-byte elements.
+        let bytes = match unsafe {
+            slice(
+                inst,
+                call,
+                "values",
+                values as *const u8,
+                ("nValues", n_values),
+            )
+        } {
+            Ok(b) => b,
+            Err(s) => return s,
+        };
+        a.flags.clear();
+        a.flags.extend(bytes.iter().map(|&b| i32::from(b != 0)));
+        inst.set_boolean(&a.vrs, &a.flags)
     };
-    // SAFETY: `instance` satisfies the module contract (forwarded).
-    unsafe { with_instance::<M>(instance, call, body) }
+    // SAFETY: forwarded contract.
+    unsafe { value_call(instance, call, ScalarType::Boolean, vr, nvr, n_values, f) }
 }
 
 /// `fmi3SetString`.
@@ -222,27 +220,20 @@ pub unsafe fn set_string<M: Model>(
     n_values: usize,
 ) -> sys3::fmi3Status {
     let call = Call::SetString;
-    let body = |inst: &mut Instance<M>| {
-        with_arrays(inst, call, |inst, a| {
-            // SAFETY: `vr` as the contract says.
-            if let Err(s) = unsafe { expand(inst, a, call, ScalarType::String, vr, nvr, n_values) }
-            {
-                return s;
-            }
-            // SAFETY: `values` is NULL or holds `n_values` elements.
-            let vals = match unsafe { slice(inst, call, "values", values, ("nValues", n_values)) } {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let strs: Vec<Option<&str>> = vals
-                .iter()
-                // SAFETY: each is NULL or NUL-terminated (contract).
-                .map(|&p| (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_str().ok()))
-                .map(Option::flatten)
-                .collect();
-            inst.set_string(&a.vrs, &strs)
-        })
+    let f = |inst: &mut Instance<M>, a: &mut Arrays| {
+        // SAFETY: `values` is NULL or holds `n_values` elements.
+        let vals = match unsafe { slice(inst, call, "values", values, ("nValues", n_values)) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        let strs: Vec<Option<&str>> = vals
+            .iter()
+            // SAFETY: each is NULL or NUL-terminated (contract).
+            .map(|&p| (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_str().ok()))
+            .map(Option::flatten)
+            .collect();
+        inst.set_string(&a.vrs, &strs)
     };
-    // SAFETY: `instance` satisfies the module contract (forwarded).
-    unsafe { with_instance::<M>(instance, call, body) }
+    // SAFETY: forwarded contract.
+    unsafe { value_call(instance, call, ScalarType::String, vr, nvr, n_values, f) }
 }
