@@ -124,7 +124,7 @@ struct TuneArgs {
     /// received from that t on, y the measurement at t.
     #[arg(long, value_name = "DATA.csv")]
     from_csv: Option<PathBuf>,
-    /// Run the experiment in simulation on this plant (any FMI 2.0 co-simulation FMU,
+    /// Run the experiment in simulation on this plant (any FMI 2.0 or 3.0 co-simulation FMU,
     /// coupled as `modelfree simulate` couples it), then check the proposal in closed loop
     /// on it.
     #[arg(long, value_name = "PLANT.fmu")]

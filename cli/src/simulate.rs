@@ -23,7 +23,7 @@ pub struct SimulateArgs {
     /// a packaged FMU (.fmu), or the folder of an extracted one.
     #[arg(value_name = "CONTROLLER")]
     pub controller: PathBuf,
-    /// The plant: any FMI 2.0 co-simulation FMU (.fmu, or the folder of an extracted one).
+    /// The plant: any FMI 2.0 or 3.0 co-simulation FMU (.fmu, or the folder of an extracted one).
     #[arg(long, value_name = "PLANT.fmu")]
     pub plant: PathBuf,
     /// Start time (s).

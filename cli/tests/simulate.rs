@@ -155,6 +155,88 @@ fn the_csv_holds_the_asked_variables_on_the_step_grid_with_inputs_held() {
     assert!(rows.iter().any(|r| r[3] != 0.0), "the loop moved");
 }
 
+/// An FMI 3.0 controller, as controller and as "plant", in every mix with its 2.0 build: the
+/// CSV is the same text. One element of an array is connected (`plant.y[1]`) and one element of
+/// the 2-D `alpha` is given a start value, so the host writes whole 3.0 arrays whose other
+/// elements it first reads back.
+#[test]
+fn a_3_0_fmu_runs_as_its_2_0_build_with_single_elements_of_its_arrays_set() {
+    let f = Fixture::new("fmi3");
+    let cfg = examples().join("linear2x2.toml");
+    let o = f.modelfree(&[
+        "package",
+        cfg.to_str().unwrap(),
+        "--fmi-version",
+        "3",
+        "-o",
+        "ctl3.fmu",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    f.write("ref.csv", "time,controller.setpoint[1]\n0,0\n0.05,1\n");
+    let run = |controller: &str, plant: &str| {
+        let mut args = vec![
+            "simulate",
+            controller,
+            "--plant",
+            plant,
+            "--connect",
+            "controller.u[1]=plant.y[1]",
+            "--connect",
+            "plant.u[1]=controller.y[1]",
+            "--start-value",
+            "controller.alpha[1,2]",
+            "0.5",
+            "--start-value",
+            "plant.mode",
+            "1",
+            "--start-value",
+            "plant.u_manual[2]",
+            "0.25",
+            "--stop-time",
+            "0.3",
+            "--input-file",
+            "ref.csv",
+            "-q",
+        ];
+        for v in [
+            "plant.y[1]",
+            "plant.y[2]",
+            "controller.u[1]",
+            "controller.u[2]",
+            "plant.u[2]",
+            "controller.bad_samples",
+            "plant.u_runaway[1]",
+        ] {
+            args.extend(["--output-variable", v]);
+        }
+        let o = f.modelfree(&args);
+        assert!(
+            o.status.success(),
+            "{controller} / {plant}: {}",
+            text(&o.stderr)
+        );
+        text(&o.stdout)
+    };
+    let two = run("ctl.fmu", "ctl.fmu");
+    assert_eq!(two.lines().count(), 32);
+    let (_, rows) = {
+        f.write("two.csv", &two);
+        read_csv(&f.path("two.csv"))
+    };
+    assert!(rows.iter().any(|r| r[3] != 0.0), "the loop moved");
+    assert!(
+        rows.iter().all(|r| r[5] == 0.25),
+        "the manual u[2] of the plant"
+    );
+    for (c, p) in [
+        ("ctl3.fmu", "ctl3.fmu"),
+        ("ctl3.fmu", "ctl.fmu"),
+        ("ctl.fmu", "ctl3.fmu"),
+    ] {
+        assert_eq!(run(c, p), two, "{c} / {p}");
+    }
+}
+
 #[test]
 fn the_step_defaults_to_the_sample_period_and_a_horizon_off_the_grid_ends_with_a_short_step() {
     let f = Fixture::new("step");

@@ -7,6 +7,8 @@ of each example with `modelfree package --fmi-version 3`, both plants with packa
 
 from __future__ import annotations
 
+import csv
+import json
 import re
 import subprocess
 import zipfile
@@ -156,3 +158,73 @@ def test_simulate_fmu_runs_the_3_0_controller_with_array_inputs(fmus):
     fmu = fmus / "fmi3" / "controller_linear2x2.fmu"
     r = fmpy.simulate_fmu(str(fmu), stop_time=0.5, output_interval=0.01, start_values={"mode": 2}, output=["u", "y_f"])
     assert len(r) == 51 and np.all(np.isfinite(r["u"]))
+
+
+MIXES = {"2/2": ("", ""), "3/3": ("fmi3", "fmi3"), "3/2": ("fmi3", ""), "2/3": ("", "fmi3")}
+
+
+def simulate(args: list, cwd: Path) -> subprocess.CompletedProcess:
+    exe = ROOT / "target" / "release" / "modelfree"
+    return subprocess.run([exe, "simulate", *map(str, args)], cwd=cwd, capture_output=True, text=True)
+
+
+def read_columns(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        head, *rows = list(csv.reader(f))  # names such as `alpha[1,2]` are quoted
+    data = np.array(rows, dtype=np.float64)
+    return {n: data[:, i] for i, n in enumerate(head)}
+
+
+@pytest.mark.parametrize("example", ["linear", "tanks"])
+def test_modelfree_simulate_runs_3_0_fmus_as_their_2_0_builds_in_any_mix(fmus, example, tmp_path):
+    """`modelfree simulate` imports 3.0 FMUs: the arrays' elements go by their 2.0 names
+    (`plant.y[1]`), an Int32 start value (`controller.mode`) and the setpoint table reach them,
+    and every recorded column equals the 2.0 run's to the last bit (a 3.0 FMU declares its
+    variables array by array, so only the column order differs)."""
+    ex = TANKS if example == "tanks" else LINEAR
+    table = tmp_path / "setpoints.csv"
+    cols = ex.setpoint_columns()
+    table.write_text("\n".join(",".join(map(repr, r)) if i else ",".join(r) for i, r in enumerate([list(cols), *zip(*cols.values())])) + "\n")
+    runs = {}
+    for key, (c, p) in MIXES.items():
+        out = tmp_path / f"{key.replace('/', '_')}.csv"
+        args = [fmus / c / ex.controller, "--plant", fmus / p / ex.plant, "--stop-time", ex.t_end, "--step", ex.h,
+                "--input-file", table, "--output-file", out, "--start-value", "controller.mode", 3,
+                "--start-value", "plant.noise_std", NOISE_STD, "--start-value", "plant.noise_seed", 5, "-q"]
+        for k, v in ex.plant_start.items():
+            args += ["--start-value", f"plant.{k}", v]
+        r = simulate(args, tmp_path)
+        assert r.returncode == 0, (key, r.stderr)
+        runs[key] = read_columns(out)
+    ref = runs["2/2"]
+    assert len(ref["time"]) == round(ex.t_end / ex.h) + 1
+    assert np.all(np.isfinite(ref["controller.u[1]"])) and np.ptp(ref["plant.y[1]"]) > 0
+    for key, cols in runs.items():
+        assert sorted(cols) == sorted(ref), key
+        for name, values in ref.items():
+            assert np.array_equal(cols[name].view(np.uint64), values.view(np.uint64)), (key, name)
+
+
+def test_a_batch_on_3_0_fmus_restores_their_state_and_equals_the_2_0_batch(fmus, tmp_path):
+    """`--batch` keeps each 3.0 instance and restores its state after instantiation
+    (fmi3GetFMUState / fmi3SetFMUState) for the next run: the metrics equal fresh instances'
+    and the 2.0 FMUs', run by run."""
+    lines = [
+        '{"id": 1, "stop_time": 5, "inputs": {"time": [0, 1], "controller.setpoint[1]": [0, 1]}}',
+        '{"id": 2, "stop_time": 5, "start_values": {"controller.Kp[2]": 2, "plant.noise_std": 0.01},'
+        ' "inputs": {"time": [0, 2], "controller.setpoint[2]": [0, -1]}}',
+        '{"id": 3, "stop_time": 3, "inputs": {"time": [0, 1], "controller.setpoint[2]": [0, 0.5]}}',
+    ]
+    runs = tmp_path / "runs.jsonl"
+    runs.write_text("\n".join(line[:-1] + ', "metrics": {"rms": {"rms": ["controller.u[1]", "controller.u[2]"]}, '
+                              '"max": {"max_abs": ["plant.y[2]"]}}}' for line in lines) + "\n")
+    results = {}
+    for key, fresh in [("2/2", []), ("3/3", []), ("3/3 fresh", ["--fresh-instances"])]:
+        c, p = MIXES[key.split()[0]]
+        r = simulate([fmus / c / LINEAR.controller, "--plant", fmus / p / LINEAR.plant, "--batch", runs, "-q", *fresh], tmp_path)
+        assert r.returncode == 0, (key, r.stderr)
+        results[key] = [{k: v for k, v in json.loads(line).items() if k in ("id", "status", "metrics", "points")}
+                        for line in r.stdout.splitlines()]
+    assert [r["id"] for r in results["2/2"]] == [1, 2, 3]
+    assert all(r["metrics"]["rms"] > 0 for r in results["2/2"]), results["2/2"]
+    assert results["3/3"] == results["2/2"] and results["3/3 fresh"] == results["2/2"]

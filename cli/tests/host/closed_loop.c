@@ -17,6 +17,9 @@
  *   major), Bd (n x 2), C (2 x n). For FMI 3.0: the instantiation token, the resource path (with
  *   its trailing separator), and each array's value reference twice (vr_y vr_y vr_sp vr_sp vr_u
  *   vr_u).
+ * With n_states = 0 the host replays recorded inputs instead of closing the loop (the three-tank
+ * example, whose plant is not linear): h is followed by one line per step, "y1 y2 setpoint1
+ * setpoint2" (bits), set as they are.
  * Output: one line per step, "u1 u2 y1 y2" as 16 hex digits each (the bits of the doubles; y
  * without the noise). */
 #include <stdarg.h>
@@ -138,15 +141,19 @@ int main(int argc, char **argv) {
     if (argc != 3) die("usage: closed_loop LIBRARY SPEC_FILE");
     FILE *spec = fopen(argv[2], "r");
     if (!spec) die("cannot open spec file");
-    if (fscanf(spec, "%127s %4095s %d %d", guid, uri, &steps, &n) != 4 || n < 1 || n > 64)
+    if (fscanf(spec, "%127s %4095s %d %d", guid, uri, &steps, &n) != 4 || n < 0 || n > 64 ||
+        steps < 1)
         die("bad spec header");
     for (int i = 0; i < 6; i++)
         if (fscanf(spec, "%u", &vr[i]) != 1) die("bad value references");
     double h = read_bits(spec);
-    double *ad = malloc(sizeof(double) * n * n), *bd = malloc(sizeof(double) * n * 2);
-    double *c = malloc(sizeof(double) * 2 * n), *x = calloc(n, sizeof(double));
-    double *xn = calloc(n, sizeof(double));
-    if (!ad || !bd || !c || !x || !xn) die("out of memory");
+    /* One more element each, so that no allocation is of size 0 (which may return NULL). */
+    double *ad = malloc(sizeof(double) * (n * n + 1)), *bd = malloc(sizeof(double) * (n * 2 + 1));
+    double *c = malloc(sizeof(double) * (2 * n + 1)), *x = calloc(n + 1, sizeof(double));
+    double *xn = calloc(n + 1, sizeof(double));
+    double *replay = n == 0 ? malloc(sizeof(double) * 4 * steps) : NULL;
+    if (!ad || !bd || !c || !x || !xn || (n == 0 && !replay)) die("out of memory");
+    for (int i = 0; n == 0 && i < 4 * steps; i++) replay[i] = read_bits(spec);
     for (int i = 0; i < n * n; i++) ad[i] = read_bits(spec);
     for (int i = 0; i < n * 2; i++) bd[i] = read_bits(spec);
     for (int i = 0; i < 2 * n; i++) c[i] = read_bits(spec);
@@ -204,13 +211,18 @@ int main(int argc, char **argv) {
     for (int k = 0; k < steps; k++) {
         double t = k * h;
         double in[4], u[2], y[2];
-        for (int j = 0; j < 2; j++) {
-            y[j] = 0.0;
-            for (int i = 0; i < n; i++) y[j] += c[j * n + i] * x[i];
-            in[j] = y[j] + noise(0.01);
+        if (n == 0) {
+            memcpy(in, replay + 4 * k, sizeof in);
+            memcpy(y, in, sizeof y);
+        } else {
+            for (int j = 0; j < 2; j++) {
+                y[j] = 0.0;
+                for (int i = 0; i < n; i++) y[j] += c[j * n + i] * x[i];
+                in[j] = y[j] + noise(0.01);
+            }
+            in[2] = t >= 1.0 ? 1.0 : 0.0; /* setpoint steps at t = 1 s and 3 s */
+            in[3] = t >= 3.0 ? 0.5 : 0.0;
         }
-        in[2] = t >= 1.0 ? 1.0 : 0.0; /* setpoint steps at t = 1 s and 3 s */
-        in[3] = t >= 3.0 ? 0.5 : 0.0;
         if (SET_INPUTS(in) || GET_U(u)) die("set/get failed");
         if (DO_STEP(t, h)) die("fmi2DoStep/fmi3DoStep failed");
         for (int i = 0; i < n; i++) {
@@ -231,5 +243,6 @@ int main(int argc, char **argv) {
     free(c);
     free(x);
     free(xn);
+    free(replay);
     return 0;
 }

@@ -1,10 +1,16 @@
-//! What a host needs of `modelDescription.xml`, read with the `fmi-schema` crate.
+//! What a host needs of `modelDescription.xml`: an FMI 2.0 one read with the `fmi-schema` crate,
+//! an FMI 3.0 one with [`crate::description3`].
 
 use std::collections::HashMap;
 use std::path::Path;
 use std::str::FromStr;
 
 use fmi_schema::fmi2::{self as schema, Fmi2ModelDescription, ScalarVariableElement};
+use fmi_schema::minimal::MinModelDescription;
+use fmi_schema::traits::FmiModelDescription;
+use model_description::FmiVersion;
+
+pub use crate::description3::Element;
 /// The one description model the writer, the FMUs and this host share.
 pub use model_description::{Causality, Initial, ScalarType, Start, Variability, Variable};
 
@@ -65,7 +71,10 @@ fn variable(v: &schema::ScalarVariable) -> Variable {
 /// The parts of a model description a co-simulation master uses.
 #[derive(Clone, Debug)]
 pub struct ModelDescription {
+    /// The standard the FMU speaks (`fmiVersion`).
+    pub fmi_version: FmiVersion,
     pub model_name: String,
+    /// The `guid` of a 2.0 FMU, the `instantiationToken` of a 3.0 one.
     pub guid: String,
     /// `modelIdentifier` of the co-simulation interface (None: model exchange only).
     pub co_simulation: Option<String>,
@@ -77,24 +86,36 @@ pub struct ModelDescription {
     pub default_stop_time: Option<f64>,
     /// `DefaultExperiment`'s `stepSize` (s): the preferred communication step, when given.
     pub default_step: Option<f64>,
-    /// Every scalar variable, in document order.
+    /// Every scalar variable, in document order; a 3.0 array as its elements (`u[1]`, `u[2]`),
+    /// each with its position in this list as value reference.
     pub variables: Vec<Variable>,
-    by_name: HashMap<String, usize>,
+    /// FMI 3.0: where the value of each element of `variables` lives (empty for 2.0).
+    pub elements: Vec<Element>,
+    pub(crate) by_name: HashMap<String, usize>,
 }
 
 impl ModelDescription {
-    /// Parses modelDescription.xml text.
+    /// Parses modelDescription.xml text of FMI 2.0 or 3.0.
     pub fn parse(xml: &str) -> Result<ModelDescription, String> {
-        let md = Fmi2ModelDescription::from_str(xml)
-            .map_err(|e| format!("modelDescription.xml: {e}"))?;
+        let fail = |e: String| format!("modelDescription.xml: {e}");
+        let version = MinModelDescription::deserialize(xml)
+            .map_err(|e| fail(e.to_string()))?
+            .fmi_version;
+        match version.split('.').next() {
+            Some("2") => Self::parse2(xml).map_err(fail),
+            Some("3") => crate::description3::parse(xml).map_err(fail),
+            _ => Err(fail(format!(
+                "fmiVersion=\"{version}\" is not supported (2.0 or 3.0)"
+            ))),
+        }
+    }
+
+    fn parse2(xml: &str) -> Result<ModelDescription, String> {
+        let md = Fmi2ModelDescription::from_str(xml).map_err(|e| e.to_string())?;
         let variables: Vec<Variable> = md.model_variables.variables.iter().map(variable).collect();
-        let by_name = variables
-            .iter()
-            .enumerate()
-            .map(|(i, v)| (v.name.clone(), i))
-            .collect();
         let cs = md.co_simulation.as_ref();
         Ok(ModelDescription {
+            fmi_version: FmiVersion::Fmi2,
             model_name: md.model_name.clone(),
             guid: md.guid.clone(),
             co_simulation: cs.map(|c| c.model_identifier.clone()),
@@ -107,8 +128,21 @@ impl ModelDescription {
             default_stop_time: md.default_experiment.as_ref().and_then(|d| d.stop_time),
             default_step: md.default_experiment.as_ref().and_then(|d| d.step_size),
             variables,
-            by_name,
-        })
+            elements: Vec::new(),
+            by_name: HashMap::new(),
+        }
+        .indexed())
+    }
+
+    /// With the name index built.
+    pub(crate) fn indexed(mut self) -> ModelDescription {
+        self.by_name = self
+            .variables
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
+            .collect();
+        self
     }
 
     /// Reads `dir/modelDescription.xml`.
@@ -205,5 +239,11 @@ mod tests {
         let e = md.co_simulation_id().unwrap_err();
         assert!(e.contains("model exchange only"), "{e}");
         assert!(ModelDescription::parse("<nope/>").is_err());
+        let e = ModelDescription::parse(&XML.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#))
+            .unwrap_err();
+        assert!(
+            e.contains(r#"fmiVersion="1.0" is not supported (2.0 or 3.0)"#),
+            "{e}"
+        );
     }
 }

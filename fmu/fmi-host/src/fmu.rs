@@ -1,18 +1,16 @@
-//! A co-simulation master's view of one FMU: extracted, described, its library loaded and its
-//! functions resolved once; instances that free themselves.
+//! A co-simulation master's view of one FMU of FMI 2.0 or 3.0: extracted, described, its
+//! library loaded and its functions resolved once ([`crate::Instance`]s free themselves).
 
-use std::ffi::CString;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use libloading::Library;
-use modelfree_fmi2_sys as sys;
+use model_description::{FmiVersion, Platform};
 
 use crate::description::{ModelDescription, ScalarType};
 use crate::fns::Fns;
-use crate::logger::Recorder;
-use crate::{call, OK};
-use model_description::Platform;
+use crate::fns3::Fns3;
+use crate::instance::Instance;
 
 /// `file:///...` URI of an absolute directory (percent-encoded by the url crate).
 pub fn file_uri(dir: &Path) -> String {
@@ -103,12 +101,17 @@ pub struct Fmu {
     pub dir: PathBuf,
     /// `modelIdentifier` of the co-simulation interface.
     pub model_identifier: String,
-    /// `guid` of modelDescription.xml.
+    /// `guid` of a 2.0 modelDescription.xml, `instantiationToken` of a 3.0 one.
     pub guid: String,
+    /// The standard it speaks.
+    pub version: FmiVersion,
     /// Its model description.
     pub description: ModelDescription,
-    /// Its functions, resolved once (valid while `self` lives).
+    /// Its FMI 2.0 functions, resolved once (valid while `self` lives; all `None` for a 3.0
+    /// FMU).
     pub fns: Fns,
+    /// Its FMI 3.0 functions (`None` for a 2.0 FMU).
+    pub fns3: Option<Fns3>,
     /// The loaded library (kept alive with the table).
     _lib: Library,
     remove_dir: bool,
@@ -162,8 +165,9 @@ impl Fmu {
                 ),
             ));
         };
-        let so = dir.join(platform.library_path(&id));
-        let platform = platform.folder();
+        let version = description.fmi_version;
+        let so = dir.join(platform.library_path_for(version, &id));
+        let platform = platform.folder_for(version);
         if !so.is_file() {
             let mut present: Vec<String> = std::fs::read_dir(dir.join("binaries"))
                 .map(|d| {
@@ -186,27 +190,17 @@ impl Fmu {
         let lib = unsafe { Library::new(&so) }.map_err(|e| {
             LoadError::new(LoadErrorKind::Library, library_error(&so, &e.to_string()))
         })?;
-        // SAFETY: an FMI 2.0 co-simulation library exports the standard's signatures; the table
-        // lives in `Fmu` beside the library.
+        // SAFETY: an FMI co-simulation library exports its standard's signatures; the tables
+        // live in `Fmu` beside the library.
         let fns = unsafe { Fns::from_library_lenient(&lib) };
-        let required = [
-            ("fmi2Instantiate", fns.instantiate.is_some()),
-            ("fmi2FreeInstance", fns.free_instance.is_some()),
-            ("fmi2SetupExperiment", fns.setup_experiment.is_some()),
-            (
-                "fmi2EnterInitializationMode",
-                fns.enter_initialization_mode.is_some(),
-            ),
-            (
-                "fmi2ExitInitializationMode",
-                fns.exit_initialization_mode.is_some(),
-            ),
-            ("fmi2Terminate", fns.terminate.is_some()),
-            ("fmi2SetReal", fns.set_real.is_some()),
-            ("fmi2GetReal", fns.get_real.is_some()),
-            ("fmi2DoStep", fns.do_step.is_some()),
-        ];
-        if let Some((name, _)) = required.iter().find(|(_, present)| !present) {
+        let fns3 = (version == FmiVersion::Fmi3)
+            // SAFETY: as above.
+            .then(|| unsafe { Fns3::from_library_lenient(&lib) });
+        let missing = match &fns3 {
+            Some(f3) => f3.missing(),
+            None => fns.missing(),
+        };
+        if let Some(name) = missing {
             return Err(LoadError::new(
                 LoadErrorKind::Library,
                 format!("{}: does not export {name}", so.display()),
@@ -216,8 +210,10 @@ impl Fmu {
             dir: dir.to_path_buf(),
             model_identifier: id,
             guid: description.guid.clone(),
+            version,
             description,
             fns,
+            fns3,
             _lib: lib,
             remove_dir: false,
         })
@@ -244,35 +240,57 @@ impl Fmu {
     /// Instantiate (co-simulation, logging off), set up at t = 0 (no stop time), set `start`
     /// values (Real, or Integer when the variable is one) in initialization mode, and exit it.
     pub fn instance(&self, name: &str, start: &[(&str, f64)]) -> Result<Instance<'_>, String> {
-        let inst = Instance::instantiate(self, name)?;
-        let f = &self.fns;
-        // SAFETY (this block's calls): a live instance of this library.
-        inst.check("fmi2SetupExperiment", unsafe {
-            call!(f.setup_experiment)(inst.c, 0, 0.0, 0.0, 0, 0.0)
-        })?;
-        inst.check("fmi2EnterInitializationMode", unsafe {
-            call!(f.enter_initialization_mode)(inst.c)
-        })?;
+        let mut inst = Instance::instantiate(self, name)?;
+        let check = |what: &str, status: u32| {
+            if status == crate::OK {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{}: {what} returned status {status}",
+                    self.model_identifier
+                ))
+            }
+        };
+        check(
+            self.function_name("fmi2SetupExperiment"),
+            inst.setup_experiment(0.0, None),
+        )?;
+        check(
+            self.function_name("fmi2EnterInitializationMode"),
+            inst.enter_initialization_mode(),
+        )?;
         for (n, v) in start {
             let var = self
                 .description
                 .variable(n)
                 .ok_or_else(|| format!("{}: no variable {n}", self.model_identifier))?;
-            let vr = var.value_reference;
+            let vr = [var.value_reference];
             let st = if var.scalar_type == ScalarType::Integer {
-                let x = *v as i32;
-                // SAFETY: one value reference, one value.
-                unsafe { call!(f.set_integer)(inst.c, &vr, 1, &x) }
+                inst.set_integer(&vr, &[*v as i32])
             } else {
-                // SAFETY: one value reference, one value.
-                unsafe { call!(f.set_real)(inst.c, &vr, 1, v) }
+                inst.set_real(&vr, &[*v])
             };
-            inst.check(n, st)?;
+            check(n, st)?;
         }
-        inst.check("fmi2ExitInitializationMode", unsafe {
-            call!(f.exit_initialization_mode)(inst.c)
-        })?;
+        check(
+            self.function_name("fmi2ExitInitializationMode"),
+            inst.exit_initialization_mode(),
+        )?;
         Ok(inst)
+    }
+
+    /// The name of the function that stands for FMI 2.0 call `fmi2` in this FMU's standard
+    /// (`fmi2GetReal` is `fmi3GetFloat64` in a 3.0 FMU), for messages.
+    pub fn function_name(&self, fmi2: &'static str) -> &'static str {
+        match self.version {
+            FmiVersion::Fmi2 => fmi2,
+            FmiVersion::Fmi3 => Fns3::name_for(fmi2).unwrap_or(fmi2),
+        }
+    }
+
+    /// The name of a status value in this FMU's standard (`fmi2OK`, `fmi3Discard`).
+    pub fn status_name(&self, s: u32) -> &'static str {
+        crate::status_name(self.version, s)
     }
 }
 
@@ -280,240 +298,6 @@ impl Drop for Fmu {
     fn drop(&mut self) {
         if self.remove_dir {
             let _ = std::fs::remove_dir_all(&self.dir);
-        }
-    }
-}
-
-/// One instance of an [`Fmu`], terminated and freed on drop.
-pub struct Instance<'a> {
-    fmu: &'a Fmu,
-    /// The component (valid until drop).
-    pub c: sys::fmi2Component,
-    /// The messages the instance logged.
-    pub log: Box<Recorder>,
-    _name: CString,
-    _guid: CString,
-    _uri: CString,
-    _callbacks: Box<sys::fmi2CallbackFunctions>,
-    /// The state of [`Instance::save_state`] (null until then).
-    saved: sys::fmi2FMUstate,
-}
-
-impl<'a> Instance<'a> {
-    /// fmi2Instantiate (co-simulation, visible = false, logging off) with a recording logger;
-    /// NULL is an error carrying what the FMU logged. The instance is in the instantiated
-    /// state: the caller sets it up ([`Instance::setup_experiment`], ...).
-    pub fn instantiate(fmu: &'a Fmu, name: &str) -> Result<Instance<'a>, String> {
-        let name = CString::new(name).map_err(|e| e.to_string())?;
-        let guid = CString::new(fmu.guid.as_str()).map_err(|e| e.to_string())?;
-        let uri = CString::new(file_uri(&fmu.dir.join("resources"))).map_err(|e| e.to_string())?;
-        let log = Box::new(Recorder::new());
-        let callbacks = Box::new(log.callbacks());
-        // SAFETY: NUL-terminated strings and a callback struct (and the recorder it points to)
-        // that outlive the instance.
-        let c = unsafe {
-            call!(fmu.fns.instantiate)(
-                name.as_ptr(),
-                sys::fmi2Type_fmi2CoSimulation,
-                guid.as_ptr(),
-                uri.as_ptr(),
-                &*callbacks,
-                0,
-                0,
-            )
-        };
-        if c.is_null() {
-            let why: Vec<String> = log.all().into_iter().map(|r| r.message).collect();
-            return Err(format!(
-                "{}: fmi2Instantiate returned NULL{}",
-                fmu.model_identifier,
-                if why.is_empty() {
-                    String::new()
-                } else {
-                    format!(": {}", why.join("; "))
-                }
-            ));
-        }
-        Ok(Instance {
-            fmu,
-            c,
-            log,
-            _name: name,
-            _guid: guid,
-            _uri: uri,
-            _callbacks: callbacks,
-            saved: std::ptr::null_mut(),
-        })
-    }
-
-    fn check(&self, what: &str, status: sys::fmi2Status) -> Result<(), String> {
-        if status == OK {
-            Ok(())
-        } else {
-            Err(format!(
-                "{}: {what} returned status {status}",
-                self.fmu.model_identifier
-            ))
-        }
-    }
-
-    /// The FMU this is an instance of.
-    pub fn fmu(&self) -> &'a Fmu {
-        self.fmu
-    }
-
-    /// fmi2SetupExperiment: no tolerance, `start_time`, and `stop_time` if given.
-    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> sys::fmi2Status {
-        // SAFETY: live instance.
-        unsafe {
-            call!(self.fmu.fns.setup_experiment)(
-                self.c,
-                0,
-                0.0,
-                start_time,
-                i32::from(stop_time.is_some()),
-                stop_time.unwrap_or(0.0),
-            )
-        }
-    }
-
-    /// fmi2EnterInitializationMode.
-    pub fn enter_initialization_mode(&mut self) -> sys::fmi2Status {
-        // SAFETY: live instance.
-        unsafe { call!(self.fmu.fns.enter_initialization_mode)(self.c) }
-    }
-
-    /// fmi2ExitInitializationMode.
-    pub fn exit_initialization_mode(&mut self) -> sys::fmi2Status {
-        // SAFETY: live instance.
-        unsafe { call!(self.fmu.fns.exit_initialization_mode)(self.c) }
-    }
-
-    /// fmi2SetInteger (panics if the FMU does not export it; [`Fmu::load`] checks only the
-    /// Real functions).
-    #[inline]
-    pub fn set_integer(&mut self, vr: &[u32], v: &[i32]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), v.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.set_integer)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
-    }
-
-    /// fmi2GetInteger.
-    #[inline]
-    pub fn get_integer(&mut self, vr: &[u32], out: &mut [i32]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), out.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.get_integer)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
-    }
-
-    /// fmi2SetBoolean (fmi2Boolean is a C int: 0 or 1).
-    #[inline]
-    pub fn set_boolean(&mut self, vr: &[u32], v: &[i32]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), v.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.set_boolean)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
-    }
-
-    /// fmi2GetBoolean.
-    #[inline]
-    pub fn get_boolean(&mut self, vr: &[u32], out: &mut [i32]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), out.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.get_boolean)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
-    }
-
-    /// fmi2SetReal.
-    #[inline]
-    pub fn set_real(&mut self, vr: &[u32], v: &[f64]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), v.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.set_real)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
-    }
-
-    /// fmi2GetReal.
-    #[inline]
-    pub fn get_real(&mut self, vr: &[u32], out: &mut [f64]) -> sys::fmi2Status {
-        debug_assert_eq!(vr.len(), out.len());
-        // SAFETY: live instance, arrays of the stated length.
-        unsafe { call!(self.fmu.fns.get_real)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
-    }
-
-    /// fmi2DoStep (noSetFMUStatePriorToCurrentPoint = true).
-    #[inline]
-    pub fn do_step(&mut self, t: f64, h: f64) -> sys::fmi2Status {
-        // SAFETY: live instance.
-        unsafe { call!(self.fmu.fns.do_step)(self.c, t, h, 1) }
-    }
-
-    /// fmi2GetFMUstate into the instance's one saved state (see [`Instance::save_state`]),
-    /// returning the status (fmi2OK or the failure).
-    pub fn try_save_state(&mut self) -> sys::fmi2Status {
-        if self.fmu.fns.get_fmu_state.is_none() {
-            return crate::ERROR;
-        }
-        // SAFETY: live instance; `saved` is null or a state this instance returned.
-        unsafe { call!(self.fmu.fns.get_fmu_state)(self.c, &mut self.saved) }
-    }
-
-    /// fmi2SetFMUstate of the state saved by [`Instance::try_save_state`] (fmi2Error if none
-    /// was saved), returning the status.
-    pub fn try_restore_state(&mut self) -> sys::fmi2Status {
-        if self.saved.is_null() || self.fmu.fns.set_fmu_state.is_none() {
-            return crate::ERROR;
-        }
-        // SAFETY: live instance and a state it returned, not yet freed.
-        unsafe { call!(self.fmu.fns.set_fmu_state)(self.c, self.saved) }
-    }
-
-    /// fmi2GetFMUstate into the instance's one saved state (allocated by the first call,
-    /// overwritten by the next ones, freed with the instance), panicking unless fmi2OK.
-    pub fn save_state(&mut self) {
-        // SAFETY: live instance; `saved` is null or a state this instance returned.
-        let s = unsafe { call!(self.fmu.fns.get_fmu_state)(self.c, &mut self.saved) };
-        assert_eq!(s, OK, "fmi2GetFMUstate returned {s}");
-    }
-
-    /// fmi2SetFMUstate of the state saved by [`Instance::save_state`], panicking unless fmi2OK.
-    pub fn restore_state(&mut self) {
-        assert!(!self.saved.is_null(), "no state saved");
-        // SAFETY: live instance and a state it returned, not yet freed.
-        let s = unsafe { call!(self.fmu.fns.set_fmu_state)(self.c, self.saved) };
-        assert_eq!(s, OK, "fmi2SetFMUstate returned {s}");
-    }
-
-    /// fmi2SetReal that panics unless it returns fmi2OK.
-    #[inline]
-    pub fn set(&mut self, vr: &[u32], v: &[f64]) {
-        let s = self.set_real(vr, v);
-        assert_eq!(s, OK, "fmi2SetReal returned {s}");
-    }
-
-    /// fmi2GetReal that panics unless it returns fmi2OK.
-    #[inline]
-    pub fn get(&mut self, vr: &[u32], out: &mut [f64]) {
-        let s = self.get_real(vr, out);
-        assert_eq!(s, OK, "fmi2GetReal returned {s}");
-    }
-
-    /// fmi2DoStep that panics unless it returns fmi2OK.
-    #[inline]
-    pub fn step(&mut self, t: f64, h: f64) {
-        let s = self.do_step(t, h);
-        assert_eq!(s, OK, "fmi2DoStep({t}, {h}) returned {s}");
-    }
-}
-
-impl Drop for Instance<'_> {
-    fn drop(&mut self) {
-        let f = &self.fmu.fns;
-        if !self.saved.is_null() {
-            // SAFETY: live instance and the state it returned, freed once, before the instance.
-            unsafe { call!(f.free_fmu_state)(self.c, &mut self.saved) };
-        }
-        // SAFETY: live instance, freed exactly once.
-        unsafe {
-            call!(f.terminate)(self.c);
-            call!(f.free_instance)(self.c);
         }
     }
 }

@@ -101,6 +101,31 @@ macro_rules! define_fns {
 
 fmi2_functions!(define_fns);
 
+impl Fns {
+    /// The first function a master cannot do without that the library lacks (the others may
+    /// be absent from a minimal FMU).
+    pub fn missing(&self) -> Option<&'static str> {
+        let required = [
+            ("fmi2Instantiate", self.instantiate.is_some()),
+            ("fmi2FreeInstance", self.free_instance.is_some()),
+            ("fmi2SetupExperiment", self.setup_experiment.is_some()),
+            (
+                "fmi2EnterInitializationMode",
+                self.enter_initialization_mode.is_some(),
+            ),
+            (
+                "fmi2ExitInitializationMode",
+                self.exit_initialization_mode.is_some(),
+            ),
+            ("fmi2Terminate", self.terminate.is_some()),
+            ("fmi2SetReal", self.set_real.is_some()),
+            ("fmi2GetReal", self.get_real.is_some()),
+            ("fmi2DoStep", self.do_step.is_some()),
+        ];
+        required.iter().find(|(_, p)| !p).map(|(n, _)| *n)
+    }
+}
+
 /// Calls one function of a table: `call!(fns.do_step)(c, t, h, 1)` (every entry of a table
 /// made by [`Fns::from_library`] is present).
 #[macro_export]

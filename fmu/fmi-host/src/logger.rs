@@ -1,10 +1,13 @@
-//! A recording fmi2CallbackLogger: the variadic C function (c/logger.c) formats each message
-//! and hands it to the [`Recorder`] passed as `componentEnvironment`.
+//! A recording logger: for FMI 2.0 the variadic fmi2CallbackLogger in C (c/logger.c) formats
+//! each message and hands it to the [`Recorder`] passed as `componentEnvironment`; for FMI 3.0
+//! the fmi3LogMessageCallback below, which receives a formatted message, does the same with the
+//! `instanceEnvironment`.
 
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::sync::Mutex;
 
 use modelfree_fmi2_sys as sys;
+use modelfree_fmi3_sys as sys3;
 
 extern "C" {
     /// c/logger.c: formats and forwards to the sink in `env`.
@@ -21,6 +24,7 @@ extern "C" {
 /// One message received by the logger.
 #[derive(Clone, Debug)]
 pub struct Record {
+    /// The instance name the FMU passed (FMI 3.0 passes none: empty).
     pub instance: String,
     pub status: u32,
     pub category: String,
@@ -77,6 +81,31 @@ unsafe extern "C" fn record(
     }
 }
 
+/// The fmi3LogMessageCallback: `env` is the [`Sink`] of a [`Recorder`] (or NULL: dropped).
+unsafe extern "C" fn log_message3(
+    env: sys3::fmi3InstanceEnvironment,
+    status: sys3::fmi3Status,
+    category: sys3::fmi3String,
+    message: sys3::fmi3String,
+) {
+    if env.is_null() {
+        return;
+    }
+    // SAFETY: a non-NULL `env` is the Sink of a Recorder that outlives the instance
+    // (Recorder::fmi3_logger); the strings are NUL-terminated or NULL (handled by `lossy`).
+    unsafe {
+        let sink = &*(env as *const Sink);
+        (sink.record)(
+            sink.ctx as *mut c_void,
+            c"".as_ptr(),
+            status as c_int,
+            category,
+            c"%s".as_ptr(),
+            message,
+        );
+    }
+}
+
 /// A recording logger: the callbacks to pass to fmi2Instantiate and the messages received.
 /// Each Recorder is its own `componentEnvironment`, so instances never share one by accident.
 pub struct Recorder {
@@ -115,6 +144,28 @@ impl Recorder {
             freeMemory: None,
             stepFinished: None,
             componentEnvironment: &*self.sink as *const Sink as *mut c_void,
+        }
+    }
+
+    /// The logger and environment to pass to fmi3InstantiateCoSimulation.
+    pub fn fmi3_logger(&self) -> (sys3::fmi3LogMessageCallback, sys3::fmi3InstanceEnvironment) {
+        (
+            Some(log_message3),
+            &*self.sink as *const Sink as *mut c_void,
+        )
+    }
+
+    /// Records a message of the host's own about the instance (category `fmi_host`), e.g. a
+    /// call it refused before reaching the FMU.
+    pub fn note(&self, status: u32, message: String) {
+        if let Ok(mut v) = self.records.lock() {
+            v.push(Record {
+                instance: String::new(),
+                status,
+                category: "fmi_host".into(),
+                format: "%s".into(),
+                message,
+            });
         }
     }
 

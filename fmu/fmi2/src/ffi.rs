@@ -200,7 +200,7 @@ pub(crate) unsafe fn slice_mut<'a, T, M: Model>(
 
 /// # Safety
 /// `p` is NULL or a NUL-terminated string.
-unsafe fn cstr_lossy<'a>(p: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
+pub(crate) unsafe fn cstr_lossy<'a>(p: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
     if p.is_null() {
         None
     } else {

@@ -26,12 +26,12 @@ pub use values::{
     set_string,
 };
 
-use std::ffi::{c_char, CStr};
+use std::ffi::c_char;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use modelfree_fmi3_sys as sys3;
 
-use crate::ffi::{self, with_instance, with_instance_as};
+use crate::ffi::{self, cstr_lossy, with_instance, with_instance_as};
 use crate::fmi3::{self, Arrays, Fmi3Call};
 use crate::instance::{Instance, ResourceLocation, Status};
 use crate::logger::{LogStatus, Logger};
@@ -41,13 +41,6 @@ use crate::state::{Call, State};
 /// `fmi3GetVersion`.
 pub fn get_version() -> *const c_char {
     sys3::fmi3Version.as_ptr() as *const c_char
-}
-
-/// # Safety
-/// `p` is NULL or a NUL-terminated string.
-unsafe fn text<'a>(p: *const c_char) -> Option<std::borrow::Cow<'a, str>> {
-    // SAFETY: NULL or NUL-terminated by contract.
-    (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy())
 }
 
 /// `fmi3InstantiateCoSimulation`.
@@ -71,7 +64,7 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
 ) -> sys3::fmi3Instance {
     const F: &str = "fmi3InstantiateCoSimulation";
     // SAFETY: NULL or NUL-terminated by contract.
-    let name = unsafe { text(instance_name) };
+    let name = unsafe { cstr_lossy(instance_name) };
     let shown = match &name {
         Some(n) if !n.trim().is_empty() => n.to_string(),
         _ => "?".to_string(),
@@ -105,13 +98,13 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
             return std::ptr::null_mut();
         }
         // SAFETY: NULL or NUL-terminated by contract.
-        let token = unsafe { text(instantiation_token) };
+        let token = unsafe { cstr_lossy(instantiation_token) };
         let Some(token) = token.filter(|g| !g.trim().is_empty()) else {
             logger.error("fmi3InstantiateCoSimulation: instantiationToken is NULL or empty");
             return std::ptr::null_mut();
         };
         // SAFETY: NULL or NUL-terminated by contract.
-        let res = unsafe { text(resource_path) };
+        let res = unsafe { cstr_lossy(resource_path) };
         let res = res.as_deref().map(ResourceLocation::Path);
         match Instance::<M>::new(&name, &token, res, logger.clone()) {
             Some(inst) => Box::into_raw(Box::new(inst)) as sys3::fmi3Instance,
@@ -143,7 +136,7 @@ pub unsafe fn instantiate_refused<M: Model>(
 ) -> sys3::fmi3Instance {
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: NULL or NUL-terminated by contract.
-        let name = unsafe { text(instance_name) };
+        let name = unsafe { cstr_lossy(instance_name) };
         let logger = Logger::fmi3(
             log_message,
             instance_environment,

@@ -16,7 +16,7 @@
 //! `fmi2SetupExperiment` then `fmi2EnterInitializationMode`), or is refused with the reason
 //! given, or takes no instance.
 
-use model_description::fmi3::{type_name, Layout};
+use model_description::fmi3::{type_name, Layout, TIME_VR};
 use model_description::{ScalarType, VariableTable};
 
 use crate::state::{Call, State};
@@ -254,18 +254,27 @@ pub struct Values3 {
     pub elements: Vec<u32>,
 }
 
-/// The value references of an FMI 3.0 FMU: `by_vr[vr3]` (value reference 0, `time`, has none).
+/// The value references of an FMI 3.0 FMU: `by_vr[vr3]`, value reference 0 (`time`) included.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValueMap {
     by_vr: Vec<Option<Values3>>,
 }
 
 impl ValueMap {
+    /// The stand-in 2.0 value reference of `time`, 3.0 value reference 0: hosts such as fmusim
+    /// read the independent variable with fmi3GetFloat64, and the 2.0 table has no such
+    /// variable, so the Float64 getter reads it from the instance and the setters refuse it.
+    pub const TIME: u32 = u32::MAX;
+
     /// The map of `table`'s FMI 3.0 rendering ([`Layout::of`]).
     pub fn of(table: &VariableTable) -> ValueMap {
         let layout = Layout::of(table);
         let vars: Vec<_> = table.iter().collect();
         let mut by_vr = vec![None; layout.vars.len() + 1];
+        by_vr[TIME_VR as usize] = Some(Values3 {
+            scalar_type: ScalarType::Real,
+            elements: vec![Self::TIME],
+        });
         for v in &layout.vars {
             let first = vars[v.elements[0]];
             by_vr[v.value_reference as usize] = Some(Values3 {
@@ -280,7 +289,7 @@ impl ValueMap {
         ValueMap { by_vr }
     }
 
-    /// The variable of value reference `vr`, if it has values (not `time`).
+    /// The variable of value reference `vr` (`time` is one Real, [`ValueMap::TIME`]).
     pub fn get(&self, vr: u32) -> Option<&Values3> {
         self.by_vr.get(vr as usize)?.as_ref()
     }

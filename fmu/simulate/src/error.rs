@@ -118,19 +118,6 @@ impl fmt::Display for SimError {
 
 impl std::error::Error for SimError {}
 
-/// The name of an fmi2Status value.
-pub fn status_name(s: u32) -> &'static str {
-    match s {
-        fmi_host::OK => "fmi2OK",
-        fmi_host::WARNING => "fmi2Warning",
-        fmi_host::DISCARD => "fmi2Discard",
-        fmi_host::ERROR => "fmi2Error",
-        fmi_host::FATAL => "fmi2Fatal",
-        fmi_host::sys::fmi2Status_fmi2Pending => "fmi2Pending",
-        _ => "an unknown status",
-    }
-}
-
 /// fmpy's label of an fmi2Status in a log line (`[WARNING] ...`).
 pub fn status_label(s: u32) -> &'static str {
     match s {

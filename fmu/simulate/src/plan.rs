@@ -4,7 +4,7 @@
 use fmi_host::description::{Causality, ScalarType, Variability};
 use fmi_host::{Instance, Record};
 
-use crate::error::{status_name, SimError};
+use crate::error::SimError;
 use crate::inputs::InputTable;
 use crate::master::{Cached, Coupling, Flow, Observer, Run};
 use crate::names::{Side, Var};
@@ -263,18 +263,26 @@ impl<'r> Plan<'r> {
             SimError::FmuCall(format!(
                 "the {side} ({}): {what} returned {}{}",
                 fmu.model_identifier,
-                status_name(s),
+                fmu.status_name(s),
                 messages(inst)
             ))
         };
         let ok = |s: u32| s <= fmi_host::WARNING;
         let s = inst.setup_experiment(self.t0, None);
         if !ok(s) {
-            return Err(fail(&inst, "fmi2SetupExperiment".into(), s));
+            return Err(fail(
+                &inst,
+                fmu.function_name("fmi2SetupExperiment").into(),
+                s,
+            ));
         }
         let s = inst.enter_initialization_mode();
         if !ok(s) {
-            return Err(fail(&inst, "fmi2EnterInitializationMode".into(), s));
+            return Err(fail(
+                &inst,
+                fmu.function_name("fmi2EnterInitializationMode").into(),
+                s,
+            ));
         }
         for (v, x) in &self.start[idx(side)] {
             let vr = [v.var.value_reference];
@@ -289,7 +297,11 @@ impl<'r> Plan<'r> {
         }
         let s = inst.exit_initialization_mode();
         if !ok(s) {
-            return Err(fail(&inst, "fmi2ExitInitializationMode".into(), s));
+            return Err(fail(
+                &inst,
+                fmu.function_name("fmi2ExitInitializationMode").into(),
+                s,
+            ));
         }
         log.extend(inst.log.all().into_iter().map(|r| (side, r)));
         inst.log.clear();
@@ -344,14 +356,15 @@ impl<'r> Plan<'r> {
         let mut cursor = 0usize;
         observer.start(&self.columns)?;
         let total = self.n + usize::from(self.last.is_some());
-        let call = |side: Side, inst: &Instance<'_>, what: &str, t: f64, s: u32| {
+        let call = |side: Side, inst: &Instance<'_>, what: &'static str, t: f64, s: u32| {
             if s <= fmi_host::WARNING {
                 Ok(())
             } else {
                 Err(SimError::FmuCall(format!(
-                    "the {side} ({}): {what} at t = {t} s returned {}{}",
+                    "the {side} ({}): {} at t = {t} s returned {}{}",
                     inst.fmu().model_identifier,
-                    status_name(s),
+                    inst.fmu().function_name(what),
+                    inst.fmu().status_name(s),
                     messages(inst)
                 )))
             }
@@ -441,7 +454,7 @@ impl<'r> Plan<'r> {
                         side,
                         t,
                         h,
-                        status: status_name(s),
+                        status: inst.fmu().status_name(s),
                         log: messages(inst).trim_start_matches(": ").to_string(),
                         points: k + 1,
                     });

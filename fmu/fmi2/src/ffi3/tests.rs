@@ -302,6 +302,36 @@ fn a_step_with_arrays() {
     assert_eq!((s, steps), (fmi3Status_fmi3OK, [1]));
 }
 
+/// `time` (value reference 0), the independent variable, reads as the instance's time wherever
+/// it is in the list (fmusim reads it with the outputs), and no setter takes it.
+#[test]
+fn time_is_read_from_the_instance_and_never_set() {
+    let h = Host::new().ready();
+    let (u, gain) = (vr("u"), vr("gain"));
+    assert_eq!(
+        h.set_f64(&[vr("y"), gain], &[1.5, -2.0, 3.0]),
+        fmi3Status_fmi3OK
+    );
+    assert_eq!(h.get_f64(&[0], 1), (fmi3Status_fmi3OK, vec![0.0]));
+    assert_eq!(h.step(0.0, 0.25).0, fmi3Status_fmi3OK);
+    assert_eq!(
+        h.get_f64(&[0, u, 0, gain, 0], 6),
+        (fmi3Status_fmi3OK, vec![0.25, 4.5, -6.0, 0.25, 3.0, 0.25])
+    );
+    assert_eq!(h.set_f64(&[gain, 0], &[5.0, 1.0]), fmi3Status_fmi3Error);
+    assert!(
+        h.last()
+            .contains("value reference 0 is time, the independent variable"),
+        "{}",
+        h.last()
+    );
+    assert_eq!(
+        h.get_f64(&[gain], 1),
+        (fmi3Status_fmi3OK, vec![3.0]),
+        "nothing written"
+    );
+}
+
 #[test]
 fn booleans_and_strings() {
     let h = Host::new().ready();
@@ -352,11 +382,10 @@ fn bad_arrays_are_refused_and_change_nothing() {
         h.last()
     );
     assert!(h.last().starts_with("fmi3SetFloat64: "), "{}", h.last());
-    // Unknown and wrongly typed value references, and `time`.
+    // Unknown and wrongly typed value references.
     for (bad, says) in [
         (999, "unknown value reference 999"),
         (vr("steps"), "is a Int32 variable, not Float64"),
-        (0, "unknown value reference 0"),
     ] {
         let (s, out) = h.get_f64(&[bad], 1);
         assert_eq!(s, fmi3Status_fmi3Error);

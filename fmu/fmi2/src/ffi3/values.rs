@@ -11,7 +11,7 @@ use modelfree_fmi3_sys as sys3;
 
 use super::with_arrays;
 use crate::ffi::{slice, slice_mut, with_instance};
-use crate::fmi3::Arrays;
+use crate::fmi3::{Arrays, ValueMap};
 use crate::instance::{Instance, Status};
 use crate::model::Model;
 use crate::state::Call;
@@ -68,7 +68,7 @@ unsafe fn value_call<M: Model>(
 }
 
 macro_rules! number_getter {
-    ($name:ident, $call:expr, $ty:expr, $t:ty, $method:ident) => {
+    ($name:ident, $call:expr, $ty:expr, $t:ty, $read:expr) => {
         /// # Safety
         /// Module contract; `valueReferences` NULL or `nValueReferences` long, `values` NULL
         /// or `nValues` writable and not aliased.
@@ -82,7 +82,7 @@ macro_rules! number_getter {
             let f = |inst: &mut Instance<M>, a: &mut Arrays| {
                 // SAFETY: `values` is NULL or holds `n_values` writable elements.
                 match unsafe { slice_mut(inst, $call, "values", values, ("nValues", n_values)) } {
-                    Ok(out) => inst.$method(&a.vrs, out),
+                    Ok(out) => $read(inst, &a.vrs, out),
                     Err(s) => s,
                 }
             };
@@ -90,6 +90,27 @@ macro_rules! number_getter {
             unsafe { value_call(instance, $call, $ty, vr, nvr, n_values, f) }
         }
     };
+}
+
+/// fmi2GetReal over `vrs`, with `time` ([`ValueMap::TIME`]) read from the instance: the 2.0
+/// calls run on the stretches between its occurrences, so nothing is allocated.
+fn get_real_and_time<M: Model>(inst: &mut Instance<M>, vrs: &[u32], out: &mut [f64]) -> Status {
+    let mut worst = Status::Ok;
+    let mut from = 0;
+    for end in (0..=vrs.len()).filter(|&i| i == vrs.len() || vrs[i] == ValueMap::TIME) {
+        if from < end {
+            let s = inst.get_real(&vrs[from..end], &mut out[from..end]);
+            if s > Status::Warning {
+                return s;
+            }
+            worst = worst.max(s);
+        }
+        if end < vrs.len() {
+            out[end] = inst.time();
+        }
+        from = end + 1;
+    }
+    worst
 }
 
 macro_rules! number_setter {
@@ -107,6 +128,13 @@ macro_rules! number_setter {
             let f = |inst: &mut Instance<M>, a: &mut Arrays| {
                 // SAFETY: `values` is NULL or holds `n_values` elements.
                 match unsafe { slice(inst, $call, "values", values, ("nValues", n_values)) } {
+                    Ok(_) if a.vrs.contains(&ValueMap::TIME) => inst.refuse(
+                        $call,
+                        format_args!(
+                            "value reference 0 is time, the independent variable, which no \
+                             call sets; nothing was written"
+                        ),
+                    ),
                     Ok(vals) => inst.$method(&a.vrs, vals),
                     Err(s) => s,
                 }
@@ -117,20 +145,26 @@ macro_rules! number_setter {
     };
 }
 
-number_getter!(get_float64, Call::GetReal, ScalarType::Real, f64, get_real);
+number_getter!(
+    get_float64,
+    Call::GetReal,
+    ScalarType::Real,
+    f64,
+    get_real_and_time
+);
 number_getter!(
     get_int32,
     Call::GetInteger,
     ScalarType::Integer,
     i32,
-    get_integer
+    Instance::get_integer
 );
 number_getter!(
     get_string,
     Call::GetString,
     ScalarType::String,
     sys3::fmi3String,
-    get_string
+    Instance::get_string
 );
 number_setter!(set_float64, Call::SetReal, ScalarType::Real, f64, set_real);
 number_setter!(

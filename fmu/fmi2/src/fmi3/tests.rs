@@ -195,9 +195,13 @@ fn table() -> VariableTable {
 #[test]
 fn value_references_expand_to_the_elements_in_order() {
     let m = ValueMap::of(&table());
-    assert_eq!(m.get(0), None, "time has no values");
+    assert_eq!(
+        m.get(0).unwrap().elements,
+        vec![ValueMap::TIME],
+        "time: one Real, read from the instance"
+    );
     assert_eq!(m.get(1).unwrap().elements, vec![10, 11]);
-    assert_eq!(m.total_elements(), 6);
+    assert_eq!(m.total_elements(), 7);
     let mut out = Vec::new();
     m.expand(ScalarType::Real, &[2, 1, 3], 5, &mut out).unwrap();
     assert_eq!(out, vec![12, 13, 10, 11, 14]);
@@ -221,11 +225,10 @@ fn a_bad_call_is_refused_by_name_and_changes_nothing() {
     assert!(e.contains("is a Int32 variable, not Float64"), "{e}");
     let e = m.expand(ScalarType::Real, &[7], 1, &mut out).unwrap_err();
     assert!(e.contains("unknown value reference 7"), "{e}");
-    let e = m.expand(ScalarType::Real, &[0], 1, &mut out).unwrap_err();
-    assert!(
-        e.contains("unknown value reference 0"),
-        "time is not settable here: {e}"
-    );
+    let e = m
+        .expand(ScalarType::Integer, &[0], 1, &mut out)
+        .unwrap_err();
+    assert!(e.contains("is a Float64 variable, not Int32"), "{e}");
     assert_eq!(out, vec![99]);
 }
 
