@@ -89,10 +89,11 @@ impl LogStatus {
 /// Log categories of the layer itself, always listed first in
 /// modelDescription.xml (see [`crate::log_categories`]).
 pub const LAYER_LOG_CATEGORIES: &[(&str, &str)] = &[
-    ("logStatusWarning", "Messages with status fmi2Warning"),
-    ("logStatusDiscard", "Messages with status fmi2Discard"),
-    ("logStatusError", "Messages with status fmi2Error"),
-    ("logStatusFatal", "Messages with status fmi2Fatal"),
+    // Named without the standard's prefix: the 2.0 and 3.0 descriptions list the same categories.
+    ("logStatusWarning", "Messages with status Warning"),
+    ("logStatusDiscard", "Messages with status Discard"),
+    ("logStatusError", "Messages with status Error"),
+    ("logStatusFatal", "Messages with status Fatal"),
     ("logCalls", "Trace of every FMI function call"),
     ("logAll", "All messages"),
 ];
