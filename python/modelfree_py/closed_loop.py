@@ -20,11 +20,13 @@ import zipfile
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+from modelfree_py import names
 
 Setpoints = Callable[[float], Sequence[float]]
 
@@ -92,17 +94,12 @@ class FmuComponent:
         return [self.vars[n].valueReference for n in names]
 
     def elements(self, base: str, causality: str | None = None) -> list[str]:
-        """The names of array ``base``'s elements in index order, as modelDescription.xml
-        lists them (``u`` -> ``["u[1]", "u[2]"]``): the FMU's variable table names them, this
-        code never spells one out. Only those of ``causality`` when given."""
-        found = []
-        for name, v in self.vars.items():
-            head, _, rest = name.partition("[")
-            if head == base and rest.endswith("]") and rest[:-1].isdigit() and (causality is None or v.causality == causality):
-                found.append((int(rest[:-1]), name))
-        return [name for _, name in sorted(found)]
+        """Array ``base``'s element names in index order, as the FMU declares them (``names``)."""
+        return names.elements(self.vars, base, causality)
 
     def set(self, values: dict) -> None:
+        """Values by name; a 1-D array may be given whole (``names.expand``)."""
+        values = names.expand(self.vars, values)
         reals = {k: v for k, v in values.items() if self.vars[k].type == "Real"}
         ints = {k: v for k, v in values.items() if self.vars[k].type == "Integer"}
         bools = {k: v for k, v in values.items() if self.vars[k].type == "Boolean"}
@@ -177,10 +174,14 @@ class AdrcPeer:
     generates (a degree-7 polynomial over `transition_time`)."""
 
     def __init__(self, orders: Sequence[int], ts: float, b0: Sequence[float], w_cl: Sequence[float], k_eso: Sequence[float],
-                 u_limits: Sequence[tuple] | None = None, transition_time: Sequence[float] | None = None, initial: Sequence[float] | None = None):
+                 reference_names: Sequence[str], u_limits: Sequence[tuple] | None = None,
+                 transition_time: Sequence[float] | None = None, initial: Sequence[float] | None = None):
+        """``reference_names``: the controller FMU's ``y_ref_used`` elements, under which the
+        peer records its references as the controller does (``names.elements``)."""
         import pyadrc
 
         self.m = len(orders)
+        self.reference_names = list(reference_names)
         lims = u_limits or [(None, None)] * self.m
         self.ctrl = [pyadrc.StateSpace(orders[j], ts, b0[j], w_cl[j], k_eso[j], m_lim=lims[j]) for j in range(self.m)]
         self.u = [0.0] * self.m
@@ -193,7 +194,7 @@ class AdrcPeer:
             self.gen[j].set(setpoints[j], t)
             refs.append(self.gen[j](t))
             self.u[j] = self.ctrl[j](y[j], self.u[j], refs[j])
-        return list(self.u), {f"y_ref_used[{j + 1}]": refs[j] for j in range(self.m)}
+        return list(self.u), dict(zip(self.reference_names, refs))
 
     def step(self, t, h):
         pass
@@ -271,14 +272,14 @@ class Result:
         keep = self.t >= skip
         out = {}
         for j in range(m):
-            ref = self.extra.get(f"y_ref_used[{j + 1}]")
+            ref = self.extra.get(names.element(self.extra, "y_ref_used", j + 1))
             e = ref[keep] - self.y_true[keep, j] if ref is not None and len(ref) else np.array([np.inf])
             out[f"rms_e{j + 1}"] = float(np.sqrt(np.mean(e**2))) if not self.diverged else None
             out[f"max_e{j + 1}"] = float(np.max(np.abs(e))) if not self.diverged else None
         for i in range(self.u.shape[1]):
             ui = self.u[keep, i]
             out[f"rms_u{i + 1}"] = float(np.sqrt(np.mean(ui**2))) if len(ui) else math.nan
-            flag = self.extra.get(f"u_runaway[{i + 1}]")
+            flag = self.extra.get(names.element(self.extra, "u_runaway", i + 1))
             out[f"runaway_u{i + 1}"] = float(np.max(np.abs(flag[keep]))) if flag is not None and len(flag[keep]) else math.nan
         if self.diverged:
             mark_diverged(out, m)
@@ -287,19 +288,22 @@ class Result:
         return out
 
 
-def metric_specs(m: int, n_inputs: int) -> dict:
+def metric_specs(controller: Mapping[str, str], plant: Mapping[str, str]) -> dict:
     """What ``Result.compute_metrics`` computes, as ``modelfree simulate --batch`` metrics:
     per channel j the RMS and maximum of e_j = y_ref_used[j] - y_true[j], per input the RMS of
     u_i and whether u_runaway[i] was ever true (1, else 0), over the points at which a step
-    starts."""
+    starts. ``controller``, ``plant``: the FMUs' declared names (``names.declared``)."""
+    refs = names.qualified("controller", names.elements(controller, "y_ref_used", "output"))
+    true = names.qualified("plant", names.elements(plant, "y_true", "output"))
+    u = names.qualified("controller", names.elements(controller, "u", "output"))
+    runaway = names.qualified("controller", names.elements(controller, "u_runaway", "output"))
     specs = {}
-    for j in range(1, m + 1):
-        e = [f"controller.y_ref_used[{j}]", f"plant.y_true[{j}]"]
-        specs[f"rms_e{j}"] = {"rms": e}
-        specs[f"max_e{j}"] = {"max_abs": e}
-    for i in range(1, n_inputs + 1):
-        specs[f"rms_u{i}"] = {"rms": [f"controller.u[{i}]"]}
-        specs[f"runaway_u{i}"] = {"max_abs": [f"controller.u_runaway[{i}]"]}
+    for j, e in enumerate(zip(refs, true), start=1):
+        specs[f"rms_e{j}"] = {"rms": list(e)}
+        specs[f"max_e{j}"] = {"max_abs": list(e)}
+    for i, (ui, flag) in enumerate(zip(u, runaway), start=1):
+        specs[f"rms_u{i}"] = {"rms": [ui]}
+        specs[f"runaway_u{i}"] = {"max_abs": [flag]}
     return specs
 
 
@@ -310,11 +314,11 @@ def mark_diverged(metrics: dict, m: int) -> dict:
     return metrics
 
 
-def divergence_spec(limit: float, n_outputs: int, n_inputs: int) -> dict:
+def divergence_spec(limit: float, controller: Mapping[str, str], plant: Mapping[str, str]) -> dict:
     """``run``'s divergence rule as ``modelfree simulate --batch``'s ``diverged_if``: a
     noise-free output not finite or beyond ``limit`` in magnitude, or a control not finite."""
-    return {"limit": limit, "abs_above": [f"plant.y_true[{j}]" for j in range(1, n_outputs + 1)],
-            "not_finite": [f"controller.u[{i}]" for i in range(1, n_inputs + 1)]}
+    return {"limit": limit, "abs_above": names.qualified("plant", names.elements(plant, "y_true", "output")),
+            "not_finite": names.qualified("controller", names.elements(controller, "u", "output"))}
 
 
 #: |y| beyond which ``run`` ends a run as diverged, by default

@@ -13,9 +13,11 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
+from . import names
 from .closed_loop import AdrcPeer, ControllerFmu, PlantFmu, Result, parameters, run
 
 NOISE_STD = 0.01
@@ -48,18 +50,22 @@ class Example:
     def _times(self) -> list[float]:
         return [row[0] for row in self.schedule]
 
-    def setpoint_columns(self) -> dict[str, list[float]]:
-        """The schedule as columns: ``time`` and ``setpoint[j]`` (an input table)."""
+    def setpoint_columns(self, setpoints: Sequence[str]) -> dict[str, list[float]]:
+        """The schedule as columns (an input table): ``time``, then channel j's setpoints under
+        ``setpoints[j]``, the name the controller FMU declares for it (``names.elements``)."""
+        width = len(self.schedule[0][1])
+        if len(setpoints) != width:
+            raise ValueError(f"{self.key}: the schedule has {width} channels, the controller declares {len(setpoints)} setpoints: {list(setpoints)}")
         cols = {"time": [float(t) for t, _ in self.schedule]}
-        for j in range(len(self.schedule[0][1])):
-            cols[f"setpoint[{j + 1}]"] = [float(v[j]) for _, v in self.schedule]
+        for j, name in enumerate(setpoints):
+            cols[name] = [float(v[j]) for _, v in self.schedule]
         return cols
 
 
 LINEAR = Example("linear", "Linear 2x2 system (paper, example 1)", "linear2x2.fmu", "controller_linear2x2.fmu", 20.0, 0.01, {}, "", 100.0,
                  ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (4.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (14.0, (0.0, 0.0))))
 TANKS = Example("tanks", "Three tanks, pumps limited to [0, 1e-4] m3/s (paper, example 2)", "three_tanks.fmu", "controller_three_tanks.fmu",
-                1000.0, 0.1, {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, " m", 10.0,
+                1000.0, 0.1, {"x0": [0.2, 0.1, 0.15]}, " m", 10.0,
                 ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3))))
 
 # ADRC tunings (pyadrc.StateSpace): per channel (order, b0, w_cl rad/s, k_eso); a b0 given as a
@@ -85,11 +91,13 @@ def run_example(ex: Example, fmus: Path, seed: int = 1) -> list[Result]:
     transition = 2.0 if ex.key == "linear" else 200.0
     initial = [0.0, 0.0] if ex.key == "linear" else [0.2, 0.1]
     params = parameters(fmus / ex.plant)
+    # The peer records its references under the controller's names, for the same metrics.
+    references = names.elements(names.of_fmu(fmus / ex.controller), "y_ref_used", "output")
     # The tanks' pumps: the plant's own limit [0, q_max].
     limits = [(None, None)] * 2 if ex.key == "linear" else [(0.0, params["q_max"])] * 2
     for name, t in ADRC[ex.key]:
         b0 = t["b0"](params) if callable(t["b0"]) else t["b0"]
-        peer = AdrcPeer(t["orders"], ex.h, b0, t["w_cl"], t["k_eso"], u_limits=limits, transition_time=[transition] * 2, initial=initial)
+        peer = AdrcPeer(t["orders"], ex.h, b0, t["w_cl"], t["k_eso"], references, u_limits=limits, transition_time=[transition] * 2, initial=initial)
         results.append(run(name, peer, plant(), ex.t_end, ex.h, ex.setpoints, limit=ex.limit))
     return results
 
@@ -123,29 +131,32 @@ def plot(ex: Example, results: list[Result], path: Path) -> None:
     mf, pid = results[0], results[1]
     fig, ax = plt.subplots(5, 2, figsize=(12, 14), sharex=True)
     styles = ["-", "--", ":", "-."]
+    # Channel j's recorded signals, by the names the controller declares (names.element).
+    signal = lambda base, j: mf.extra[names.element(mf.extra, base, j + 1)]  # noqa: E731
     for j in range(2):
         a = ax[0, j]
-        a.plot(mf.t, mf.extra[f"y_ref_used[{j + 1}]"], "k", lw=1, label="reference y*")
+        ref = signal("y_ref_used", j)
+        a.plot(mf.t, ref, "k", lw=1, label="reference y*")
         for r, st in zip(results, styles):
             if len(r.t):
                 a.plot(r.t, r.y_true[:, j], st, lw=1, label=r.name + (" (diverged)" if r.diverged else ""))
         a.set_ylabel(f"y{j + 1}{ex.unit}")
-        lo, hi = np.min(mf.extra[f"y_ref_used[{j + 1}]"]), np.max(mf.extra[f"y_ref_used[{j + 1}]"])
+        lo, hi = np.min(ref), np.max(ref)
         a.set_ylim(lo - 0.3 * (hi - lo + 0.1), hi + 0.3 * (hi - lo + 0.1))
         a.set_title(f"output {j + 1} against reference")
         a.legend(fontsize=7)
         ax[1, j].plot(mf.t, mf.y[:, j], color="0.7", lw=0.5, label="measured (noisy)")
-        ax[1, j].plot(mf.t, mf.extra[f"y_f[{j + 1}]"], lw=1, label="denoised y_f")
+        ax[1, j].plot(mf.t, signal("y_f", j), lw=1, label="denoised y_f")
         ax[1, j].set_title(f"denoised output {j + 1} (model-free)")
         ax[1, j].legend(fontsize=7)
-        ax[2, j].plot(mf.t, mf.extra[f"dy[{j + 1}]"], lw=0.8, label="dy (estimated)")
+        ax[2, j].plot(mf.t, signal("dy", j), lw=0.8, label="dy (estimated)")
         ax[2, j].set_ylabel("dy")
-        if f"ddy[{j + 1}]" in mf.extra:
+        if names.element(mf.extra, "ddy", j + 1):
             twin = ax[2, j].twinx()
-            twin.plot(mf.t, mf.extra[f"ddy[{j + 1}]"], color="tab:orange", lw=0.5, alpha=0.6)
+            twin.plot(mf.t, signal("ddy", j), color="tab:orange", lw=0.5, alpha=0.6)
             twin.set_ylabel("ddy (orange)")
         ax[2, j].set_title(f"estimated derivatives, channel {j + 1}")
-        ax[3, j].plot(mf.t, mf.extra[f"F[{j + 1}]"], lw=0.8)
+        ax[3, j].plot(mf.t, signal("F", j), lw=0.8)
         ax[3, j].set_title(f"F{j + 1} (unknown part of the ultra-local model)")
         for r, st in zip(results, styles):
             if len(r.t) and r is not pid:

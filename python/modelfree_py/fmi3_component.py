@@ -20,6 +20,8 @@ from typing import Sequence
 from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
 
+from modelfree_py import names
+
 #: The FMI 2.0 type name of each FMI 3.0 type this project declares.
 TYPE_2_0 = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
 
@@ -80,14 +82,9 @@ class Fmu3Component:
             raise
 
     def elements(self, base: str, causality: str | None = None) -> list[str]:
-        """The names of 1-D array ``base``'s elements in index order (``u`` -> ``["u[1]", "u[2]"]``),
-        and scalars named ``base[i]``; only those of ``causality`` when given."""
-        found = []
-        for name, e in self.vars.items():
-            head, _, rest = name.partition("[")
-            if head == base and rest.endswith("]") and rest[:-1].isdigit() and (causality is None or e.causality == causality):
-                found.append((int(rest[:-1]), name))
-        return [name for _, name in sorted(found)]
+        """1-D array ``base``'s element names in index order (``u`` -> ``["u[1]", "u[2]"]``), and
+        scalars named ``base[i]``; only those of ``causality`` when given (``names``)."""
+        return names.elements(self.vars, base, causality)
 
     def _read(self, vr: int, kind: str, size: int) -> list:
         get = {"Real": self.slave.getFloat64, "Integer": self.slave.getInt32, "Boolean": self.slave.getBoolean,
@@ -105,6 +102,8 @@ class Fmu3Component:
         return out
 
     def set(self, values: dict) -> None:
+        """Values by element name; a 1-D array may be given whole (``names.expand``)."""
+        values = names.expand(self.vars, values)
         arrays: dict[int, tuple[Element, list]] = {}
         for n, x in values.items():
             e = self.vars[n]

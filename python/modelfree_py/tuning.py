@@ -14,8 +14,11 @@ import sysconfig
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
+
+from modelfree_py import names
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -244,9 +247,11 @@ def _run(args: list, cwd: Path, python_plant: bool) -> subprocess.CompletedProce
     return res
 
 
-def _starts(d: dict, prefix: str) -> list:
+def _starts(d: dict, prefix: str, declared: Iterable[str]) -> list:
+    """``--start-value`` options for the values of ``d`` (arrays given whole expanded to the
+    elements ``declared`` names)."""
     out = []
-    for k, v in d.items():
+    for k, v in names.expand(declared, d).items():
         out += ["--start-value", f"{prefix}.{k}", repr(v)]
     return out
 
@@ -279,14 +284,25 @@ def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
     out.unlink(missing_ok=True)
     args = ["tune", cfg, "--plant", case.plant, "-o", out, "--record-experiment", work / f"{case.key}_exp.csv",
             "--record-check", work / f"{case.key}_check.csv",
-            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"),
-            *_starts(case.controller_start, "controller")]
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)),
+            *_starts(case.controller_start, "controller", names.of_config(modelfree_exe(), cfg))]
     res = _run(args, work, case.python_plant)
     exp = read_columns(work / f"{case.key}_exp.csv") if (work / f"{case.key}_exp.csv").exists() else {}
     if res.returncode != 0:
         return Tuned(False, res.stderr.strip(), experiment=exp, stderr=res.stderr)
     check = read_columns(work / f"{case.key}_check.csv")
     return Tuned(True, res.stdout, out, out.read_text(), exp, check, stderr=res.stderr)
+
+
+def loop_names(config: Path, plant: Path) -> dict[str, list[str]]:
+    """The closed loop's variables as ``modelfree simulate`` names them, element by element in
+    index order: the controller's ``setpoint``, ``y_ref_used``, ``u`` and ``u_runaway`` (from
+    ``modelfree model-description CONFIG``), the plant's ``y_true`` and ``load``."""
+    ctrl, pl = names.of_config(modelfree_exe(), config), names.of_fmu(plant)
+    out = {b: names.qualified("controller", names.elements(ctrl, b, c))
+           for b, c in (("setpoint", "input"), ("y_ref_used", "output"), ("u", "output"), ("u_runaway", "output"))}
+    out.update({b: names.qualified("plant", names.elements(pl, b, c)) for b, c in (("y_true", "output"), ("load", "input"))})
+    return out
 
 
 def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1) -> dict:
@@ -296,30 +312,31 @@ def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1)
     cfg = work / f"{case.key}_{name}.toml"
     cfg.write_text(config_text)
     m = len(case.schedule[0][1])
+    v = loop_names(cfg, case.plant)
     sched = work / f"{case.key}_schedule.csv"
     with open(sched, "w") as f:
-        f.write("time," + ",".join(f"controller.setpoint[{j + 1}]" for j in range(m)) + "\n")
-        for t, v in case.schedule:
-            f.write(f"{t}," + ",".join(repr(float(x)) for x in v) + "\n")
+        f.write("time," + ",".join(v["setpoint"][:m]) + "\n")
+        for t, row in case.schedule:
+            f.write(f"{t}," + ",".join(repr(float(x)) for x in row) + "\n")
     out = work / f"{case.key}_{name}_scenario.csv"
     outs = []
     for j in range(m):
-        outs += ["--output-variable", f"plant.y_true[{j + 1}]", "--output-variable", f"controller.y_ref_used[{j + 1}]"]
+        outs += ["--output-variable", v["y_true"][j], "--output-variable", v["y_ref_used"][j]]
     for i in range(m):
-        outs += ["--output-variable", f"controller.u[{i + 1}]", "--output-variable", f"controller.u_runaway[{i + 1}]"]
+        outs += ["--output-variable", v["u"][i], "--output-variable", v["u_runaway"][i]]
     args = ["simulate", cfg, "--plant", case.plant, "--stop-time", case.stop_time, "--input-file", sched,
-            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"), *outs,
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)), *outs,
             "--output-file", out, "-q"]
     res = _run(args, work, case.python_plant)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
     col = read_columns(out)
-    e = np.array([col[f"controller.y_ref_used[{j + 1}]"] - col[f"plant.y_true[{j + 1}]"] for j in range(m)])
+    e = np.array([col[v["y_ref_used"][j]] - col[v["y_true"][j]] for j in range(m)])
     rms = [float(np.sqrt(np.mean(ej**2))) if np.all(np.isfinite(ej)) else float("inf") for ej in e]
-    u = [col[f"controller.u[{i + 1}]"] for i in range(m)]
+    u = [col[v["u"][i]] for i in range(m)]
     rms_u = [float(np.sqrt(np.mean(ui**2))) if np.all(np.isfinite(ui)) else float("inf") for ui in u]
     # When the controller's runaway diagnostic first flagged each input (None: never).
-    runaway = [next((float(t) for t, f in zip(col["time"], col[f"controller.u_runaway[{i + 1}]"]) if f), None) for i in range(m)]
+    runaway = [next((float(t) for t, f in zip(col["time"], col[v["u_runaway"][i]]) if f), None) for i in range(m)]
     return dict(col=col, rms=rms, rms_u=rms_u, runaway=runaway, diverged=res.returncode != 0 or not np.all(np.isfinite(e)))
 
 
@@ -350,7 +367,7 @@ def paper_cases(fmus: Path) -> list:
     lin_sched = ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (4.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (14.0, (0.0, 0.0)))
     tank_sched = ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3)))
     # The levels 0.2 / 0.1 / 0.15 m are the equilibrium of these flows (m^3/s).
-    tank_u0 = {"u_manual[1]": 2.476e-5, "u_manual[2]": 2.251e-5}
+    tank_u0 = {"u_manual": [2.476e-5, 2.251e-5]}
     cases = []
     for f in (0.1, 10.0):
         cases.append(Case(
@@ -364,7 +381,7 @@ def paper_cases(fmus: Path) -> list:
         cases.append(Case(
             f"tanks_x{f:g}", f"three tanks, alpha x{f:g} (experiment window 10 s)",
             with_changes(tanks, f, channel={"window": 10.0}, inputs=["tune_amplitude = 2e-5", "tune_amplitude = 2e-5"]),
-            fmus / "three_tanks.fmu", {"x0[1]": 0.2, "x0[2]": 0.1, "x0[3]": 0.15}, tank_u0, 1000.0, tank_sched,
+            fmus / "three_tanks.fmu", {"x0": [0.2, 0.1, 0.15]}, tank_u0, 1000.0, tank_sched,
             tanks, "shipped three_tanks.toml"))
     return cases
 
@@ -596,7 +613,7 @@ def dead_time_cases(plants: Path) -> list:
     # The same with twice the excitation: at 0.5, y' moves by 0.25/s only (the first-order
     # plant's by 1/s), and a refusal for the signal/noise asks to raise tune_amplitude.
     out.append(DeadTimeCase(Case("integrating_a1", "integrating, theta = 0.2 s, tune_amplitude 1", DEAD_TIME_START, integ, {},
-                                 {"tune_amplitude[1]": 1.0}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI",
+                                 {"tune_amplitude": [1.0]}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI",
                                  python_plant=True), theta, None, kc, ti, theta, note))
     # SIMC's half rule: half of the smaller lag (0.3 s) goes to tau, half to theta.
     theta = SECOND_ORDER_DEAD_TIME.dead_time
@@ -616,21 +633,22 @@ def step_scenario(case: Case, config_text: str, name: str, work: Path, stop_time
     (plant.load[1]); the columns t, y (y_true), y_ref (y_ref_used), u, and whether it ran to the end."""
     cfg = work / f"{case.key}_{name}.toml"
     cfg.write_text(config_text)
+    v = {base: found[0] for base, found in loop_names(cfg, case.plant).items() if found}
     sched = work / f"{case.key}_{name}_inputs.csv"
     rows = [(0.0, 0.0, 0.0), (ref_at, step, 0.0)] + ([(load_at, step, load)] if load_at is not None else [])
-    sched.write_text("time,controller.setpoint[1],plant.load[1]\n" + "".join(f"{t!r},{r!r},{d!r}\n" for t, r, d in rows))
+    sched.write_text(f"time,{v['setpoint']},{v['load']}\n" + "".join(f"{t!r},{r!r},{d!r}\n" for t, r, d in rows))
     out = work / f"{case.key}_{name}_scenario.csv"
     outs = []
-    for v in ("plant.y_true[1]", "controller.y_ref_used[1]", "controller.u[1]"):
-        outs += ["--output-variable", v]
+    for name in (v["y_true"], v["y_ref_used"], v["u"]):
+        outs += ["--output-variable", name]
     args = ["simulate", cfg, "--plant", case.plant, "--stop-time", stop_time, "--input-file", sched,
-            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant"), *outs,
+            *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)), *outs,
             "--output-file", out, "-q"]
     res = _run(args, work, case.python_plant)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
     col = read_columns(out)
-    return dict(t=col["time"], y=col["plant.y_true[1]"], y_ref=col["controller.y_ref_used[1]"], u=col["controller.u[1]"],
+    return dict(t=col["time"], y=col[v["y_true"]], y_ref=col[v["y_ref_used"]], u=col[v["u"]],
                 complete=res.returncode == 0, stderr=res.stderr)
 
 

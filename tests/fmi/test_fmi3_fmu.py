@@ -21,6 +21,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from modelfree_py import names
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
 from modelfree_py.demo import LINEAR, NOISE_STD, TANKS
 
@@ -183,7 +184,7 @@ def test_modelfree_simulate_runs_3_0_fmus_as_their_2_0_builds_in_any_mix(fmus, e
     variables array by array, so only the column order differs)."""
     ex = TANKS if example == "tanks" else LINEAR
     table = tmp_path / "setpoints.csv"
-    cols = ex.setpoint_columns()
+    cols = ex.setpoint_columns(names.elements(names.of_fmu(fmus / ex.controller), "setpoint", "input"))
     table.write_text("\n".join(",".join(map(repr, r)) if i else ",".join(r) for i, r in enumerate([list(cols), *zip(*cols.values())])) + "\n")
     runs = {}
     for key, (c, p) in MIXES.items():
@@ -191,7 +192,7 @@ def test_modelfree_simulate_runs_3_0_fmus_as_their_2_0_builds_in_any_mix(fmus, e
         args = [fmus / c / ex.controller, "--plant", fmus / p / ex.plant, "--stop-time", ex.t_end, "--step", ex.h,
                 "--input-file", table, "--output-file", out, "--start-value", "controller.mode", 3,
                 "--start-value", "plant.noise_std", NOISE_STD, "--start-value", "plant.noise_seed", 5, "-q"]
-        for k, v in ex.plant_start.items():
+        for k, v in names.expand(names.of_fmu(fmus / p / ex.plant), ex.plant_start).items():
             args += ["--start-value", f"plant.{k}", v]
         r = simulate(args, tmp_path)
         assert r.returncode == 0, (key, r.stderr)

@@ -42,6 +42,7 @@ from fmubuild import cargo_build  # noqa: E402
 from modelfree_build import cli, controller_fmu  # noqa: E402
 from plant_cases import CASES, run_plant_fmu, run_rust_example  # noqa: E402
 
+from modelfree_py import names  # noqa: E402
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run  # noqa: E402
 from modelfree_py.demo import LINEAR, NOISE_STD, TANKS  # noqa: E402
 
@@ -93,15 +94,17 @@ def closed_loop_fmpy(ex, plant_fmus, seed=1, mode=0) -> dict:
 def closed_loop_simulate(ex, plant_fmus, tmp: Path, seed=1) -> dict:
     """`modelfree simulate` (the Rust master) of the example's configuration on its plant FMU."""
     ref = tmp / f"{ex.key}_ref.csv"
-    cols = ex.setpoint_columns()
-    names = [k for k in cols if k != "time"]
-    ref.write_text("time," + ",".join(f"controller.{n}" for n in names) + "\n" + "".join(
-        f"{t!r}," + ",".join(repr(cols[n][i]) for n in names) + "\n" for i, t in enumerate(cols["time"])))
-    out = tmp / f"{ex.key}.csv"
     config = ROOT / "examples" / (ex.controller.removeprefix("controller_").removesuffix(".fmu") + ".toml")
+    setpoints = names.elements(names.of_config(cli(), config), "setpoint", "input")
+    cols = ex.setpoint_columns(names.qualified("controller", setpoints))
+    heads = [k for k in cols if k != "time"]
+    ref.write_text("time," + ",".join(heads) + "\n" + "".join(
+        f"{t!r}," + ",".join(repr(cols[n][i]) for n in heads) + "\n" for i, t in enumerate(cols["time"])))
+    out = tmp / f"{ex.key}.csv"
     args = [str(cli()), "simulate", str(config), "--plant", str(plant_fmus[ex.plant.removesuffix(".fmu")]),
             "--stop-time", repr(ex.t_end), "--step", repr(ex.h), "--input-file", str(ref), "--output-file", str(out), "-q"]
-    for k, v in dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed).items():
+    plant = plant_fmus[ex.plant.removesuffix(".fmu")]
+    for k, v in names.expand(names.of_fmu(plant), dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed)).items():
         args += ["--start-value", f"plant.{k}", repr(v)]
     subprocess.run(args, check=True, capture_output=True, text=True)
     with open(out, newline="") as f:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from modelfree_py import names
 from modelfree_py.closed_loop import Result
 from modelfree_py.demo import COLUMNS, LINEAR, NOISE_STD, TANKS, Example, fmt, run_example
 
@@ -42,9 +43,10 @@ def demo_run_through_simulate(built, tmp: Path, ex: Example, mode: int, name: st
     demo's metrics computed from the CSV by the demo's own code (``Result.compute_metrics``)."""
     fmus, modelfree = built
     config = ROOT / "examples" / (ex.controller.removeprefix("controller_").removesuffix(".fmu") + ".toml")
-    ref = write_inputs(tmp / f"{ex.key}_ref.csv", ex.setpoint_columns())
+    setpoints = names.elements(names.of_fmu(fmus / ex.controller), "setpoint", "input")
+    ref = write_inputs(tmp / f"{ex.key}_ref.csv", ex.setpoint_columns(setpoints))
     out = tmp / f"{ex.key}_{mode}.csv"
-    start = dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed)
+    start = names.expand(names.of_fmu(fmus / ex.plant), dict(ex.plant_start, noise_std=NOISE_STD, noise_seed=seed))
     args = [str(config), "--plant", str(fmus / ex.plant), "--stop-time", repr(ex.t_end), "--step", repr(ex.h),
             "--input-file", str(ref), "--output-file", str(out), "--start-value", "controller.mode", str(mode)]
     for k, v in start.items():

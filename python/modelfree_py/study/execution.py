@@ -15,6 +15,7 @@ either dispatcher; the table does not depend on the master's batch size or on wh
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import io
 import json
@@ -27,12 +28,20 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Protocol, Sequence
+from typing import Any, Iterable, Mapping, Protocol, Sequence
+
+from .. import names
 
 from ..closed_loop import DIVERGENCE_LIMIT, ControllerFmu, PlantFmu, divergence_spec, mark_diverged, metric_specs, run
 from .fmus import FmuBlob, StudyFmus, local_fmu, local_fmu_dir, scratch
 from .language import EXAMPLES, Study
 from .table import METRICS, failed_row, make_table
+
+
+@functools.lru_cache(maxsize=None)
+def declared(fmu_dir: Path) -> dict[str, str]:
+    """The declared names of an extracted FMU, read once per process and FMU."""
+    return names.of_fmu(fmu_dir)
 
 
 class Master(Protocol):
@@ -159,12 +168,15 @@ class RustMaster:
         batch = max(lo, min(hi, math.ceil(n_runs / (4 * max(workers, 1)))))
         return cls(exe or default_modelfree(), batch)
 
-    def job_lines(self, specs: Sequence[dict], example: str, t_end: float, h: float) -> list[str]:
+    def job_lines(self, specs: Sequence[dict], example: str, t_end: float, h: float, controller: Mapping[str, str],
+                  plant: Mapping[str, str]) -> list[str]:
+        """The ``--batch`` lines of ``specs``; ``controller``, ``plant``: the FMUs' declared
+        names (``names.declared``), from which the inputs, metrics and divergence rule name
+        their variables."""
         ex = EXAMPLES[example]
-        m = len(ex.schedule[0][1])
-        inputs = {("controller." + k if k != "time" else k): v for k, v in ex.setpoint_columns().items()}
-        metrics = metric_specs(m, m)
-        diverged_if = divergence_spec(DIVERGENCE_LIMIT, m, m)
+        inputs = ex.setpoint_columns(names.qualified("controller", names.elements(controller, "setpoint", "input")))
+        metrics = metric_specs(controller, plant)
+        diverged_if = divergence_spec(DIVERGENCE_LIMIT, controller, plant)
         lines = []
         for spec in specs:
             start = {f"controller.{k}": v for k, v in spec["controller"].items()}
@@ -179,7 +191,8 @@ class RustMaster:
             ctrl_path, plant_path = local_fmu_dir(controller), local_fmu_dir(plant)
             with tempfile.TemporaryDirectory(prefix="mf_batch_") as d:
                 runs = Path(d) / "runs.jsonl"
-                runs.write_text("\n".join(self.job_lines(specs, example, t_end, h)) + "\n")
+                lines = self.job_lines(specs, example, t_end, h, declared(ctrl_path), declared(plant_path))
+                runs.write_text("\n".join(lines) + "\n")
                 proc = subprocess.run([self.exe, "simulate", str(ctrl_path), "--plant", str(plant_path), "--batch", str(runs),
                                        "--quiet"], capture_output=True, text=True)
             lines = proc.stdout.splitlines()

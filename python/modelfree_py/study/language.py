@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import names
 from ..demo import LINEAR, NOISE_STD, TANKS, Example
 
 if TYPE_CHECKING:
@@ -289,7 +290,8 @@ class Study:
                 raise StudyError(f"{seen[key]} and {name} are the same parameter")
             seen[key] = name
         ctrl: dict[str, Any] = {}
-        plant: dict[str, Any] = dict(self.ex.plant_start, noise_std=NOISE_STD)
+        # The example's arrays given whole (x0) as the plant's element names, which a study may set one by one.
+        plant: dict[str, Any] = dict(names.expand(fmus.params["plant"], self.ex.plant_start), noise_std=NOISE_STD)
         for name, v in self.fixed.items():
             target, var = fmus.resolve(name)
             base = ctrl if target == "controller" else plant
