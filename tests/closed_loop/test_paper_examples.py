@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
-from modelfree_py.demo import LINEAR, TANKS, NOISE_STD
+from modelfree_py.examples import LINEAR, NOISE_STD, TANKS
 
 
 @pytest.fixture(scope="session")

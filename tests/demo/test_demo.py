@@ -60,14 +60,17 @@ def test_the_demo_imports_only_what_setup_demo_installs():
             continue
         seen.add(mod)
         for node in ast.walk(ast.parse((pkg / f"{mod}.py").read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                todo.append(node.module)
+            own = isinstance(node, ast.ImportFrom) and (node.level == 1 or (node.module or "").split(".")[0] == "modelfree_py")
+            if own and node.module not in (None, "modelfree_py"):  # from .closed_loop / modelfree_py.closed_loop import run
+                todo.append(node.module.removeprefix("modelfree_py."))
+            elif own:  # from . import names, from modelfree_py import names
+                todo.extend(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
                 third_party.add(node.module.split(".")[0])
             elif isinstance(node, ast.Import):
                 third_party.update(a.name.split(".")[0] for a in node.names)
     third_party -= set(sys.stdlib_module_names) | {"modelfree_py"}
-    assert "closed_loop" in seen and third_party
+    assert {"closed_loop", "examples", "names", "fmi3_component"} <= seen and third_party
     missing = {m for m in third_party if m.lower() not in pinned}
     assert not missing, f"the demo imports {missing}, not in requirements-demo.txt"
 

@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu
 
 from modelfree_py import names
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
-from modelfree_py.demo import LINEAR, NOISE_STD, TANKS
+from modelfree_py.examples import LINEAR, NOISE_STD, TANKS
 
 ROOT = Path(__file__).resolve().parents[2]
 HEADER = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"

@@ -44,7 +44,7 @@ from plant_cases import CASES, run_plant_fmu, run_rust_example  # noqa: E402
 
 from modelfree_py import names  # noqa: E402
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run  # noqa: E402
-from modelfree_py.demo import LINEAR, NOISE_STD, TANKS  # noqa: E402
+from modelfree_py.examples import LINEAR, NOISE_STD, TANKS  # noqa: E402
 
 
 def digest(a) -> dict:

@@ -14,7 +14,8 @@ import pytest
 
 from modelfree_py import names
 from modelfree_py.closed_loop import Result
-from modelfree_py.demo import COLUMNS, LINEAR, NOISE_STD, TANKS, Example, fmt, run_example
+from modelfree_py.demo import COLUMNS, fmt, run_example
+from modelfree_py.examples import LINEAR, NOISE_STD, TANKS, Example
 
 ROOT = Path(__file__).resolve().parents[2]
 

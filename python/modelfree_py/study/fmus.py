@@ -15,7 +15,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..demo import Example
+from ..examples import Example
 from .language import StudyError
 
 @dataclass(frozen=True)

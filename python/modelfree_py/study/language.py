@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import names
-from ..demo import LINEAR, NOISE_STD, TANKS, Example
+from ..examples import LINEAR, NOISE_STD, TANKS, Example
 
 if TYPE_CHECKING:
     from .fmus import StudyFmus
@@ -280,7 +280,7 @@ class Study:
 
     def bases(self, fmus: "StudyFmus") -> tuple[dict, dict, dict]:
         """(controller start values, plant start values, nominal value of each swept/sampled
-        parameter) before the sweep: the example's plant start values, noise_std = demo.NOISE_STD
+        parameter) before the sweep: the example's plant start values, noise_std = examples.NOISE_STD
         and the fixed (``set``) values. A ``%`` value is relative to this nominal, which is
         otherwise the FMU's start value."""
         seen: dict[tuple[str, str], str] = {}
