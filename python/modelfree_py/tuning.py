@@ -19,6 +19,7 @@ from typing import Iterable
 import numpy as np
 
 from modelfree_py import names
+from modelfree_py.examples import LINEAR, TANKS
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -364,8 +365,7 @@ def paper_cases(fmus: Path) -> list:
     """The paper's two plants from alpha x0.1 and x10 (the shipped examples otherwise)."""
     lin = (EXAMPLES / "linear2x2.toml").read_text()
     tanks = (EXAMPLES / "three_tanks.toml").read_text()
-    lin_sched = ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (4.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (14.0, (0.0, 0.0)))
-    tank_sched = ((0.0, (0.2, 0.1)), (100.0, (0.45, 0.1)), (400.0, (0.45, 0.3)))
+    lin_sched, tank_sched = LINEAR.schedule, TANKS.schedule
     # The levels 0.2 / 0.1 / 0.15 m are the equilibrium of these flows (m^3/s).
     tank_u0 = {"u_manual": [2.476e-5, 2.251e-5]}
     cases = []
@@ -373,7 +373,7 @@ def paper_cases(fmus: Path) -> list:
         cases.append(Case(
             f"linear_x{f:g}", f"linear 2x2, alpha x{f:g}",
             with_changes(lin, f, inputs=["tune_amplitude = 10.0", "tune_amplitude = 10.0"]),
-            fmus / "linear2x2.fmu", {}, {}, 20.0, lin_sched, lin, "shipped linear2x2.toml"))
+            fmus / LINEAR.plant, LINEAR.plant_start, {}, LINEAR.t_end, lin_sched, lin, "shipped linear2x2.toml"))
     for f in (0.1, 10.0):
         # The shipped 1 s window cannot see the pumps through 1 cm of level noise (signal/noise
         # 1.2 at the largest amplitude that fits in the pump range): the experiment runs with
@@ -381,7 +381,7 @@ def paper_cases(fmus: Path) -> list:
         cases.append(Case(
             f"tanks_x{f:g}", f"three tanks, alpha x{f:g} (experiment window 10 s)",
             with_changes(tanks, f, channel={"window": 10.0}, inputs=["tune_amplitude = 2e-5", "tune_amplitude = 2e-5"]),
-            fmus / "three_tanks.fmu", {"x0": [0.2, 0.1, 0.15]}, tank_u0, 1000.0, tank_sched,
+            fmus / TANKS.plant, TANKS.plant_start, tank_u0, TANKS.t_end, tank_sched,
             tanks, "shipped three_tanks.toml"))
     return cases
 
