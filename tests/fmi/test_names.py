@@ -49,7 +49,7 @@ def test_elements_in_index_order_by_causality_and_among_recorded_columns(fmus):
     assert names.qualified("plant", ["y[1]"]) == ["plant.y[1]"]
 
 
-def test_a_config_the_cli_refuses_is_an_error_naming_it(tmp_path):
+def test_a_config_the_cli_refuses_is_an_error_naming_it(fmus, tmp_path):  # fmus: builds the CLI too
     bad = tmp_path / "bad.toml"
     bad.write_text("sample_period = -1\n")
     with pytest.raises(RuntimeError, match="bad.toml"):
