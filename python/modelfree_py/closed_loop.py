@@ -81,7 +81,9 @@ class FmuComponent:
         try:
             self.slave.setupExperiment(startTime=start_time)
             self.slave.enterInitializationMode()
-            for name, value in (start_values or {}).items():
+            # Start values may give a 1-D array whole (names.expand): expanded once, here,
+            # not in `set`, which the master loop calls every step.
+            for name, value in names.expand(self.vars, start_values or {}).items():
                 self.set({name: value})
             self.slave.exitInitializationMode()
         except Exception:
@@ -98,8 +100,6 @@ class FmuComponent:
         return names.elements(self.vars, base, causality)
 
     def set(self, values: dict) -> None:
-        """Values by name; a 1-D array may be given whole (``names.expand``)."""
-        values = names.expand(self.vars, values)
         reals = {k: v for k, v in values.items() if self.vars[k].type == "Real"}
         ints = {k: v for k, v in values.items() if self.vars[k].type == "Integer"}
         bools = {k: v for k, v in values.items() if self.vars[k].type == "Boolean"}

@@ -74,7 +74,7 @@ class Fmu3Component:
         self.slave.instantiate()
         try:
             self.slave.enterInitializationMode(startTime=start_time)
-            self.set(dict(start_values or {}))
+            self.set(names.expand(self.vars, start_values or {}))  # arrays given whole, once
             self.slave.exitInitializationMode()
         except Exception:
             self.slave.freeInstance()
@@ -102,8 +102,6 @@ class Fmu3Component:
         return out
 
     def set(self, values: dict) -> None:
-        """Values by element name; a 1-D array may be given whole (``names.expand``)."""
-        values = names.expand(self.vars, values)
         arrays: dict[int, tuple[Element, list]] = {}
         for n, x in values.items():
             e = self.vars[n]
