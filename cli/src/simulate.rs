@@ -10,7 +10,7 @@ use modelfree_core::controller::Validated;
 use modelfree_simulate::batch::{read_runs, run_batch};
 use modelfree_simulate::progress::Reporting;
 use modelfree_simulate::{
-    parse_connection, Coupling, CsvWriter, InputTable, Observer, Outcome, Run, SimError, Trace,
+    parse_connection, ssp, Coupling, CsvWriter, InputTable, Observer, Outcome, Run, SimError, Trace,
 };
 
 use crate::plot::{Plot, Recorder};
@@ -20,20 +20,18 @@ use crate::progress::Bar;
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
     /// The controller: a configuration (CONFIG.toml, packaged on the fly for this platform),
-    /// a packaged FMU (.fmu), or the folder of an extracted one.
+    /// a packaged FMU (.fmu), or the folder of an extracted one. Or a whole loop: an SSP 1.0
+    /// archive (.ssp, or the folder of an extracted one) with components `controller` and
+    /// `plant`; the options below then override or add to what it says.
     #[arg(value_name = "CONTROLLER")]
     pub controller: PathBuf,
-    /// The plant: any FMI 2.0 or 3.0 co-simulation FMU (.fmu, or the folder of an extracted one).
+    /// The plant: any FMI 2.0 or 3.0 co-simulation FMU (.fmu, or the folder of an extracted
+    /// one); required unless CONTROLLER is an SSP.
     #[arg(long, value_name = "PLANT.fmu")]
-    pub plant: PathBuf,
-    /// Start time (s).
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        value_name = "T",
-        allow_negative_numbers = true
-    )]
-    pub start_time: f64,
+    pub plant: Option<PathBuf>,
+    /// Start time (s) [default: 0, or the SSP's].
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
+    pub start_time: Option<f64>,
     /// Stop time (s) [default: the plant's DefaultExperiment stopTime, then the
     /// controller's].
     #[arg(long, value_name = "T", allow_negative_numbers = true)]
@@ -80,6 +78,14 @@ pub struct SimulateArgs {
     /// it).
     #[arg(long, value_name = "OUT.png", conflicts_with_all = ["batch"])]
     pub plot: Option<PathBuf>,
+    /// Write the loop as an SSP 1.0 archive (both FMUs, every connection, the start values,
+    /// the start and stop time and the step), which libcosim, ecos and `modelfree simulate
+    /// LOOP.ssp` run; then simulate, unless --export-only.
+    #[arg(long, value_name = "LOOP.ssp", conflicts_with_all = ["batch", "input_file"])]
+    pub export_ssp: Option<PathBuf>,
+    /// With --export-ssp: write the archive and stop, without simulating.
+    #[arg(long, requires = "export_ssp")]
+    pub export_only: bool,
     /// Print nothing but errors on standard error (no connection list, no FMU warnings, no
     /// progress bar; the bar shows on a terminal only, for runs longer than a second).
     #[arg(long, short)]
@@ -159,24 +165,76 @@ pub(crate) fn parse_value(name: &str, v: &str) -> Result<f64, SimError> {
 }
 
 impl SimulateArgs {
-    /// The run the options describe.
-    fn run(&self) -> Result<Run, SimError> {
-        let start_values = self
-            .start_value
-            .chunks(2)
-            .map(|p| Ok((p[0].clone(), parse_value(&p[0], &p[1])?)))
-            .collect::<Result<_, SimError>>()?;
+    /// The run the options describe, over `base` (an SSP's run, or the default one): the
+    /// options given replace its times, step and recorded variables, and add start values
+    /// after its own (the last one set wins).
+    fn run(&self, base: Run) -> Result<Run, SimError> {
+        let mut start_values = base.start_values;
+        for p in self.start_value.chunks(2) {
+            start_values.push((p[0].clone(), parse_value(&p[0], &p[1])?));
+        }
         Ok(Run {
-            start_time: self.start_time,
-            stop_time: self.stop_time,
-            step: self.step,
+            start_time: self.start_time.unwrap_or(base.start_time),
+            stop_time: self.stop_time.or(base.stop_time),
+            step: self.step.or(base.step),
             start_values,
-            inputs: self
-                .input_file
-                .as_deref()
-                .map(InputTable::read_csv)
-                .transpose()?,
-            outputs: self.output_variable.clone(),
+            inputs: match &self.input_file {
+                Some(f) => Some(InputTable::read_csv(f)?),
+                None => base.inputs,
+            },
+            outputs: if self.output_variable.is_empty() {
+                base.outputs
+            } else {
+                self.output_variable.clone()
+            },
+        })
+    }
+}
+
+/// The loop to run: its coupling, its run, and the FMU files (which an SSP export copies).
+struct Loop {
+    coupling: Coupling,
+    run: Run,
+    fmus: [PathBuf; 2],
+    /// Where the FMUs live while the loop runs (a packaged configuration, an extracted SSP).
+    _keep: Option<Box<dyn std::any::Any>>,
+}
+
+impl SimulateArgs {
+    /// The loop the options name: an SSP, or a controller and a plant.
+    fn open(&self, connect: &[(String, String)]) -> Result<Loop, SimError> {
+        if ssp::is_ssp(&self.controller) {
+            if let Some(p) = &self.plant {
+                return Err(SimError::Usage(format!(
+                    "--plant {}: {} is an SSP, which names its plant",
+                    p.display(),
+                    self.controller.display()
+                )));
+            }
+            let opened = ssp::open(&self.controller)?;
+            let coupling = opened.coupling(connect)?;
+            return Ok(Loop {
+                coupling,
+                run: self.run(opened.run.clone())?,
+                fmus: opened.fmus.clone(),
+                _keep: Some(Box::new(opened)),
+            });
+        }
+        let plant = self.plant.as_ref().ok_or_else(|| {
+            SimError::Usage(format!(
+                "--plant PLANT.fmu: {} is a controller, and the loop needs a plant (or give an \
+                 SSP, which has both)",
+                self.controller.display()
+            ))
+        })?;
+        let run = self.run(Run::default())?;
+        let controller = controller_fmu(&self.controller)?;
+        let coupling = Coupling::load(&controller.path, plant, connect)?;
+        Ok(Loop {
+            coupling,
+            run,
+            fmus: [controller.path.clone(), plant.clone()],
+            _keep: Some(Box::new(controller)),
         })
     }
 }
@@ -222,9 +280,12 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
         .iter()
         .map(|s| parse_connection(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let run = args.run()?;
-    let controller = controller_fmu(&args.controller)?;
-    let coupling = Coupling::load(&controller.path, &args.plant, &connect)?;
+    let Loop {
+        coupling,
+        run,
+        fmus,
+        _keep,
+    } = args.open(&connect)?;
     let list: Vec<String> = coupling
         .connections()
         .iter()
@@ -233,6 +294,13 @@ fn simulate(args: &SimulateArgs) -> Result<(), SimError> {
     say(args.quiet, format!("connected: {}", list.join(", ")));
     for n in coupling.notes() {
         say(args.quiet, format!("note: {n}"));
+    }
+    if let Some(out) = &args.export_ssp {
+        ssp::export(&coupling, &run, [&fmus[0], &fmus[1]], out)?;
+        say(args.quiet, format!("wrote {}", out.display()));
+        if args.export_only {
+            return Ok(());
+        }
     }
     if let Some(batch) = &args.batch {
         let runs = read_runs(batch)?;

@@ -27,6 +27,9 @@ pub mod exit {
     pub const STEP_REFUSED: u8 = 8;
     /// Another FMU call failed (instantiation, initialisation, get/set).
     pub const FMU_CALL: u8 = 9;
+    /// An SSP that cannot be run: a malformed `SystemStructure.ssd` or `.ssv`, a missing FMU,
+    /// a connector or parameter no FMU has.
+    pub const SSP: u8 = 10;
 }
 
 /// A simulation that could not be set up or did not finish.
@@ -62,6 +65,8 @@ pub enum SimError {
     },
     /// Another FMU call failed.
     FmuCall(String),
+    /// An SSP that cannot be run (the message names the file and the element).
+    Ssp(String),
 }
 
 impl SimError {
@@ -81,6 +86,7 @@ impl SimError {
             SimError::InputFile(_) => exit::INPUT_FILE,
             SimError::StepRefused { .. } => exit::STEP_REFUSED,
             SimError::FmuCall(_) => exit::FMU_CALL,
+            SimError::Ssp(_) => exit::SSP,
         }
     }
 }
@@ -93,7 +99,8 @@ impl fmt::Display for SimError {
             | SimError::UnknownVariable(m)
             | SimError::Causality(m)
             | SimError::InputFile(m)
-            | SimError::FmuCall(m) => f.write_str(m),
+            | SimError::FmuCall(m)
+            | SimError::Ssp(m) => f.write_str(m),
             SimError::Load(e) => write!(f, "{e}"),
             SimError::StepRefused {
                 side,

@@ -9,7 +9,8 @@
 //!   [`CsvWriter`], or the summary metrics of a batch ([`batch`]);
 //! * [`run`] does it all for one [`Setup`] and returns the [`Trace`].
 //!
-//! The loop's call order is documented in [`master`]; [`progress`] tells a progress display how
+//! [`ssp`] writes the loop as an SSP 1.0 archive and reads one back. The loop's call order is
+//! documented in [`master`]; [`progress`] tells a progress display how
 //! far a run has come. Every error is a [`SimError`] with a
 //! one-line message naming the variable or the file and an exit code ([`error::exit`]).
 
@@ -20,6 +21,7 @@ pub mod master;
 pub mod names;
 mod plan;
 pub mod progress;
+pub mod ssp;
 pub mod trace;
 
 use std::path::PathBuf;

@@ -109,7 +109,7 @@ pub struct Coupling {
 
 /// A loaded FMU: an `.fmu` file (extracted into a temporary folder), or the folder of an
 /// extracted FMU, used in place (what a worker that runs many batches extracts once).
-fn load(side: Side, path: &Path) -> Result<Fmu, SimError> {
+pub(crate) fn load(side: Side, path: &Path) -> Result<Fmu, SimError> {
     if !path.exists() {
         return Err(SimError::Io(format!(
             "{}: no such file (the {side} FMU)",
@@ -178,6 +178,18 @@ impl Coupling {
         plant: Fmu,
         connect: &[(String, String)],
     ) -> Result<Coupling, SimError> {
+        let mut c = Coupling::as_given(controller, plant, connect)?;
+        c.apply_default_rule();
+        Ok(c)
+    }
+
+    /// As [`Coupling::new`], with the explicit connections only and no default rule: what an
+    /// SSP describes, where an input left unconnected stays so.
+    pub fn as_given(
+        controller: Fmu,
+        plant: Fmu,
+        connect: &[(String, String)],
+    ) -> Result<Coupling, SimError> {
         let mut c = Coupling {
             controller,
             plant,
@@ -201,6 +213,15 @@ impl Coupling {
                 default: false,
             });
         }
+        c.connections = connections;
+        Ok(c)
+    }
+
+    /// Connects every input the explicit connections left unconnected by the default rule
+    /// ([`Coupling::load`]), and notes what it could not connect.
+    fn apply_default_rule(&mut self) {
+        let names = self.names();
+        let mut connections = self.connections.clone();
         let mut notes = Vec::new();
         for input in names.with_causality(Side::Controller, Causality::Input) {
             let n = &input.var.name;
@@ -253,9 +274,8 @@ impl Coupling {
                 )),
             }
         }
-        c.connections = connections;
-        c.notes = notes;
-        Ok(c)
+        self.connections = connections;
+        self.notes = notes;
     }
 
     /// The names of both FMUs' variables.

@@ -45,13 +45,13 @@ struct Calls {
 /// A run resolved against the coupling: value references, buffers and the time grid.
 pub(crate) struct Plan<'r> {
     pub(crate) h: f64,
-    t0: f64,
+    pub(crate) t0: f64,
     /// Full steps.
     n: usize,
     /// A last, shorter step to the stop time (when the horizon is no multiple of h).
     last: Option<f64>,
-    stop: f64,
-    start: [Vec<(Var, f64)>; 2],
+    pub(crate) stop: f64,
+    pub(crate) start: [Vec<(Var, f64)>; 2],
     calls: [Calls; 2],
     table: Option<&'r InputTable>,
     columns: Vec<String>,
