@@ -325,3 +325,35 @@ def test_what_ssp_1_0_cannot_hold_is_refused_before_anything_is_written(built, t
     assert not list(tmp_path.glob("*.ssp"))
     r = simulate(modelfree, tmp_path / "none.ssp", check=False)
     assert r.returncode == 1 and "none.ssp" in r.stderr
+
+
+def test_the_plant_comes_from_the_ssp_or_from_plant_never_both(built, linear):
+    fmus, modelfree = built
+    ssp, _ = linear
+    r = simulate(modelfree, ssp, "--plant", fmus / "linear2x2.fmu", check=False)
+    assert r.returncode == 2 and "names its plant" in r.stderr, r.stderr
+    r = simulate(modelfree, fmus / "controller_linear2x2.fmu", check=False)
+    assert r.returncode == 2 and "--plant" in r.stderr and "needs a plant" in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------- the README
+
+
+def test_the_readme_commands_run_as_written_and_give_the_same_csv(built, tmp_path):
+    """The README's two lines ("Exchanging the loop: SSP"), run as written from a folder that
+    has the repository's examples/ and target/: the second gives the CSV the first command
+    gives when it simulates instead of exporting."""
+    _, modelfree = built
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "README.md").read_text()
+    block = text.split("### Exchanging the loop: SSP", 1)[1].split("```sh\n", 1)[1].split("```", 1)[0]
+    lines = block.replace("\\\n", " ").strip().splitlines()
+    assert len(lines) == 2 and "--export-ssp loop.ssp --export-only" in lines[0] and lines[1].startswith("modelfree simulate loop.ssp")
+    for d in ("examples", "target"):
+        (tmp_path / d).symlink_to(root / d)
+    env = {"PATH": f"{modelfree.parent}:/usr/bin:/bin"}
+    for line in lines:
+        subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, check=True, capture_output=True)
+    direct = lines[0].replace("--export-ssp loop.ssp --export-only", "--output-file direct.csv")
+    subprocess.run(["bash", "-c", direct], cwd=tmp_path, env=env, check=True, capture_output=True)
+    assert (tmp_path / "out.csv").read_bytes() == (tmp_path / "direct.csv").read_bytes()
