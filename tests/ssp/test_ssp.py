@@ -208,11 +208,22 @@ def tanks_args(fmus: Path) -> list:
     return args
 
 
-@pytest.mark.parametrize("case", ["linear", "tanks"])
+def connect_args(fmus: Path) -> list:
+    """The linear loop fed back through an explicit connection: channel 1 measured without
+    noise (plant.y_true[1]); the default rule connects the rest."""
+    return linear_args(fmus, stop=5.0) + ["--connect", "plant.y_true[1]=controller.y[1]"]
+
+
+@pytest.mark.parametrize("case", ["linear", "tanks", "connect"])
 def test_simulate_runs_the_ssp_it_wrote_to_the_same_csv(built, tmp_path, case):
     fmus, modelfree = built
-    args = linear_args(fmus) if case == "linear" else tanks_args(fmus)
+    args = {"linear": linear_args, "tanks": tanks_args, "connect": connect_args}[case](fmus)
     simulate(modelfree, *args, "--export-ssp", tmp_path / "loop.ssp", "--output-file", tmp_path / "direct.csv")
+    if case == "connect":
+        doc = etree.fromstring(ssd_of(tmp_path / "loop.ssp"))
+        ends = {(k.get("startElement"), k.get("startConnector"), k.get("endConnector")) for k in doc.findall(".//ssd:Connection", NS)}
+        assert ("plant", "y_true[1]", "y[1]") in ends and ("plant", "y[2]", "y[2]") in ends
+        assert ("plant", "y[1]", "y[1]") not in ends
     simulate(modelfree, tmp_path / "loop.ssp", "--output-file", tmp_path / "from_ssp.csv")
     assert (tmp_path / "from_ssp.csv").read_bytes() == (tmp_path / "direct.csv").read_bytes()
     # And from the folder of the extracted archive.
