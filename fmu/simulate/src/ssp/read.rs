@@ -61,29 +61,83 @@ pub fn open(path: &Path) -> Result<Opened, SimError> {
     let text = std::fs::read_to_string(&ssd_path)
         .map_err(|e| SimError::Ssp(format!("{}: no {SSD_FILE} ({e})", path.display())))?;
     let ssd = Ssd::from_str(&text).map_err(|e| SimError::Ssp(format!("{ssd_name}: {e}")))?;
-    let bad = |what: String| SimError::Ssp(format!("{ssd_name}: {what}"));
+    let reader = Reader {
+        root: &root,
+        ssd: &ssd_name,
+    };
     if !ssd.version.starts_with("1.") {
-        return Err(bad(format!(
+        return Err(reader.bad(format!(
             "version {}: this reader reads SSP 1.x",
             ssd.version
         )));
     }
-
     let components = ssd
         .system
         .elements
         .as_ref()
         .map_or(&[][..], |e| &e.components[..]);
-    let mut fmus: Vec<PathBuf> = Vec::new();
+    let mut fmus = Vec::new();
     let mut start_values = Vec::new();
     let mut parameters = Vec::new();
     for side in SIDES {
+        let (fmu, values) = reader.component(components, side)?;
+        fmus.push(fmu);
+        for (name, x, element) in values {
+            start_values.push((name, x));
+            parameters.push(element);
+        }
+    }
+    let connections = ssd
+        .system
+        .connections
+        .as_ref()
+        .map_or(&[][..], |c| &c.connections[..])
+        .iter()
+        .map(|k| reader.connection(k))
+        .collect::<Result<_, _>>()?;
+    let run = Run {
+        start_values,
+        ..experiment(ssd.default_experiment.as_ref())
+    };
+    let [controller, plant]: [PathBuf; 2] = fmus.try_into().expect("one FMU per side");
+    Ok(Opened {
+        fmus: [controller, plant],
+        connections,
+        parameters,
+        run,
+        ssd: ssd_name,
+        _dir: dir,
+    })
+}
+
+/// Reads the parts of one SSP, naming its `SystemStructure.ssd` in every error.
+struct Reader<'a> {
+    /// The archive's folder, which sources are relative to.
+    root: &'a Path,
+    /// `SystemStructure.ssd`, as messages name it.
+    ssd: &'a str,
+}
+
+/// A start value read from an SSP: qualified name, value, and its element (for messages).
+type StartValue = (String, f64, String);
+
+impl Reader<'_> {
+    fn bad(&self, what: String) -> SimError {
+        SimError::Ssp(format!("{}: {what}", self.ssd))
+    }
+
+    /// The component of `side`: its FMU's path and its start values.
+    fn component(
+        &self,
+        components: &[Component],
+        side: Side,
+    ) -> Result<(PathBuf, Vec<StartValue>), SimError> {
         let c = components
             .iter()
             .find(|c| c.name == side.prefix())
             .ok_or_else(|| {
                 let found: Vec<&str> = components.iter().map(|c| c.name.as_str()).collect();
-                bad(format!(
+                self.bad(format!(
                     "no component named {side}: modelfree simulate runs a system of two FMU \
                      components named controller and plant (found: {})",
                     found.join(", ")
@@ -94,59 +148,66 @@ pub fn open(path: &Path) -> Result<Opened, SimError> {
             c.name, c.source
         );
         if let Some(k) = c.kind.as_deref().filter(|k| *k != FMU_TYPE) {
-            return Err(bad(format!(
-                "{element}: type {k} is not an FMU ({FMU_TYPE})"
-            )));
+            return Err(self.bad(format!("{element}: type {k} is not an FMU ({FMU_TYPE})")));
         }
-        let fmu = inside(&root, &c.source).map_err(|why| bad(format!("{element}: {why}")))?;
+        let fmu =
+            inside(self.root, &c.source).map_err(|why| self.bad(format!("{element}: {why}")))?;
         if !fmu.exists() {
-            return Err(bad(format!("{element}: the SSP has no file {}", c.source)));
+            return Err(self.bad(format!("{element}: the SSP has no file {}", c.source)));
         }
-        fmus.push(fmu);
+        let mut values = Vec::new();
         let bindings = c
             .parameter_bindings
             .as_ref()
             .map_or(&[][..], |b| &b.bindings[..]);
         for b in bindings {
-            let (set, file) = match &b.source {
-                Some(src) => {
-                    let here = format!("{element}: <ssd:ParameterBinding source=\"{src}\">");
-                    let p = inside(&root, src).map_err(|why| bad(format!("{here}: {why}")))?;
-                    let text = std::fs::read_to_string(&p).map_err(|e| {
-                        bad(format!("{here}: the SSP has no readable file {src} ({e})"))
-                    })?;
-                    let set = ParameterSet::from_str(&text)
-                        .map_err(|e| bad(format!("{here}: {src}: {e}")))?;
-                    (set, format!("{src}: "))
-                }
-                None => match b.values.as_ref().and_then(|v| v.set.clone()) {
-                    Some(set) => (set, String::new()),
-                    None => continue,
-                },
-            };
-            let list = set.parameters.map_or(Vec::new(), |p| p.parameters);
-            for p in list {
+            values.extend(self.binding(b, side, &element)?);
+        }
+        Ok((fmu, values))
+    }
+
+    /// The start values of one parameter binding: its inline set, or the `.ssv` file it names.
+    fn binding(
+        &self,
+        b: &ParameterBinding,
+        side: Side,
+        element: &str,
+    ) -> Result<Vec<StartValue>, SimError> {
+        let (set, file) = match &b.source {
+            Some(src) => {
+                let here = format!("{element}: <ssd:ParameterBinding source=\"{src}\">");
+                let p = inside(self.root, src).map_err(|why| self.bad(format!("{here}: {why}")))?;
+                let text = std::fs::read_to_string(&p).map_err(|e| {
+                    self.bad(format!("{here}: the SSP has no readable file {src} ({e})"))
+                })?;
+                let set = ParameterSet::from_str(&text)
+                    .map_err(|e| self.bad(format!("{here}: {src}: {e}")))?;
+                (set, format!("{src}: "))
+            }
+            None => match b.values.as_ref().and_then(|v| v.set.clone()) {
+                Some(set) => (set, String::new()),
+                None => return Ok(Vec::new()),
+            },
+        };
+        let list = set.parameters.map_or(Vec::new(), |p| p.parameters);
+        list.into_iter()
+            .map(|p| {
                 let here = format!("{element}: {file}<ssv:Parameter name=\"{}\">", p.name);
                 let name = match &b.prefix {
                     Some(pre) => p.name.strip_prefix(pre.as_str()).ok_or_else(|| {
-                        bad(format!("{here}: the name lacks the binding's prefix {pre}"))
+                        self.bad(format!("{here}: the name lacks the binding's prefix {pre}"))
                     })?,
                     None => p.name.as_str(),
                 };
-                let x = value(p.value.as_ref()).map_err(|why| bad(format!("{here}: {why}")))?;
-                start_values.push((format!("{side}.{name}"), x));
-                parameters.push(here);
-            }
-        }
+                let x =
+                    value(p.value.as_ref()).map_err(|why| self.bad(format!("{here}: {why}")))?;
+                Ok((format!("{side}.{name}"), x, here))
+            })
+            .collect()
     }
 
-    let list = ssd
-        .system
-        .connections
-        .as_ref()
-        .map_or(&[][..], |c| &c.connections[..]);
-    let mut connections = Vec::new();
-    for k in list {
+    /// One connection, qualified (`("plant.y[1]", "controller.y[1]")`), with its element.
+    fn connection(&self, k: &Connection) -> Result<((String, String), String), SimError> {
         let element = format!(
             "<ssd:Connection startElement=\"{}\" startConnector=\"{}\" endElement=\"{}\" \
              endConnector=\"{}\">",
@@ -160,32 +221,32 @@ pub fn open(path: &Path) -> Result<Opened, SimError> {
                 .into_iter()
                 .find(|s| e.as_deref() == Some(s.prefix()))
                 .ok_or_else(|| {
-                    bad(format!(
+                    self.bad(format!(
                         "{element}: connects {}, which is neither the controller nor the plant",
                         e.as_deref().map_or("the system's own connector", |n| n)
                     ))
                 })
         };
         let (from, to) = (side(&k.start_element)?, side(&k.end_element)?);
-        connections.push((
-            (
-                format!("{from}.{}", k.start_connector),
-                format!("{to}.{}", k.end_connector),
-            ),
-            element,
-        ));
+        let pair = (
+            format!("{from}.{}", k.start_connector),
+            format!("{to}.{}", k.end_connector),
+        );
+        Ok((pair, element))
     }
+}
 
-    let experiment = ssd.default_experiment.as_ref();
-    let annotations = experiment
-        .and_then(|e| e.annotations.as_ref())
-        .map_or(&[][..], |a| &a.annotations[..]);
+/// The run the default experiment describes: start and stop time, the step of the OSP's
+/// fixed-step annotation, and the recorded variables of this project's annotation.
+fn experiment(e: Option<&DefaultExperiment>) -> Run {
     let mut run = Run {
-        start_time: experiment.and_then(|e| e.start_time).unwrap_or(0.0),
-        stop_time: experiment.and_then(|e| e.stop_time),
-        start_values,
+        start_time: e.and_then(|e| e.start_time).unwrap_or(0.0),
+        stop_time: e.and_then(|e| e.stop_time),
         ..Run::default()
     };
+    let annotations = e
+        .and_then(|e| e.annotations.as_ref())
+        .map_or(&[][..], |a| &a.annotations[..]);
     for a in annotations {
         match &a.body {
             Some(AnnotationBody::Osp(o)) if a.kind == OSP_ANNOTATION => {
@@ -197,15 +258,7 @@ pub fn open(path: &Path) -> Result<Opened, SimError> {
             _ => {}
         }
     }
-    let [controller, plant]: [PathBuf; 2] = fmus.try_into().expect("one FMU per side");
-    Ok(Opened {
-        fmus: [controller, plant],
-        connections,
-        parameters,
-        run,
-        ssd: ssd_name,
-        _dir: dir,
-    })
+    run
 }
 
 impl Opened {
