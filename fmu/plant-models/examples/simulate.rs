@@ -75,7 +75,7 @@ fn main() {
             let s = p.inner().stats();
             vec![s.accepted, s.rejected, s.forced, s.evaluations]
         }
-        AnyPlant::Linear2x2(_) => vec![],
+        AnyPlant::Linear2x2(_) | AnyPlant::Lti(_) => vec![],
     };
     let out = serde_json::json!({"t": t, "y": y, "y_true": y_true, "x": x, "stats": stats});
     println!("{out}");

@@ -1,5 +1,5 @@
-//! Either plant, chosen and parametrised by a small TOML document (the plant FMU reads one from
-//! its `resources/`).
+//! A plant, chosen and parametrised by a small TOML document (the plant FMU reads one from its
+//! `resources/`).
 //!
 //! ```toml
 //! plant = "three_tanks"        # or "linear2x2"
@@ -16,9 +16,21 @@
 //! # x0 = [0.0, ...]            # 11 values
 //! ```
 //!
+//! A linear plant of any size (`plant = "lti"`, [`LtiParams`]):
+//!
+//! ```toml
+//! plant = "lti"
+//! [lti]
+//! name = "FirstOrderDeadTime"
+//! a = [[-1.0]]
+//! b = [[2.0]]
+//! c = [[1.0]]
+//! dead_time = 0.2              # s, whole communication steps
+//! ```
+//!
 //! Unknown keys are errors.
 
-use crate::{Linear2x2, Linear2x2Params, NoiseParams, Noisy, ParamError, Plant};
+use crate::{Linear2x2, Linear2x2Params, Lti, LtiParams, NoiseParams, Noisy, ParamError, Plant};
 use crate::{ThreeTanks, ThreeTanksParams};
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +43,9 @@ pub enum PlantKind {
     /// The three tanks ([`ThreeTanks`]).
     #[serde(rename = "three_tanks")]
     ThreeTanks,
+    /// A linear plant of any size with an input dead time ([`Lti`]).
+    #[serde(rename = "lti")]
+    Lti,
 }
 
 /// A plant choice with its parameters and output noise (the TOML document above).
@@ -48,6 +63,9 @@ pub struct PlantConfig {
     /// Parameters of the three tanks (only with `plant = "three_tanks"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub three_tanks: Option<ThreeTanksParams>,
+    /// The linear plant (required with `plant = "lti"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lti: Option<LtiParams>,
 }
 
 impl PlantConfig {
@@ -58,6 +76,15 @@ impl PlantConfig {
             noise: NoiseParams::default(),
             linear2x2: None,
             three_tanks: None,
+            lti: None,
+        }
+    }
+
+    /// The configuration of the linear plant `params` (no noise).
+    pub fn lti(params: LtiParams) -> Self {
+        Self {
+            lti: Some(params),
+            ..Self::new(PlantKind::Lti)
         }
     }
 
@@ -73,17 +100,42 @@ impl PlantConfig {
         toml::to_string(self).expect("plant configuration serialises")
     }
 
-    /// Errors if a parameter section for the other plant is present.
-    fn check_sections(&self) -> Result<(), ParamError> {
-        match self.plant {
-            PlantKind::Linear2x2 if self.three_tanks.is_some() => Err(ParamError(
-                "plant TOML: [three_tanks] given but plant = \"linear2x2\"".into(),
-            )),
-            PlantKind::ThreeTanks if self.linear2x2.is_some() => Err(ParamError(
-                "plant TOML: [linear2x2] given but plant = \"three_tanks\"".into(),
-            )),
-            _ => Ok(()),
+    /// The section each kind reads.
+    fn section(kind: PlantKind) -> &'static str {
+        match kind {
+            PlantKind::Linear2x2 => "linear2x2",
+            PlantKind::ThreeTanks => "three_tanks",
+            PlantKind::Lti => "lti",
         }
+    }
+
+    /// Errors if a parameter section of another plant is present, or `[lti]` is missing.
+    fn check_sections(&self) -> Result<(), ParamError> {
+        let given = [
+            (PlantKind::Linear2x2, self.linear2x2.is_some()),
+            (PlantKind::ThreeTanks, self.three_tanks.is_some()),
+            (PlantKind::Lti, self.lti.is_some()),
+        ];
+        let plant = Self::section(self.plant);
+        for (kind, present) in given {
+            if present && kind != self.plant {
+                let other = Self::section(kind);
+                return Err(ParamError(format!(
+                    "plant TOML: [{other}] given but plant = \"{plant}\""
+                )));
+            }
+        }
+        if self.plant == PlantKind::Lti && self.lti.is_none() {
+            return Err(ParamError(
+                "plant TOML: plant = \"lti\" needs an [lti] section (name, a, b, c)".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Parameters of the linear plant of any size (None unless `plant = "lti"`).
+    pub fn lti_params(&self) -> Option<&LtiParams> {
+        self.lti.as_ref()
     }
 
     /// Parameters of the linear plant (defaults where the section is absent).
@@ -114,6 +166,10 @@ impl PlantConfig {
                 ThreeTanks::new(self.three_tanks_params())?,
                 self.noise,
             ))),
+            PlantKind::Lti => AnyPlant::Lti(Box::new(Noisy::new(
+                Lti::new(self.lti.as_ref().expect("checked by check_sections"))?,
+                self.noise,
+            ))),
         })
     }
 }
@@ -125,6 +181,8 @@ pub enum AnyPlant {
     Linear2x2(Box<Noisy<Linear2x2>>),
     /// The three tanks.
     ThreeTanks(Box<Noisy<ThreeTanks>>),
+    /// A linear plant of any size.
+    Lti(Box<Noisy<Lti>>),
 }
 
 impl AnyPlant {
@@ -133,6 +191,7 @@ impl AnyPlant {
         match self {
             AnyPlant::Linear2x2(p) => p.as_ref(),
             AnyPlant::ThreeTanks(p) => p.as_ref(),
+            AnyPlant::Lti(p) => p.as_ref(),
         }
     }
 
@@ -141,6 +200,7 @@ impl AnyPlant {
         match self {
             AnyPlant::Linear2x2(p) => p.as_mut(),
             AnyPlant::ThreeTanks(p) => p.as_mut(),
+            AnyPlant::Lti(p) => p.as_mut(),
         }
     }
 
@@ -149,6 +209,16 @@ impl AnyPlant {
         match self {
             AnyPlant::Linear2x2(_) => PlantKind::Linear2x2,
             AnyPlant::ThreeTanks(_) => PlantKind::ThreeTanks,
+            AnyPlant::Lti(_) => PlantKind::Lti,
+        }
+    }
+
+    /// Why a step of `h` s cannot be taken (the linear plant's dead time is whole steps of
+    /// one step length); [`Plant::step`] panics where this refuses.
+    pub fn check_step(&self, h: f64) -> Result<(), String> {
+        match self {
+            AnyPlant::Lti(p) => p.inner().check_step(h).map(|_| ()),
+            _ => Ok(()),
         }
     }
 
@@ -157,6 +227,7 @@ impl AnyPlant {
         match self {
             AnyPlant::Linear2x2(p) => p.true_outputs(),
             AnyPlant::ThreeTanks(p) => p.true_outputs(),
+            AnyPlant::Lti(p) => p.true_outputs(),
         }
     }
 }
@@ -235,6 +306,28 @@ mod tests {
         c2.noise.seed = 77;
         let back = PlantConfig::from_toml_str(&c2.to_toml_string()).unwrap();
         assert_eq!(back, c2);
+    }
+
+    #[test]
+    fn parses_an_lti_plant_and_round_trips() {
+        let text = "plant = \"lti\"\n[lti]\nname = \"FirstOrder\"\na = [[-1.0]]\nb = [[2.0]]\nc = [[1.0]]\ndead_time = 0.2\n";
+        let c = PlantConfig::from_toml_str(text).unwrap();
+        assert_eq!(c.plant, PlantKind::Lti);
+        assert_eq!(c.lti_params().unwrap().dead_time, 0.2);
+        assert_eq!(PlantConfig::from_toml_str(&c.to_toml_string()).unwrap(), c);
+        let p = c.build().unwrap();
+        assert_eq!((p.n_inputs(), p.n_outputs()), (1, 1));
+        assert!(p
+            .check_step(0.03)
+            .unwrap_err()
+            .contains("not a whole number"));
+        let e = PlantConfig::from_toml_str("plant = \"lti\"\n").unwrap_err();
+        assert!(e.0.contains("needs an [lti] section"), "{e}");
+        let e = PlantConfig::from_toml_str(&format!("{text}[three_tanks]\n")).unwrap_err();
+        assert!(
+            e.0.contains("[three_tanks] given but plant = \"lti\""),
+            "{e}"
+        );
     }
 
     #[test]

@@ -7,7 +7,9 @@
 //!   pump saturation, empty-tank and overflow limits.
 //! * [`Noisy`]: additive Gaussian output noise from a documented, reproducible generator
 //!   ([`noise`]).
-//! * [`AnyPlant`] / [`PlantConfig`]: either plant, chosen by a TOML file (used by the plant FMU).
+//! * [`Lti`]: a linear plant of any size, `x' = A x + B u(t − θ)`, `y = C x`, exact
+//!   zero-order hold, an input dead time of whole steps.
+//! * [`AnyPlant`] / [`PlantConfig`]: any of them, chosen by a TOML file (used by the plant FMU).
 //!
 //! All plants implement [`Plant`]: inputs are held constant over each `step` (zero-order hold).
 //! Python reaches them through their FMUs (`fmu/plants`), not through a copy of their code.
@@ -36,12 +38,14 @@
 
 pub mod config;
 pub mod linear;
+pub mod lti;
 pub mod noise;
 pub mod snapshot;
 pub mod tanks;
 
 pub use config::{AnyPlant, PlantConfig, PlantKind};
 pub use linear::{Linear2x2, Linear2x2Params};
+pub use lti::{Lti, LtiParams};
 pub use noise::{next_f64, Gaussian, NoiseParams, Noisy, Uniform};
 pub use tanks::{ThreeTanks, ThreeTanksParams};
 

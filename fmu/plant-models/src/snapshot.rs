@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::AnyPlant;
 use crate::linear::{Linear2x2, N_STATES};
+use crate::lti::Lti;
 use crate::noise::{Gaussian, Noisy};
 use crate::tanks::{ThreeTanks, ThreeTanksStats};
 use crate::{ParamError, Plant};
@@ -41,6 +42,13 @@ enum Snapshot {
         h_next: f64,
         applied: [f64; 2],
         stats: ThreeTanksStats,
+    },
+    Lti {
+        noise: NoiseState,
+        x: Vec<f64>,
+        t: f64,
+        /// The inputs waiting out the dead time, and the step length they were taken at.
+        queue: Option<(f64, Vec<Vec<f64>>)>,
     },
 }
 
@@ -85,6 +93,16 @@ impl AnyPlant {
                     stats: q.stats,
                 }
             }
+            AnyPlant::Lti(p) => Snapshot::Lti {
+                noise: p.noise_state(),
+                x: p.inner().state().to_vec(),
+                t: p.inner().time(),
+                queue: p
+                    .inner()
+                    .queue
+                    .as_ref()
+                    .map(|(h, q)| (*h, q.iter().cloned().collect())),
+            },
         }
     }
 
@@ -131,6 +149,23 @@ impl AnyPlant {
                 let q = p.inner_mut();
                 (q.x, q.t, q.h_next, q.applied, q.stats) = (x, t, h_next, applied, stats);
             }
+            (AnyPlant::Lti(p), Snapshot::Lti { noise, x, t, queue }) => {
+                let q: &mut Lti = p.inner_mut();
+                if x.len() != q.state().len() {
+                    return Err(bad("wrong number of states"));
+                }
+                let m = q.n_inputs();
+                if queue
+                    .as_ref()
+                    .is_some_and(|(_, v)| v.iter().any(|u| u.len() != m))
+                {
+                    return Err(bad("wrong number of inputs"));
+                }
+                p.set_noise_state(noise)?;
+                let q = p.inner_mut();
+                q.set_state(&x, t);
+                q.queue = queue.map(|(h, v)| (h, v.into()));
+            }
             _ => return Err(bad("other plant kind")),
         }
         *self = next;
@@ -143,18 +178,23 @@ mod tests {
     use crate::{Plant, PlantConfig, PlantKind};
 
     fn roundtrip(kind: PlantKind, u: [f64; 2], h: f64) {
-        let mut c = PlantConfig::new(kind);
+        roundtrip_of(PlantConfig::new(kind), &u, h);
+    }
+
+    fn roundtrip_of(mut c: PlantConfig, u: &[f64], h: f64) {
         c.noise.std = 0.01;
         c.noise.seed = 11;
         let mut p = c.build().unwrap();
-        for _ in 0..13 {
-            p.step(&u, h);
+        for k in 0..13 {
+            // Inputs that change, so that a dead time's queue holds different ones.
+            let v: Vec<f64> = u.iter().map(|x| x * (1.0 + k as f64)).collect();
+            p.step(&v, h);
         }
         let mut snap = Vec::new();
         p.save_state(&mut snap);
         let reference: Vec<Vec<f64>> = (0..30)
             .map(|_| {
-                p.step(&u, h);
+                p.step(u, h);
                 p.outputs().to_vec()
             })
             .collect();
@@ -162,7 +202,7 @@ mod tests {
         for mut q in [c.build().unwrap(), p.clone()] {
             q.restore_state(&snap).unwrap();
             for r in &reference {
-                q.step(&u, h);
+                q.step(u, h);
                 assert_eq!(q.outputs(), &r[..]);
             }
         }
@@ -171,6 +211,16 @@ mod tests {
     #[test]
     fn linear_roundtrip_bit_identical() {
         roundtrip(PlantKind::Linear2x2, [0.1, -0.2], 0.01);
+    }
+
+    #[test]
+    fn lti_roundtrip_bit_identical_with_its_dead_time_queue() {
+        let c = PlantConfig::from_toml_str(
+            "plant = \"lti\"\n[lti]\nname = \"SecondOrder\"\na = [[-1.0, 1.0], [0.0, -3.0]]\n\
+             b = [[0.0], [2.0]]\nc = [[1.0, 0.0]]\ndead_time = 0.05\n",
+        )
+        .unwrap();
+        roundtrip_of(c, &[0.3], 0.01);
     }
 
     #[test]

@@ -19,8 +19,9 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     };
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
-        let path = out.join(model_identifier(kind)).with_extension("fmi3.xml");
         let config = PlantConfig::new(kind);
+        let id = model_identifier(&config).expect("a default plant has its kind's identifier");
+        let path = out.join(id).with_extension("fmi3.xml");
         let fmi2 = description(&config)
             .map(|(info, vars)| write_model_description_with_guid(&info, vars.table()).0);
         let written = model_description_xml_fmi3(&config).and_then(|xml| {

@@ -2,15 +2,15 @@
 //! [`PlantConfig`] (its values are the start values, so the XML, its GUID and the instance agree).
 //!
 //! Every variable is declared with what it stands for ([`PlantVar`]); value references are
-//! handed out by [`Declared`] in declaration order: `u[i]`, `y[i]`, `y_true[i]`,
-//! `u_applied[i]`, `noise_std`, `noise_seed` (Integer), then the plant's parameters
-//! ([`LINEAR_PARAMS`], [`TANK_PARAMS`]).
+//! handed out by [`Declared`] in declaration order: `u[i]` (and, for a linear plant of any size,
+//! `load[i]`), `y[i]`, `y_true[i]`, `u_applied[i]`, `noise_std`, `noise_seed` (Integer), then the
+//! plant's parameters ([`LINEAR_PARAMS`], [`TANK_PARAMS`]; `x0[i]` and `dead_time`).
 
 use model_description::{
     write_documentation_html, Causality, Declared, DefaultExperiment, DocSection, ModelInfo,
     ScalarType, Start, Unit, Variability, Variable,
 };
-use modelfree_plant_models::{PlantConfig, PlantKind, ThreeTanksParams};
+use modelfree_plant_models::{LtiParams, PlantConfig, PlantKind, ThreeTanksParams};
 
 /// What a value reference of a plant FMU stands for (indices 0-based, 1-based in names).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,6 +29,13 @@ pub enum PlantVar {
     NoiseSeed,
     /// Plant parameter `i` of [`LINEAR_PARAMS`] or [`TANK_PARAMS`].
     Param(usize),
+    /// Input `load[i]` of a linear plant of any size: a load disturbance, added to `u[i]`
+    /// before the dead time.
+    Load(usize),
+    /// Parameter `x0[i]` of a linear plant of any size: its initial state.
+    X0(usize),
+    /// Parameter `dead_time` of a linear plant of any size (s).
+    DeadTime,
 }
 
 impl PlantVar {
@@ -45,7 +52,11 @@ impl PlantVar {
             PlantVar::Param(i) => match kind {
                 PlantKind::Linear2x2 => LINEAR_PARAMS.get(i).map_or("", |n| n).into(),
                 PlantKind::ThreeTanks => TANK_PARAMS.get(i).map_or("", |p| p.name).into(),
+                PlantKind::Lti => String::new(),
             },
+            PlantVar::Load(i) => element("load", i),
+            PlantVar::X0(i) => element("x0", i),
+            PlantVar::DeadTime => "dead_time".into(),
         }
     }
 }
@@ -191,20 +202,38 @@ pub fn set_tank_param(p: &mut ThreeTanksParams, i: usize, v: f64) -> bool {
     true
 }
 
-/// Number of outputs of a plant kind.
-pub fn n_outputs(kind: PlantKind) -> usize {
-    match kind {
-        PlantKind::Linear2x2 => 2,
-        PlantKind::ThreeTanks => 3,
-    }
+/// The linear plant of any size of `config` (its section is required, [`PlantConfig::build`]).
+fn lti(config: &PlantConfig) -> Result<&LtiParams, String> {
+    config
+        .lti_params()
+        .ok_or_else(|| "plant = \"lti\" needs an [lti] section".to_string())
 }
 
-/// The model identifier (and FMU file stem) of a plant kind.
-pub fn model_identifier(kind: PlantKind) -> &'static str {
-    match kind {
+/// Number of inputs of the plant of `config`.
+pub fn n_inputs(config: &PlantConfig) -> Result<usize, String> {
+    Ok(match config.plant {
+        PlantKind::Linear2x2 | PlantKind::ThreeTanks => 2,
+        PlantKind::Lti => lti(config)?.n_inputs(),
+    })
+}
+
+/// Number of outputs of the plant of `config`.
+pub fn n_outputs(config: &PlantConfig) -> Result<usize, String> {
+    Ok(match config.plant {
+        PlantKind::Linear2x2 => 2,
+        PlantKind::ThreeTanks => 3,
+        PlantKind::Lti => lti(config)?.n_outputs(),
+    })
+}
+
+/// The model identifier (and FMU file stem) of the plant of `config`: the kind's, or a linear
+/// plant's own name.
+pub fn model_identifier(config: &PlantConfig) -> Result<&str, String> {
+    Ok(match config.plant {
         PlantKind::Linear2x2 => "linear2x2",
         PlantKind::ThreeTanks => "three_tanks",
-    }
+        PlantKind::Lti => &lti(config)?.name,
+    })
 }
 
 /// The noise seed as the FMU's Integer parameter (the u64 seed sign-extended from i32).
@@ -230,14 +259,15 @@ pub fn log_categories() -> Vec<(String, String)> {
 /// Model info and variables of the FMU for `config` (start values from the config).
 pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar>), String> {
     let kind = config.plant;
-    let n = n_outputs(kind);
+    let (m, n) = (n_inputs(config)?, n_outputs(config)?);
     let tanks = kind == PlantKind::ThreeTanks;
     let mut info = ModelInfo::new(
         match kind {
             PlantKind::Linear2x2 => "Linear2x2",
             PlantKind::ThreeTanks => "ThreeTanks",
+            PlantKind::Lti => model_identifier(config)?,
         },
-        model_identifier(kind),
+        model_identifier(config)?,
     );
     info.description = match kind {
         PlantKind::Linear2x2 => {
@@ -249,6 +279,15 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
             "Three-tank plant of Fliess, Join, Mboup & Sira-Ramirez (CIFA 2006), \
             Dormand-Prince 5(4), pump and level limits"
                 .into()
+        }
+        PlantKind::Lti => {
+            let p = lti(config)?;
+            let what = "x' = A x + B (u + load)(t - dead_time), y = C x, exact zero-order hold";
+            if p.description.is_empty() {
+                what.into()
+            } else {
+                format!("{}; {what}", p.description)
+            }
         }
     };
     info.license = Some("MIT OR Apache-2.0".into());
@@ -266,6 +305,12 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
             step_size: 0.1,
             tolerance: None,
         },
+        PlantKind::Lti => DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 10.0,
+            step_size: 0.01,
+            tolerance: None,
+        },
     });
     info.units = if tanks {
         vec![
@@ -275,6 +320,11 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
             Unit::si("m/s2", [0, 1, -2, 0, 0, 0, 0, 0]),
             Unit::si("s", [0, 0, 1, 0, 0, 0, 0, 0]),
             Unit::si("1", [0; 8]),
+        ]
+    } else if kind == PlantKind::Lti {
+        vec![
+            Unit::si("1", [0; 8]),
+            Unit::si("s", [0, 0, 1, 0, 0, 0, 0, 0]),
         ]
     } else {
         vec![Unit::si("1", [0; 8])]
@@ -288,7 +338,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
         ..v
     };
     let (u_unit, y_unit) = if tanks { ("m3/s", "m") } else { ("1", "1") };
-    for i in 0..2 {
+    for i in 0..m {
         let desc = if tanks {
             format!("Pump flow {} (clamped to [0, q_max])", i + 1)
         } else {
@@ -301,6 +351,21 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
                 .with_description(desc),
         )
         .map_err(e)?;
+    }
+    if kind == PlantKind::Lti {
+        for i in 0..m {
+            t.declare(
+                PlantVar::Load(i),
+                named(PlantVar::Load(i), Variable::real_input("", 0, 0.0))
+                    .with_unit(u_unit)
+                    .with_description(format!(
+                        "Load disturbance on input {}: added to u[{}] before the dead time",
+                        i + 1,
+                        i + 1
+                    )),
+            )
+            .map_err(e)?;
+        }
     }
     for i in 0..n {
         t.declare(
@@ -323,7 +388,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
         )
         .map_err(e)?;
     }
-    for i in 0..2 {
+    for i in 0..m {
         t.declare(
             PlantVar::UApplied(i),
             named(PlantVar::UApplied(i), Variable::real_output("", 0))
@@ -411,6 +476,34 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
                     .map_err(e)?;
             }
         }
+        PlantKind::Lti => {
+            let p = lti(config)?;
+            for (i, x) in p.initial_state().into_iter().enumerate() {
+                t.declare(
+                    PlantVar::X0(i),
+                    named(
+                        PlantVar::X0(i),
+                        Variable::real_parameter("", 0, Variability::Fixed, x),
+                    )
+                    .with_unit("1")
+                    .with_description(format!("Initial state {}", i + 1)),
+                )
+                .map_err(e)?;
+            }
+            t.declare(
+                PlantVar::DeadTime,
+                named(
+                    PlantVar::DeadTime,
+                    Variable::real_parameter("", 0, Variability::Fixed, p.dead_time),
+                )
+                .with_unit("s")
+                .with_min(0.0)
+                .with_description(
+                    "Input dead time: a whole number of communication steps (checked at each step)",
+                ),
+            )
+            .map_err(e)?;
+        }
     }
     // No direct feedthrough to y and y_true (strictly proper / states); u_applied = limits(u).
     let deps = t.table_mut();
@@ -420,7 +513,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
                 .map_err(e)?;
         }
     }
-    for i in 0..2 {
+    for i in 0..m {
         let (name, input) = (PlantVar::UApplied(i).name(kind), PlantVar::U(i).name(kind));
         deps.declare_output_dependencies(&name, &[input.as_str()])
             .map_err(e)?;
@@ -431,6 +524,7 @@ pub fn description(config: &PlantConfig) -> Result<(ModelInfo, Declared<PlantVar
 /// The FMU's `documentation/index.html` for `config`.
 pub fn documentation(config: &PlantConfig) -> Result<String, String> {
     let (info, vars) = description(config)?;
+    let lti_text;
     let model_text = match config.plant {
         PlantKind::Linear2x2 => {
             "y1 = s^3/((s+0.01)(s+0.1)(s-1)s) u1; y2 = (s+1)/((s+0.003)(s-0.03)(s+0.3)(s+3)) u1 \
@@ -448,6 +542,19 @@ pub fn documentation(config: &PlantConfig) -> Result<String, String> {
              Pump flows u are clamped to [0, q_max]; levels stay in [0, height] (an empty tank \
              cannot drain further, a full one overflows). Integration: Dormand-Prince 5(4) with \
              error control (rtol, atol), steps cut at the communication points."
+        }
+        PlantKind::Lti => {
+            let p = lti(config)?;
+            lti_text = format!(
+                "x' = A x + B (u + load)(t - dead_time), y = C x, with A = {:?}, B = {:?}, \
+                 C = {:?}. Each communication step is exact for inputs held constant over the step \
+                 (zero-order hold through the matrix exponential, cached per step length). The \
+                 dead time is a whole number of communication steps: the input applied during a \
+                 step is the one taken that many steps earlier, and before the start the first one \
+                 was held. u_applied = u (no limits).",
+                p.a, p.b, p.c
+            );
+            &lti_text
         }
     };
     let sections = [

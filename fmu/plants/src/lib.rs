@@ -1,8 +1,8 @@
-//! The paper's two plants as FMI 2.0 co-simulation FMUs.
+//! The paper's two plants, and linear plants of any size, as FMI co-simulation FMUs.
 //!
-//! One shared library serves both plants: at `fmi2Instantiate` it reads
-//! `resources/plant.toml` (a [`PlantConfig`] document: `plant = "linear2x2"` or
-//! `"three_tanks"`, optional `[noise]` and parameter sections), builds the variable table from
+//! One shared library serves every plant: at `fmi2Instantiate` it reads
+//! `resources/plant.toml` (a [`PlantConfig`] document: `plant = "linear2x2"`, `"three_tanks"`
+//! or `"lti"`, optional `[noise]` and parameter sections), builds the variable table from
 //! it and checks that the host's GUID is the GUID of that description. When the host passes no
 //! usable resource location, the GUID alone selects the plant if it is the GUID of one of the
 //! two default configurations.
@@ -26,7 +26,7 @@ use description::{
 use fmi2_slave::model::VariableTable;
 use fmi2_slave::{FmiVersion, InstantiateContext, Model, ModelError, ModelResult};
 use model_description::Declared;
-use modelfree_plant_models::{AnyPlant, Plant, PlantConfig, PlantKind};
+use modelfree_plant_models::{AnyPlant, LtiParams, Plant, PlantConfig, PlantKind};
 
 /// Name of the configuration file in the FMU's `resources/`.
 pub const CONFIG_FILE: &str = "plant.toml";
@@ -40,7 +40,9 @@ struct FmuState {
     /// Whether the parameters changed since the plant was built.
     dirty: bool,
     /// Current inputs.
-    u: [f64; 2],
+    u: Vec<f64>,
+    /// Current load inputs (a linear plant of any size; empty for the others).
+    load: Vec<f64>,
     /// The plant's snapshot, if it was built.
     plant: Option<Vec<u8>>,
 }
@@ -56,7 +58,11 @@ pub struct PlantFmu {
     /// Whether `config` changed since `plant` was built.
     dirty: bool,
     /// Current inputs.
-    u: [f64; 2],
+    u: Vec<f64>,
+    /// Current load inputs (a linear plant of any size; empty for the others).
+    load: Vec<f64>,
+    /// u + load, what a plant with load inputs steps with (kept to step without allocating).
+    input: Vec<f64>,
 }
 
 /// The GUID of the (FMI 2.0) model description of `config`.
@@ -111,12 +117,16 @@ impl PlantFmu {
             )));
         }
         let plant = config.build().map_err(|e| e.to_string());
+        let m = description::n_inputs(&config).map_err(ModelError::Error)?;
+        let loads = if config.plant == PlantKind::Lti { m } else { 0 };
         Ok(PlantFmu {
             vars,
             config,
             plant,
             dirty: false,
-            u: [0.0; 2],
+            u: vec![0.0; m],
+            load: vec![0.0; loads],
+            input: vec![0.0; m],
         })
     }
 
@@ -145,7 +155,7 @@ impl PlantFmu {
     /// as they are.
     fn applied(&self, i: usize) -> f64 {
         match self.config.plant {
-            PlantKind::Linear2x2 => self.u[i],
+            PlantKind::Linear2x2 | PlantKind::Lti => self.u[i],
             PlantKind::ThreeTanks => {
                 let q_max = self.config.three_tanks_params().q_max;
                 self.u[i].max(0.0).min(q_max)
@@ -163,7 +173,16 @@ impl PlantFmu {
         match self.config.plant {
             PlantKind::Linear2x2 => self.config.linear2x2_params().x0.get(i).copied(),
             PlantKind::ThreeTanks => tank_param(&self.config.three_tanks_params(), i),
+            PlantKind::Lti => None,
         }
+    }
+
+    /// The linear plant's parameters, to change one (the FMU declares them for that plant only).
+    fn lti_mut(&mut self) -> ModelResult<&mut LtiParams> {
+        self.config
+            .lti
+            .as_mut()
+            .ok_or_else(|| ModelError::Error("not a linear plant of any size".into()))
     }
 }
 
@@ -199,11 +218,20 @@ impl Model for PlantFmu {
             PlantVar::NoiseStd => self.config.noise.std,
             PlantVar::Param(i) => self.param(i).unwrap_or(f64::NAN),
             PlantVar::NoiseSeed => f64::NAN,
+            PlantVar::Load(i) => self.load[i],
+            PlantVar::X0(i) => self
+                .config
+                .lti_params()
+                .map_or(f64::NAN, |p| p.initial_state()[i]),
+            PlantVar::DeadTime => self.config.lti_params().map_or(f64::NAN, |p| p.dead_time),
         }
     }
 
     fn set_real_cannot_fail(&self, vr: u32) -> bool {
-        matches!(self.vars.binding(vr), Some(PlantVar::U(_)))
+        matches!(
+            self.vars.binding(vr),
+            Some(PlantVar::U(_) | PlantVar::Load(_))
+        )
     }
 
     fn set_real(&mut self, vr: u32, value: f64) -> ModelResult<()> {
@@ -212,6 +240,17 @@ impl Model for PlantFmu {
                 self.u[i] = value;
                 return Ok(());
             }
+            Some(PlantVar::Load(i)) => {
+                self.load[i] = value;
+                return Ok(());
+            }
+            Some(PlantVar::X0(i)) => {
+                let p = self.lti_mut()?;
+                let mut x0 = p.initial_state();
+                x0[i] = value;
+                p.x0 = x0;
+            }
+            Some(PlantVar::DeadTime) => self.lti_mut()?.dead_time = value,
             Some(PlantVar::NoiseStd) => self.config.noise.std = value,
             Some(PlantVar::Param(i)) => match self.config.plant {
                 PlantKind::Linear2x2 if i < LINEAR_PARAMS.len() => {
@@ -253,9 +292,25 @@ impl Model for PlantFmu {
     }
 
     fn do_step(&mut self, _current_time: f64, step: f64) -> ModelResult<()> {
-        let u = self.u;
-        let plant = self.plant_mut()?;
-        plant.step(&u, step);
+        self.plant_mut()?
+            .check_step(step)
+            .map_err(ModelError::Error)?;
+        let Self {
+            plant,
+            u,
+            load,
+            input,
+            ..
+        } = self;
+        let plant = plant.as_mut().expect("built by plant_mut");
+        if load.is_empty() {
+            plant.step(u, step);
+        } else {
+            for ((x, u), l) in input.iter_mut().zip(u.iter()).zip(load.iter()) {
+                *x = u + l;
+            }
+            plant.step(input, step);
+        }
         Ok(())
     }
 
@@ -263,7 +318,8 @@ impl Model for PlantFmu {
         let state = FmuState {
             config: self.config.to_toml_string(),
             dirty: self.dirty,
-            u: self.u,
+            u: self.u.clone(),
+            load: self.load.clone(),
             plant: self.plant.as_ref().ok().map(|p| {
                 let mut snap = Vec::new();
                 p.save_state(&mut snap);
@@ -281,8 +337,11 @@ impl Model for PlantFmu {
             return Err(bad("trailing bytes"));
         }
         let config = PlantConfig::from_toml_str(&s.config).map_err(|e| bad(&e.to_string()))?;
-        if config.plant != self.config.plant {
-            return Err(bad("state of the other plant"));
+        if config.plant != self.config.plant
+            || s.u.len() != self.u.len()
+            || s.load.len() != self.load.len()
+        {
+            return Err(bad("state of another plant"));
         }
         let (plant, dirty) = match s.plant {
             Some(snap) => {
@@ -296,6 +355,7 @@ impl Model for PlantFmu {
         self.config = config;
         self.dirty = dirty;
         self.u = s.u;
+        self.load = s.load;
         self.plant = plant;
         Ok(())
     }

@@ -94,7 +94,7 @@ pub fn package(
         out,
         &model_description::FmuContents {
             fmi_version: version,
-            model_identifier: model_identifier(config.plant),
+            model_identifier: model_identifier(config).map_err(err)?,
             model_description_xml: &xml,
             binaries: &binaries,
             resources: &[(CONFIG_FILE, toml.as_bytes())],
@@ -113,8 +113,11 @@ pub fn package_defaults(
 ) -> io::Result<Vec<PathBuf>> {
     let mut paths = Vec::new();
     for kind in [PlantKind::Linear2x2, PlantKind::ThreeTanks] {
-        let path = out_dir.join(format!("{}.fmu", model_identifier(kind)));
-        package(&PlantConfig::new(kind), version, libraries, &path)?;
+        let config = PlantConfig::new(kind);
+        let id = model_identifier(&config)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let path = out_dir.join(format!("{id}.fmu"));
+        package(&config, version, libraries, &path)?;
         paths.push(path);
     }
     Ok(paths)

@@ -182,3 +182,95 @@ fn packaging_refuses_bad_configs() {
     .is_err());
     assert!(!out.exists());
 }
+
+fn lti_instance() -> PlantFmu {
+    let c = PlantConfig::from_toml_str(
+        "plant = \"lti\"\n[lti]\nname = \"TwoByOne\"\na = [[-1.0, 0.0], [0.0, -2.0]]\n\
+         b = [[1.0], [1.0]]\nc = [[1.0, 0.0], [0.0, 1.0]]\ndead_time = 0.02\n",
+    )
+    .unwrap();
+    let guid = guid_of(&c).unwrap();
+    PlantFmu::from_config(c, &guid, FmiVersion::Fmi2).unwrap()
+}
+
+#[test]
+fn a_linear_plant_of_any_size_declares_its_sizes_loads_and_dead_time() {
+    let m = lti_instance();
+    let t = m.variables();
+    for name in [
+        "u[1]",
+        "load[1]",
+        "y[1]",
+        "y[2]",
+        "y_true[2]",
+        "u_applied[1]",
+        "x0[2]",
+        "dead_time",
+        "noise_std",
+        "noise_seed",
+    ] {
+        assert!(t.by_name(name).is_some(), "{name}");
+    }
+    for absent in ["u[2]", "load[2]", "y[3]", "x0[3]"] {
+        assert!(t.by_name(absent).is_none(), "{absent}");
+    }
+    assert_eq!(
+        description::model_identifier(m.config()).unwrap(),
+        "TwoByOne"
+    );
+}
+
+#[test]
+fn a_load_adds_to_u_before_the_dead_time() {
+    let mut m = lti_instance();
+    let (u, load, y) = (
+        vr(&m, PlantVar::U(0)),
+        vr(&m, PlantVar::Load(0)),
+        vr(&m, PlantVar::YTrue(0)),
+    );
+    m.exit_initialization().unwrap();
+    // The first input taken (0) is what was held before the start.
+    m.do_step(0.0, 0.01).unwrap_or_else(|_| panic!("step 0"));
+    m.set_real(u, 0.5).unwrap();
+    m.set_real(load, 0.5).unwrap();
+    // Two steps of dead time: y_true moves in the third step after u + load changed.
+    for k in 1..4 {
+        assert_eq!(m.get_real(y), 0.0, "step {k}");
+        m.do_step(k as f64 * 0.01, 0.01)
+            .unwrap_or_else(|_| panic!("step {k}"));
+    }
+    let exact = 1.0 - (-0.01f64).exp();
+    assert!((m.get_real(y) - exact).abs() < 1e-15, "{}", m.get_real(y));
+    // A step of another length, while inputs wait: refused, with the reason.
+    match m.do_step(0.04, 0.02) {
+        Err(ModelError::Error(e)) => assert!(e.contains("one communication step size"), "{e}"),
+        _ => panic!("a changed step was taken"),
+    }
+}
+
+#[test]
+fn a_linear_plant_of_any_size_saves_and_restores_its_queue() {
+    let mut m = lti_instance();
+    let (u, y) = (vr(&m, PlantVar::U(0)), vr(&m, PlantVar::Y(1)));
+    m.exit_initialization().unwrap();
+    for k in 0..4 {
+        m.set_real(u, k as f64).unwrap();
+        m.do_step(k as f64 * 0.01, 0.01)
+            .unwrap_or_else(|_| panic!("step {k}"));
+    }
+    let mut state = Vec::new();
+    m.save_state(&mut state);
+    let run = |m: &mut PlantFmu| -> Vec<f64> {
+        (4..9)
+            .map(|k| {
+                m.do_step(k as f64 * 0.01, 0.01)
+                    .unwrap_or_else(|_| panic!("step {k}"));
+                m.get_real(y)
+            })
+            .collect()
+    };
+    let reference = run(&mut m);
+    let mut fresh = lti_instance();
+    fresh.restore_state(&state).unwrap();
+    assert_eq!(run(&mut fresh), reference);
+}

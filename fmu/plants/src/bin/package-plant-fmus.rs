@@ -10,8 +10,9 @@
 //! * `--so PATH`: shared library to package instead of the one built next to this executable;
 //! * `--cross DIR`: also package the other platforms' libraries in DIR, one sub-folder per
 //!   platform (`scripts/fmu-binaries-dir plant`, filled by scripts/build-cross);
-//! * `--config FILE --output PATH`: package one FMU for a custom `plant.toml` (the model
-//!   identifier, hence the library name inside, follows the plant kind);
+//! * `--config FILE --output PATH`: package one FMU for a custom `plant.toml`, e.g. a linear
+//!   plant of any size (`plant = "lti"`, `modelfree_plant_models::config`); the model identifier, hence the
+//!   library name inside, is the plant kind's, or the linear plant's `name`;
 //! * `--fmi-version 3`: FMI 3.0 FMUs (default 2); the libraries must be the FMI 3.0 build
 //!   (`--features fmi3`, given with `--so` and in `--cross`).
 
