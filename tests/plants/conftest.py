@@ -34,13 +34,16 @@ def rust_simulate():
 
 
 @pytest.fixture(scope="session")
-def plant_fmus() -> dict:
-    """Build the plant FMU library and package ``target/fmus/{linear2x2,three_tanks}.fmu``;
-    returns ``{"linear2x2": path, "three_tanks": path}``."""
-    exe = cargo_build_executable(
-        ["-p", "modelfree-plants", "--lib", "--bin", "package-plant-fmus"], "package-plant-fmus"
-    )
-    out = subprocess.run([str(exe)], cwd=ROOT, check=True, capture_output=True, text=True)
+def plant_packager() -> Path:
+    """The plants' packager (``package-plant-fmus``), built with the plant FMU library beside it."""
+    return cargo_build_executable(["-p", "modelfree-plants", "--lib", "--bin", "package-plant-fmus"], "package-plant-fmus")
+
+
+@pytest.fixture(scope="session")
+def plant_fmus(plant_packager) -> dict:
+    """Package ``target/fmus/{linear2x2,three_tanks}.fmu``; returns ``{"linear2x2": path,
+    "three_tanks": path}``."""
+    out = subprocess.run([str(plant_packager)], cwd=ROOT, check=True, capture_output=True, text=True)
     paths = [Path(line) for line in out.stdout.split()]
     fmus = {p.stem: p for p in paths}
     assert set(fmus) == {"linear2x2", "three_tanks"}, out.stdout

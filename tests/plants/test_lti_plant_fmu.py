@@ -12,8 +12,8 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from conftest import cargo_build_executable
 from fmubuild import values_differing_from_declared_starts
+from modelfree_py.tuning import DEAD_TIME_START
 
 FIRST_ORDER = '''plant = "lti"
 [lti]
@@ -39,8 +39,8 @@ dead_time = 0.05
 
 
 @pytest.fixture(scope="module")
-def package(tmp_path_factory):
-    exe = cargo_build_executable(["-p", "modelfree-plants", "--lib", "--bin", "package-plant-fmus"], "package-plant-fmus")
+def package(plant_packager, tmp_path_factory):
+    exe = plant_packager
     d = tmp_path_factory.mktemp("lti")
 
     def build(text: str, stem: str):
@@ -81,10 +81,14 @@ def test_the_response_is_exact_and_delayed_by_its_dead_time_and_the_load_adds_be
         assert np.all(y[t <= 0.5 + theta + 1e-9] == 0.0), theta
 
 
-def test_a_dead_time_of_no_whole_steps_fails_the_step_with_the_reason(package):
-    fmu = package(FIRST_ORDER, "first")
-    log = []
-    with pytest.raises(Exception):
-        simulate_fmu(str(fmu), stop_time=0.1, output_interval=0.01, start_values={"dead_time": 0.015},
-                     logger=lambda *a: log.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])), debug_logging=True)
-    assert any("dead_time = 0.015 s is not a whole number of communication steps (step 0.01 s)" in m for m in log), log
+def test_a_dead_time_of_no_whole_steps_fails_the_step_with_the_reason(package, built, tmp_path):
+    """In a closed loop of `modelfree simulate`: the step is refused (exit 8) and the reason is
+    the plant's."""
+    _, modelfree = built
+    cfg = tmp_path / "siso.toml"
+    cfg.write_text(DEAD_TIME_START)
+    res = subprocess.run([str(modelfree), "simulate", str(cfg), "--plant", str(package(FIRST_ORDER, "first")), "--stop-time", "1",
+                          "--start-value", "plant.dead_time", "0.015", "--output-file", str(tmp_path / "out.csv"), "-q"],
+                         capture_output=True, text=True)
+    assert res.returncode == 8, res.stderr
+    assert "dead_time = 0.015 s is not a whole number of communication steps (step 0.01 s)" in res.stderr, res.stderr
