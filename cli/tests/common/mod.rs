@@ -57,7 +57,7 @@ pub fn plant_fmu(dir: &Path, kind: PlantKind) -> PathBuf {
     let cfg = PlantConfig::new(kind);
     let out = dir.join(format!(
         "{}.fmu",
-        modelfree_plant_fmu::description::model_identifier(kind)
+        modelfree_plant_fmu::description::model_identifier(&cfg).expect("a default plant")
     ));
     modelfree_plant_fmu::package::package(
         &cfg,
