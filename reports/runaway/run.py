@@ -21,6 +21,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "python"))
+from modelfree_py import names  # noqa: E402
 from modelfree_py import tuning as T  # noqa: E402
 
 OUT = Path(__file__).resolve().parent
@@ -35,8 +36,8 @@ def linear_run(work: Path, tag: str, stop: float, seed: int, starts: dict) -> tu
     sched.write_text("time,setpoint[1],setpoint[2]\n0,0,0\n1,1,0\n5,1,0.5\n")
     out = work / f"linear_{tag}_{seed}.csv"
     args = ["simulate", ROOT / "examples" / "linear2x2.toml", "--plant", FMUS / "linear2x2.fmu", "--stop-time", stop,
-            "--input-file", sched, *T._starts(dict(noise_std=T.NOISE_STD, noise_seed=seed), "plant"),
-            *T._starts(starts, "controller"), "--output-file", out]
+            "--input-file", sched, *T._starts(dict(noise_std=T.NOISE_STD, noise_seed=seed), "plant", names.of_fmu(FMUS / "linear2x2.fmu")),
+            *T._starts(starts, "controller", names.of_fmu(FMUS / "controller_linear2x2.fmu")), "--output-file", out]
     res = T._run(args, work, False)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
