@@ -178,3 +178,17 @@ fn a_syntax_error_before_any_table_names_what_was_written() {
         assert!(!e.key.is_empty(), "{text:?}: {e}");
     }
 }
+
+/// Found by the config_check fuzz target (tools/fuzz/regressions/config_check/): an empty quoted
+/// key (`""`) whose array is left open was refused with an empty key.
+#[test]
+fn an_empty_quoted_key_is_named_as_written() {
+    let e = ControllerConfig::from_toml("\"\" = [1,\nname = \"x\"\n").unwrap_err();
+    assert_eq!(e.key, "\"\"", "{e}");
+    let e = ControllerConfig::from_toml("\"\" = 1\nname = \"x\"\n").unwrap_err();
+    assert!(!e.key.is_empty(), "{e}");
+    for text in ["= [1,\nname = \"x\"\n", "\"\"=[\n", "x = 1\n\"\" = [2,\n"] {
+        let e = ControllerConfig::from_toml(text).unwrap_err();
+        assert!(!e.key.is_empty(), "{text:?}: {e}");
+    }
+}

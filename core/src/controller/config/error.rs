@@ -85,7 +85,12 @@ fn key_at(text: &str, pos: usize) -> (String, String) {
     }
     match line.split_once('=') {
         Some((k, v)) => {
-            let k = k.trim().trim_matches('"');
+            let written = k.trim();
+            // An empty quoted key (`"" = 1`) is named as written.
+            let k = match written.trim_matches('"') {
+                "" => written,
+                bare => bare,
+            };
             let key = if table.is_empty() {
                 k.to_string()
             } else {
@@ -137,6 +142,11 @@ pub(super) fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
             offset -= l.len().min(offset);
             if l.contains('=') && l.matches('[').count() > l.matches(']').count() {
                 let (key, value) = key_at(text, offset);
+                let key = if key.is_empty() {
+                    written_at(text, offset, text[..offset].matches('\n').count() + 1)
+                } else {
+                    key
+                };
                 return ConfigError::new(key, value, msg);
             }
             offset = offset.saturating_sub(1);
@@ -144,19 +154,23 @@ pub(super) fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
     }
     let (key, value) = key_at(text, pos);
     if key.is_empty() {
-        // A line that is neither `key = value` nor a table header, before any table: what the
-        // user wrote there is the only name it has.
-        let line = text[..pos].rfind('\n').map_or(0, |i| i + 1);
-        let end = text[line..].find('\n').map_or(text.len(), |i| line + i);
-        let written: String = text[line..end].trim().chars().take(60).collect();
-        let key = if written.is_empty() {
-            format!("(line {line_no})")
-        } else {
-            written
-        };
-        return ConfigError::new(key, value, msg);
+        return ConfigError::new(written_at(text, pos, line_no), value, msg);
     }
     ConfigError::new(key, value, msg)
+}
+
+/// The name of a line whose key is empty (neither `key = value` nor a table header, before any
+/// table): what the user wrote there, or its number when it is blank.
+#[cfg(feature = "std")]
+fn written_at(text: &str, pos: usize, line_no: usize) -> String {
+    let line = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[line..].find('\n').map_or(text.len(), |i| line + i);
+    let written: String = text[line..end].trim().chars().take(60).collect();
+    if written.is_empty() {
+        format!("(line {line_no})")
+    } else {
+        written
+    }
 }
 
 /// Best-effort key name from a TOML/serde message such as "missing field `alpha`".
