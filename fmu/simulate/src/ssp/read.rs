@@ -8,7 +8,7 @@ use super::xml::*;
 use super::{SIDES, SSD_FILE};
 use crate::error::SimError;
 use crate::master::{load, Coupling, Run};
-use crate::names::Side;
+use crate::names::{Names, Side};
 
 /// Whether `path` names an SSP: an `.ssp` file, or a folder with a `SystemStructure.ssd`.
 pub fn is_ssp(path: &Path) -> bool {
@@ -276,20 +276,16 @@ impl Opened {
     pub fn coupling(&self, extra: &[(String, String)]) -> Result<Coupling, SimError> {
         let controller = load(Side::Controller, self.fmu(Side::Controller))?;
         let plant = load(Side::Plant, self.fmu(Side::Plant))?;
-        let check = |name: &str, element: &str| -> Result<(), SimError> {
-            let (side, bare) = name.split_once('.').expect("qualified by open");
-            let md = if side == Side::Controller.prefix() {
-                &controller.description
-            } else {
-                &plant.description
-            };
-            match md.variable(bare) {
-                Some(_) => Ok(()),
-                None => Err(SimError::Ssp(format!(
-                    "{}: {element}: the {side} FMU ({}) has no variable {bare}",
-                    self.ssd, md.model_name
-                ))),
-            }
+        // Resolved as every other name of the master is, the SSP's element named in the error.
+        let names = Names {
+            controller: &controller.description,
+            plant: &plant.description,
+        };
+        let check = |name: &str, element: &str| {
+            names
+                .resolve(name)
+                .map(|_| ())
+                .map_err(|e| SimError::Ssp(format!("{}: {element}: {e}", self.ssd)))
         };
         for ((from, to), element) in &self.connections {
             check(from, element)?;
