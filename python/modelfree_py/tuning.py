@@ -2,15 +2,14 @@
 plants, then `modelfree simulate` of the tuned configuration on a tracking scenario, against a
 reference configuration (the shipped hand-tuned example, or the user's guess) on the same
 scenario. Everything runs through the command line; the plants nothing was tuned for are Python
-models exported as FMUs by PyPI's pythonfmu (exact zero-order-hold discretisation)."""
+models packaged as FMUs of the project's plant library (`plant = "lti"`)."""
 
 from __future__ import annotations
 
 import csv
+import functools
 import os
 import subprocess
-import sys
-import sysconfig
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,184 +24,56 @@ ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 NOISE_STD = 0.01
 
-# A linear plant x' = A x + B u(t - dead_time), y = C x, exactly discretised for each step (u
-# held), with measurement noise noise_std on y[j] and the noise-free y_true[j]. The inputs
-# load[i] add to u[i] before the dead time (a load disturbance at the plant's input).
-LTI_TEMPLATE = '''
-import math
-import random
-import sys
-from collections import deque
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
-
-# Pure Python on purpose: numpy inside the FMU made the native host abort at teardown
-# ("free(): corrupted unsorted chunks") in about half the runs; this model never did.
-A = {A!r}
-B = {B!r}
-C = {C!r}
+#: The linear plants of these cases, one TOML file each (``plant = "lti"``): the plant library
+#: (fmu/plant-models) discretises them exactly and draws their noise; ``build_plant`` packages one.
+PLANTS = EXAMPLES / "plants"
 
 
-def matmul(p, q):
-    return [[sum(p[i][k] * q[k][j] for k in range(len(q))) for j in range(len(q[0]))] for i in range(len(p))]
+@dataclass(frozen=True)
+class LtiPlant:
+    """A linear plant x' = A x + B (u + load)(t - dead_time), y = C x, defined by its file in
+    examples/plants/."""
+
+    path: Path
+
+    @functools.cached_property
+    def params(self) -> dict:
+        """The file's ``[lti]`` section: name, description, a, b, c, dead_time."""
+        with open(self.path, "rb") as f:
+            return tomllib.load(f)["lti"]
+
+    @property
+    def name(self) -> str:
+        return self.params["name"]
+
+    @property
+    def dead_time(self) -> float:
+        """The input dead time (s): the start value of the FMU's fixed parameter `dead_time`."""
+        return float(self.params.get("dead_time", 0.0))
 
 
-def expm(m):
-    """exp(m) by scaling and squaring of a 24-term Taylor series (small matrices)."""
-    norm = max(sum(abs(v) for v in row) for row in m)
-    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
-    a = [[v / 2**s for v in row] for row in m]
-    n = len(m)
-    out = [[float(i == j) for j in range(n)] for i in range(n)]
-    term = [row[:] for row in out]
-    for k in range(1, 25):
-        term = [[v / k for v in row] for row in matmul(term, a)]
-        out = [[out[i][j] + term[i][j] for j in range(n)] for i in range(n)]
-    for _ in range(s):
-        out = matmul(out, out)
+MASS_SPRING_DAMPER = LtiPlant(PLANTS / "mass_spring_damper.toml")
+COUPLED = LtiPlant(PLANTS / "coupled_two_by_two.toml")
+DC_MOTOR = LtiPlant(PLANTS / "dc_motor_position.toml")
+NON_MINIMUM_PHASE = LtiPlant(PLANTS / "non_minimum_phase.toml")
+
+
+def build_plant(plant: LtiPlant, out_dir: Path) -> Path:
+    """Packages the plant as `<out_dir>/<name>.fmu`, with the release build of the plant
+    library (linux64) and its packager (``package-plant-fmus --config``)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = out_dir / f"{plant.name}.fmu"
+    res = subprocess.run([str(_plant_packager()), "--config", str(plant.path), "--output", str(out)], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(res.stderr)
     return out
 
 
-class {name}(Fmi2Slave):
-    """{doc}"""
-
-    author = "modelfree reports/tuning"
-    description = "{doc}"
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        n, m, p = len(A), len(B[0]), len(C)
-        self.x = [0.0] * n
-        self.u = [0.0] * m
-        self.load = [0.0] * m
-        self.dead_time = {dead_time!r}
-        # The inputs taken but not yet applied: (step size, one held input per step of dead time).
-        self.fifo = None
-        self.noise_std = 0.0
-        self.noise_seed = 1
-        self.rng = None
-        self.noise = [0.0] * p
-        self.cache = (None, None, None)
-        for i in range(m):
-            self.register_variable(Real(f"u[{{i + 1}}]", causality=Fmi2Causality.input,
-                                        getter=lambda i=i: float(self.u[i]),
-                                        setter=lambda v, i=i: self.u.__setitem__(i, v)))
-            self.register_variable(Real(f"load[{{i + 1}}]", causality=Fmi2Causality.input,
-                                        getter=lambda i=i: float(self.load[i]),
-                                        setter=lambda v, i=i: self.load.__setitem__(i, v)))
-        for j in range(p):
-            self.register_variable(Real(f"y[{{j + 1}}]", causality=Fmi2Causality.output,
-                                        getter=lambda j=j: self._y(j) + self.noise[j]))
-            self.register_variable(Real(f"y_true[{{j + 1}}]", causality=Fmi2Causality.output,
-                                        getter=lambda j=j: self._y(j)))
-        self.register_variable(Real("noise_std", causality=Fmi2Causality.parameter,
-                                    variability=Fmi2Variability.tunable))
-        self.register_variable(Integer("noise_seed", causality=Fmi2Causality.parameter,
-                                       variability=Fmi2Variability.tunable))
-        self.register_variable(Real("dead_time", causality=Fmi2Causality.parameter,
-                                    variability=Fmi2Variability.fixed))
-
-    def _y(self, j):
-        return sum(c * x for c, x in zip(C[j], self.x))
-
-    def _draw(self):
-        if self.rng is None:
-            self.rng = random.Random(self.noise_seed)
-        self.noise = [self.noise_std * self.rng.gauss(0.0, 1.0) for _ in C]
-
-    def exit_initialization_mode(self):
-        self._draw()
-
-    def _refuse(self, message):
-        """The step fails (fmi2Fatal, with the message in the FMU's log); the message goes to
-        standard error too, for hosts that run the FMU with logging off."""
-        sys.stderr.write(f"{name}: {{message}}\\n")
-        raise ValueError(message)
-
-    def _applied(self, step_size):
-        """The input the plant receives during this step: u + load, dead_time ago (a FIFO of
-        held inputs, one per communication step; before the start, the first one was held)."""
-        u = self.u if not any(self.load) else [a + b for a, b in zip(self.u, self.load)]
-        if self.dead_time == 0.0:
-            return u
-        steps = self.dead_time / step_size
-        k = round(steps)
-        if self.dead_time < 0.0 or k < 1 or abs(steps - k) > 1e-9 * steps:
-            self._refuse(f"dead_time = {{self.dead_time!r}} s is not a whole number of communication steps "
-                         f"(step {{step_size!r}} s): the plant delays its input by whole steps")
-        if self.fifo is None:
-            self.fifo = (step_size, deque([list(u)] * k))
-        elif abs(step_size - self.fifo[0]) > 1e-9 * self.fifo[0]:
-            self._refuse(f"dead_time = {{self.dead_time!r}} s needs one communication step size: "
-                         f"{{step_size!r}} s after {{self.fifo[0]!r}} s")
-        self.fifo[1].append(list(u))
-        return self.fifo[1].popleft()
-
-    def do_step(self, current_time, step_size):
-        u = self._applied(step_size)
-        if self.cache[0] != step_size:
-            n, m = len(A), len(B[0])
-            big = [[0.0] * (n + m) for _ in range(n + m)]
-            for i in range(n):
-                big[i][:n] = [v * step_size for v in A[i]]
-                big[i][n:] = [v * step_size for v in B[i]]
-            e = expm(big)
-            self.cache = (step_size, [row[:n] for row in e[:n]], [row[n:] for row in e[:n]])
-        _, ad, bd = self.cache
-        self.x = [sum(a * x for a, x in zip(ad[i], self.x)) + sum(b * v for b, v in zip(bd[i], u))
-                  for i in range(len(self.x))]
-        self._draw()
-        return True
-'''
-
-
-@dataclass
-class LtiPlant:
-    """A Python plant model: its name (the FMU's), one-line description, matrices and input
-    dead time."""
-
-    name: str
-    doc: str
-    A: list
-    B: list
-    C: list
-    #: the input dead time (s): the start value of the FMU's fixed parameter `dead_time`, which
-    #: must be a whole number of communication steps (checked at each step).
-    dead_time: float = 0.0
-
-
-MASS_SPRING_DAMPER = LtiPlant(
-    "MassSpringDamper", "m x'' + c x' + k x = F, m = 2 kg, c = 0.8 N s/m, k = 20 N/m; y = x (m), u = F (N)",
-    [[0.0, 1.0], [-10.0, -0.4]], [[0.0], [0.5]], [[1.0, 0.0]])
-COUPLED = LtiPlant(
-    "CoupledTwoByTwo", "x1' = -0.5 x1 + 0.3 x2 + u1 + 0.4 u2, x2' = 0.2 x1 - 0.8 x2 + 0.5 u1 + 2 u2; y = x",
-    [[-0.5, 0.3], [0.2, -0.8]], [[1.0, 0.4], [0.5, 2.0]], [[1.0, 0.0], [0.0, 1.0]])
-DC_MOTOR = LtiPlant(
-    "DcMotorPosition", "theta'' = -theta'/T + K/T u, T = 0.5 s, K = 4 rad/(V s); y = theta (rad), u (V)",
-    [[0.0, 1.0], [0.0, -2.0]], [[0.0], [8.0]], [[1.0, 0.0]])
-NON_MINIMUM_PHASE = LtiPlant(
-    "NonMinimumPhase", "(1 - s) / (s + 1)^2 in controller form; y = x1 - x2",
-    [[0.0, 1.0], [-1.0, -2.0]], [[0.0], [1.0]], [[1.0, -1.0]])
-
-
-def python_env() -> dict:
-    """What a native host needs to run a pythonfmu FMU: libpython preloaded (its binary does
-    not link it) and this interpreter's packages on the path."""
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    return dict(os.environ, LD_PRELOAD=str(libpython), PYTHONPATH=sysconfig.get_paths()["purelib"])
-
-
-def build_python_plant(plant: LtiPlant, out_dir: Path) -> Path:
-    """Exports the model as `<out_dir>/<name>.fmu` with pythonfmu."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    src = out_dir / f"{plant.name.lower()}.py"
-    src.write_text(LTI_TEMPLATE.format(name=plant.name, doc=plant.doc, A=plant.A, B=plant.B, C=plant.C,
-                                       dead_time=float(plant.dead_time)))
-    res = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", src.name, "-d", str(out_dir)],
-                         cwd=out_dir, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise RuntimeError(res.stderr)
-    return out_dir / f"{plant.name}.fmu"
+@functools.cache
+def _plant_packager() -> Path:
+    """target/release/package-plant-fmus, built with the plant library beside it."""
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "modelfree-plants"], cwd=ROOT, check=True, capture_output=True)
+    return ROOT / "target" / "release" / "package-plant-fmus"
 
 
 @dataclass
@@ -222,7 +93,6 @@ class Case:
     #: the configuration the tuned one is measured against (its text) and what it is.
     baseline: str
     baseline_name: str
-    python_plant: bool = False
     expect_refusal: bool = False
 
 
@@ -231,21 +101,8 @@ def modelfree_exe() -> Path:
     return Path(os.environ.get("MODELFREE_EXE") or ROOT / "target" / "release" / "modelfree")
 
 
-#: Runs of `modelfree` with a pythonfmu plant that died in the C heap ("free(): corrupted ...",
-#: a signal) and were run again (seen with numpy inside the FMU, at teardown; none since the
-#: models are pure Python). Counted so that the report says so.
-CRASHES: list = []
-
-
-def _run(args: list, cwd: Path, python_plant: bool) -> subprocess.CompletedProcess:
-    for _ in range(5):
-        res = subprocess.run([str(modelfree_exe()), *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                             env=python_env() if python_plant else None)
-        crashed = res.returncode < 0 or "corrupted" in res.stderr or "free()" in res.stderr
-        if not (python_plant and crashed):
-            return res
-        CRASHES.append((args[0], res.returncode, res.stderr.strip()[-200:]))
-    return res
+def _run(args: list, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([str(modelfree_exe()), *map(str, args)], cwd=cwd, capture_output=True, text=True)
 
 
 def _starts(d: dict, prefix: str, declared: Iterable[str]) -> list:
@@ -287,7 +144,7 @@ def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
             "--record-check", work / f"{case.key}_check.csv",
             *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)),
             *_starts(case.controller_start, "controller", names.of_config(modelfree_exe(), cfg))]
-    res = _run(args, work, case.python_plant)
+    res = _run(args, work)
     exp = read_columns(work / f"{case.key}_exp.csv") if (work / f"{case.key}_exp.csv").exists() else {}
     if res.returncode != 0:
         return Tuned(False, res.stderr.strip(), experiment=exp, stderr=res.stderr)
@@ -328,7 +185,7 @@ def scenario(case: Case, config_text: str, name: str, work: Path, seed: int = 1)
     args = ["simulate", cfg, "--plant", case.plant, "--stop-time", case.stop_time, "--input-file", sched,
             *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)), *outs,
             "--output-file", out, "-q"]
-    res = _run(args, work, case.python_plant)
+    res = _run(args, work)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
     col = read_columns(out)
@@ -474,40 +331,35 @@ tune_amplitude = 1.0
 
 def new_plant_cases(plants: Path) -> list:
     """Three plants nothing in the project was tuned for, and a non-minimum-phase one."""
-    msd = build_python_plant(MASS_SPRING_DAMPER, plants)
-    coupled = build_python_plant(COUPLED, plants)
-    motor = build_python_plant(DC_MOTOR, plants)
-    nmp = build_python_plant(NON_MINIMUM_PHASE, plants)
+    msd = build_plant(MASS_SPRING_DAMPER, plants)
+    coupled = build_plant(COUPLED, plants)
+    motor = build_plant(DC_MOTOR, plants)
+    nmp = build_plant(NON_MINIMUM_PHASE, plants)
     return [
-        Case("msd", "mass-spring-damper (Python model), from a guess", MSD_GUESS, msd, {}, {}, 20.0,
-             ((0.0, (0.0,)), (1.0, (0.1,)), (8.0, (-0.05,)), (14.0, (0.0,))), MSD_GUESS, "the guess",
-             python_plant=True),
-        Case("coupled", "coupled 2x2 (Python model), from a diagonal guess", COUPLED_GUESS, coupled, {}, {}, 20.0,
+        Case("msd", "mass-spring-damper, from a guess", MSD_GUESS, msd, {}, {}, 20.0,
+             ((0.0, (0.0,)), (1.0, (0.1,)), (8.0, (-0.05,)), (14.0, (0.0,))), MSD_GUESS, "the guess"),
+        Case("coupled", "coupled 2x2, from a diagonal guess", COUPLED_GUESS, coupled, {}, {}, 20.0,
              ((0.0, (0.0, 0.0)), (1.0, (1.0, 0.0)), (6.0, (1.0, 0.5)), (11.0, (0.0, 0.5)), (15.0, (0.0, 0.0))),
-             COUPLED_GUESS, "the guess", python_plant=True),
+             COUPLED_GUESS, "the guess"),
         # Added after tune_margin's default was chosen on the others: a held-out check of it.
-        Case("motor", "DC motor position (Python model), from a guess", MOTOR_GUESS, motor, {}, {}, 20.0,
-             ((0.0, (0.0,)), (1.0, (1.0,)), (8.0, (-0.5,)), (14.0, (0.0,))), MOTOR_GUESS, "the guess",
-             python_plant=True),
-        Case("nmp", "non-minimum phase (1 - s)/(s + 1)^2 (Python model)", NMP_GUESS, nmp, {}, {}, 10.0,
-             ((0.0, (0.0,)), (1.0, (0.5,))), NMP_GUESS, "the guess", python_plant=True, expect_refusal=True),
+        Case("motor", "DC motor position, from a guess", MOTOR_GUESS, motor, {}, {}, 20.0,
+             ((0.0, (0.0,)), (1.0, (1.0,)), (8.0, (-0.5,)), (14.0, (0.0,))), MOTOR_GUESS, "the guess"),
+        Case("nmp", "non-minimum phase (1 - s)/(s + 1)^2", NMP_GUESS, nmp, {}, {}, 10.0,
+             ((0.0, (0.0,)), (1.0, (0.5,))), NMP_GUESS, "the guess", expect_refusal=True),
     ]
 
 
 # Plants with an input dead time, nothing was tuned for (reports/tuning/deadtime.py,
 # tests/tuning/test_deadtime.py): a first-order plant with the dead time as its FMU parameter, an
 # integrating one and a second-order one.
-FOPDT = LtiPlant(
-    "FirstOrderDeadTime", "K e^(-theta s)/(tau s + 1), K = 2, tau = 1 s; theta = the fixed parameter dead_time (s)",
-    [[-1.0]], [[2.0]], [[1.0]])
-FOPDT_GAIN, FOPDT_TAU = 2.0, 1.0
+FOPDT = LtiPlant(PLANTS / "first_order_dead_time.toml")
+#: K and tau of K/(tau s + 1) = c b / (s - a), from the file.
+FOPDT_TAU = -1.0 / FOPDT.params["a"][0][0]
+FOPDT_GAIN = FOPDT.params["c"][0][0] * FOPDT.params["b"][0][0] * FOPDT_TAU
 #: theta / tau of the first-order plant's cases.
 FOPDT_RATIOS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)
-INTEGRATING_DEAD_TIME = LtiPlant(
-    "IntegratingDeadTime", "y' = 0.5 u(t - theta), theta = 0.2 s", [[0.0]], [[0.5]], [[1.0]], dead_time=0.2)
-SECOND_ORDER_DEAD_TIME = LtiPlant(
-    "SecondOrderDeadTime", "2 e^(-0.2 s)/((s + 1)(0.3 s + 1)); y = x1",
-    [[-1.0, 1.0], [0.0, -1.0 / 0.3]], [[0.0], [2.0 / 0.3]], [[1.0, 0.0]], dead_time=0.2)
+INTEGRATING_DEAD_TIME = LtiPlant(PLANTS / "integrating_dead_time.toml")
+SECOND_ORDER_DEAD_TIME = LtiPlant(PLANTS / "second_order_dead_time.toml")
 
 #: What a user would start from on a SISO loop of unknown dead time: order 1, a 0.1 s window, a
 #: requested closed-loop time constant of 1 s (Kp, Ki: the placement at that tau), u within +-10
@@ -589,10 +441,10 @@ u_max = 10.0
 
 def dead_time_cases(plants: Path) -> list:
     """The first-order plant at each theta/tau of FOPDT_RATIOS, the integrating and the
-    second-order plant (each with 0.2 s of dead time); Python models exported by pythonfmu."""
-    fopdt = build_python_plant(FOPDT, plants)
-    integ = build_python_plant(INTEGRATING_DEAD_TIME, plants)
-    second = build_python_plant(SECOND_ORDER_DEAD_TIME, plants)
+    second-order plant (each with 0.2 s of dead time), as FMUs of the plant library."""
+    fopdt = build_plant(FOPDT, plants)
+    integ = build_plant(INTEGRATING_DEAD_TIME, plants)
+    second = build_plant(SECOND_ORDER_DEAD_TIME, plants)
     sched = ((0.0, (0.0,)), (2.0, (1.0,)))
     out = []
     for r in FOPDT_RATIOS:
@@ -603,25 +455,25 @@ def dead_time_cases(plants: Path) -> list:
         note = f"FOPDT K = 2, tau = 1 s, theta = {theta:g} s, tau_c = {tau_c:g} s"
         note += " (0.1 tau, as theta = 0)" if theta == 0 else " (= theta)"
         case = Case(f"fopdt_{r:g}", f"first order, theta/tau = {r:g}", DEAD_TIME_START, fopdt,
-                    {"dead_time": theta}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True)
+                    {"dead_time": theta}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI")
         out.append(DeadTimeCase(case, theta, r, kc, ti, tau_c, note))
     theta = INTEGRATING_DEAD_TIME.dead_time
-    kc, ti = simc_integrating(0.5, theta, theta)
+    k_int = INTEGRATING_DEAD_TIME.params["c"][0][0] * INTEGRATING_DEAD_TIME.params["b"][0][0]
+    kc, ti = simc_integrating(k_int, theta, theta)
     note = "integrating k = 0.5, theta = 0.2 s, tau_c = theta"
     out.append(DeadTimeCase(Case("integrating", "integrating, theta = 0.2 s", DEAD_TIME_START, integ, {}, {}, 24.0, sched,
-                                 simc_config(kc, ti, note), "SIMC PI", python_plant=True), theta, None, kc, ti, theta, note))
+                                 simc_config(kc, ti, note), "SIMC PI"), theta, None, kc, ti, theta, note))
     # The same with twice the excitation: at 0.5, y' moves by 0.25/s only (the first-order
     # plant's by 1/s), and a refusal for the signal/noise asks to raise tune_amplitude.
     out.append(DeadTimeCase(Case("integrating_a1", "integrating, theta = 0.2 s, tune_amplitude 1", DEAD_TIME_START, integ, {},
-                                 {"tune_amplitude": [1.0]}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI",
-                                 python_plant=True), theta, None, kc, ti, theta, note))
+                                 {"tune_amplitude": [1.0]}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI"), theta, None, kc, ti, theta, note))
     # SIMC's half rule: half of the smaller lag (0.3 s) goes to tau, half to theta.
     theta = SECOND_ORDER_DEAD_TIME.dead_time
     tau1, theta_eff = 1.0 + 0.3 / 2, theta + 0.3 / 2
     kc, ti = simc_fopdt(2.0, tau1, theta_eff, theta_eff)
     note = f"second order, half rule: tau = {tau1:g} s, theta = {theta_eff:g} s, tau_c = theta"
     out.append(DeadTimeCase(Case("second_order", "second order (s + 1)(0.3 s + 1), theta = 0.2 s", DEAD_TIME_START,
-                                 second, {}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI", python_plant=True),
+                                 second, {}, {}, 24.0, sched, simc_config(kc, ti, note), "SIMC PI"),
                             theta, None, kc, ti, theta_eff, note))
     return out
 
@@ -644,7 +496,7 @@ def step_scenario(case: Case, config_text: str, name: str, work: Path, stop_time
     args = ["simulate", cfg, "--plant", case.plant, "--stop-time", stop_time, "--input-file", sched,
             *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)), *outs,
             "--output-file", out, "-q"]
-    res = _run(args, work, case.python_plant)
+    res = _run(args, work)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
     col = read_columns(out)

@@ -38,7 +38,7 @@ def linear_run(work: Path, tag: str, stop: float, seed: int, starts: dict) -> tu
     args = ["simulate", ROOT / "examples" / "linear2x2.toml", "--plant", FMUS / "linear2x2.fmu", "--stop-time", stop,
             "--input-file", sched, *T._starts(dict(noise_std=T.NOISE_STD, noise_seed=seed), "plant", names.of_fmu(FMUS / "linear2x2.fmu")),
             *T._starts(starts, "controller", names.of_fmu(FMUS / "controller_linear2x2.fmu")), "--output-file", out]
-    res = T._run(args, work, False)
+    res = T._run(args, work)
     if res.returncode not in (0, 8):
         raise RuntimeError(res.stderr)
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]

@@ -1,6 +1,6 @@
 """Plants with dead time against SIMC: `modelfree tune START.toml --plant PLANT.fmu -o TUNED.toml`
 on a first-order plant with dead time (theta/tau = 0 ... 0.5), an integrating and a second-order
-plant with 0.2 s of dead time (Python models exported by pythonfmu, nothing was tuned for them),
+plant with 0.2 s of dead time (examples/plants/, FMUs of the plant library; nothing was tuned for them),
 then `modelfree simulate` of the tuned configuration, and of a SIMC PI (Skogestad 2003) computed
 from the true plant run as the controller FMU's classical mode, on the same scenario: a setpoint
 step 0 -> 1 at t = 2 s, a load step of 0.5 on the plant's input at t = 12 s, 24 s in all. Output
@@ -243,8 +243,8 @@ def write(rows: list) -> None:
         "FMU's classical mode (mode = 2: α = 1, Kp = Kc, Ki = Kc/τI, no F and no y*' feedforward; e from the raw y).",
         "Both on the same master, plant FMU and noise (std 0.01, seed 1, Ts = 0.01 s) and the same reference",
         f"generator (transition time 1 s): setpoint 0 → {STEP:g} at t = {REF_AT:g} s, then a load step of {LOAD:g} on the",
-        f"plant's input (before its dead time) at t = {LOAD_AT:g} s, {STOP:g} s in all. The plants are Python models",
-        "exported by pythonfmu (exact zero-order hold, the dead time a FIFO of held inputs).",
+        f"plant's input (before its dead time) at t = {LOAD_AT:g} s, {STOP:g} s in all. The plants are the linear plants",
+        "of examples/plants/, FMUs of the plant library (exact zero-order hold, the dead time a queue of held inputs).",
         "",
         f"RMS e: y_ref_used − y_true over [0, {LOAD_AT:g}) s (ref step) and [{LOAD_AT:g}, {STOP:g}] s (load). Overshoot: the",
         f"peak of y_true above the setpoint before the load step, in % of the step. Peak load deviation: max |y_true − {STEP:g}|",
@@ -276,7 +276,6 @@ def write(rows: list) -> None:
         "## The tuner's words, case by case",
         "",
         *notes,
-        f"pythonfmu plant runs that died in the C heap and were run again: {len(T.CRASHES)}",
         "",
         "![closed loops](deadtime.png)",
         "",

@@ -1,6 +1,6 @@
 """Regenerate reports/tuning: `modelfree tune CONFIG --plant PLANT.fmu` on the paper's two plants
-(starting from alpha wrong by x0.1 and x10), on three plants nothing was tuned for (Python models
-exported by pythonfmu) and on a non-minimum-phase one; then `modelfree simulate` of the tuned
+(starting from alpha wrong by x0.1 and x10), on three plants nothing was tuned for (linear plants of
+examples/plants/, packaged as FMUs of the plant library) and on a non-minimum-phase one; then `modelfree simulate` of the tuned
 configuration on a tracking scenario against the shipped example (or the user's guess) on the
 same scenario. Output noise std 0.01, seed 1.
 
@@ -275,7 +275,6 @@ def main():
         "",
         *diag,
         "",
-        f"pythonfmu plant runs that died in the C heap and were run again: {len(T.CRASHES)}",
         "",
         "## Figures",
         "",

@@ -81,8 +81,7 @@ def literal_element_names(path: Path) -> list[str]:
 
 def test_the_product_python_spells_out_no_element_name():
     """Outside the variable tables (Rust) and the tests that check them, a name comes from a
-    description. The pythonfmu plants of tuning.py are a table of their own, written as the
-    source of each plant FMU (one string, not an element name)."""
+    description."""
     files = sorted((ROOT / "python" / "modelfree_py").rglob("*.py"))
     assert len(files) > 5
     found = [hit for f in files for hit in literal_element_names(f)]

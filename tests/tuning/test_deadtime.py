@@ -72,7 +72,7 @@ def test_a_dead_time_that_is_not_whole_steps_stops_the_run_with_the_reason(model
     cfg = tmp_path / "simc.toml"
     cfg.write_text(case.baseline)
     res = T._run(["simulate", cfg, "--plant", case.plant, "--stop-time", 1.0, "--start-value", "plant.dead_time", "0.015",
-                  "--output-file", tmp_path / "out.csv", "-q"], tmp_path, True)
+                  "--output-file", tmp_path / "out.csv", "-q"], tmp_path)
     assert res.returncode == 8, res.stderr
     assert "dead_time = 0.015 s is not a whole number of communication steps (step 0.01 s)" in res.stderr, res.stderr
 
