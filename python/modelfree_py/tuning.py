@@ -145,10 +145,10 @@ def tune(case: Case, work: Path, seed: int = 1) -> Tuned:
             *_starts(dict(case.plant_start, noise_std=NOISE_STD, noise_seed=seed), "plant", names.of_fmu(case.plant)),
             *_starts(case.controller_start, "controller", names.of_config(modelfree_exe(), cfg))]
     res = _run(args, work)
-    exp = read_columns(work / f"{case.key}_exp.csv") if (work / f"{case.key}_exp.csv").exists() else {}
+    exp, check = (read_columns(p) if p.exists() else {} for p in (work / f"{case.key}_exp.csv", work / f"{case.key}_check.csv"))
     if res.returncode != 0:
-        return Tuned(False, res.stderr.strip(), experiment=exp, stderr=res.stderr)
-    check = read_columns(work / f"{case.key}_check.csv")
+        # A refusal by the closed-loop check keeps its record.
+        return Tuned(False, res.stderr.strip(), experiment=exp, check=check, stderr=res.stderr)
     return Tuned(True, res.stdout, out, out.read_text(), exp, check, stderr=res.stderr)
 
 

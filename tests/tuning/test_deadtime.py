@@ -50,6 +50,31 @@ def test_a_plant_with_dead_time_gets_a_loop_that_tracks_or_a_refusal_that_names_
     assert ok, summary
 
 
+@pytest.mark.parametrize("seed", range(1, 7))
+def test_on_a_second_order_plant_with_dead_time_no_seed_writes_a_loop_that_does_not_track(modelfree, cases, tmp_path, seed):
+    # (s + 1)(0.3 s + 1) with 0.2 s of dead time: a lag as fast as the dead time, which the
+    # ultra-local model does not have. Refusals are fine; a written loop must track.
+    case = cases["second_order"].case
+    tuned = T.tune(case, tmp_path, seed=seed)
+    written = tmp_path / f"{case.key}_tuned.toml"
+    if not tuned.ok:
+        assert not written.exists()
+        return
+    ok, summary = T.tracks_step(case, written.read_text(), tmp_path, ref_at=1.0, step=1.0)
+    assert ok, summary
+
+
+def test_a_check_that_settles_and_then_oscillates_is_refused(modelfree, cases, tmp_path):
+    # Seed 2: the loop settles within its check segment (|e| under a quarter of the step over
+    # its last fifth) and then oscillates into u's limits while the reference holds.
+    tuned = T.tune(cases["second_order"].case, tmp_path, seed=2)
+    assert not tuned.ok
+    assert "did not stay settled while the references held" in tuned.message, tuned.message
+    t, y, ref = tuned.check["time"], tuned.check["plant.y_true[1]"], tuned.check["controller.y_ref[1]"]
+    last = t >= t[-1] - 10.0
+    assert np.max(np.abs(y[last] - ref[last])) > 0.5, "the recorded check does oscillate at its end"
+
+
 def test_the_plant_delays_its_input_by_its_dead_time_exactly(cases):
     """The first-order plant's y_true against the exact response to a step of u at 0.5 s, delayed
     by theta (whole steps of 0.01 s), and with a load step of 0.5 added to u at 0.7 s."""

@@ -24,7 +24,7 @@ def fmus() -> Path:
 
 
 @pytest.fixture(scope="session")
-def python_plants(tmp_path_factory) -> dict:
+def new_plants(tmp_path_factory) -> dict:
     cases = T.new_plant_cases(tmp_path_factory.mktemp("plants"))
     return {c.key: c for c in cases}
 
@@ -61,8 +61,8 @@ def test_linear_plant_tuned_from_a_wrong_alpha_tracks_within_1_5_of_the_shipped_
 # The mass's alpha is measured high (31 %: the spring force grows during the measurement, see
 # reports/tuning/README.md); the coupled plant's within 7 %.
 @pytest.mark.parametrize("key,truth,tol", [("msd", [[0.5]], 0.4), ("coupled", [[1.0, 0.4], [0.5, 2.0]], 0.15), ("motor", [[8.0]], 0.25)])
-def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_guess(python_plants, tmp_path, key, truth, tol):
-    tuned, r, new, base = ratios(python_plants[key], tmp_path)
+def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_guess(new_plants, tmp_path, key, truth, tol):
+    tuned, r, new, base = ratios(new_plants[key], tmp_path)
     assert max(r) < 1.0, (r, new["rms"], base["rms"])
     # The measured alpha, every entry (the coupled plant's off-diagonal ones too).
     lines = [ln for ln in tuned.text.splitlines() if "measured alpha [" in ln]
@@ -77,8 +77,28 @@ def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_g
             assert 0.8 < ratio < 1.25, ln
 
 
-def test_a_non_minimum_phase_plant_is_refused_with_the_reason_and_nothing_is_written(python_plants, tmp_path):
-    case = python_plants["nmp"]
+# Seed 4 reads relative degree 1 and a dead time of 0.12 s (its r2/r1 is the lowest of the six),
+# and the PI written for it oscillates around a unit step (|e| about 0.44 to the end) on this
+# lightly damped plant; the tuner's own check stepped by 2.2 into u's limit, where the
+# oscillation is clipped, and passed it. A known gap, kept visible (issue 26's note).
+MSD_SEEDS = [1, 2, 3, pytest.param(4, marks=pytest.mark.xfail(strict=True, reason="misidentified as relative degree 1; its loop oscillates")), 5, 6]
+
+
+@pytest.mark.parametrize("seed", MSD_SEEDS)
+def test_the_mass_spring_damper_tunes_reads_no_dead_time_and_tracks_at_each_seed(new_plants, tmp_path, seed):
+    # Its order-2 onset starts from zero slope and its light damping bends dy within the
+    # measurement, so the gain the onset is timed with is uncertain: a dead time within that
+    # uncertainty is none (seeds 1 and 3 read 0.05 s without it).
+    case = new_plants["msd"]
+    tuned = T.tune(case, tmp_path, seed=seed)
+    assert tuned.ok, tuned.message
+    assert "relative degree 2 (order 2 configured)" in tuned.text and "dead time 0 s" in tuned.text, tuned.text
+    ok, summary = T.tracks_step(case, tuned.text, tmp_path, ref_at=1.0, step=1.0)
+    assert ok, summary
+
+
+def test_a_non_minimum_phase_plant_is_refused_with_the_reason_and_nothing_is_written(new_plants, tmp_path):
+    case = new_plants["nmp"]
     tuned = T.tune(case, tmp_path)
     assert not tuned.ok
     assert "tune refused, nothing written: channel 1: after the first jump of input 1 it moved" in tuned.message
@@ -97,7 +117,7 @@ def test_the_plant_keeps_the_declared_deviation_unless_it_is_open_loop_unstable(
     (noise-free) stays within it, with 1 cm / 0.01 of noise on what the controller sees, and
     nothing is flagged; the linear plant's unstable pole carries y1 past it, which the tuner
     flags for channel 1 only."""
-    case = paper(request.getfixturevalue("fmus"), key) if key.startswith(("tanks", "linear")) else request.getfixturevalue("python_plants")[key]
+    case = paper(request.getfixturevalue("fmus"), key) if key.startswith(("tanks", "linear")) else request.getfixturevalue("new_plants")[key]
     tuned = T.tune(case, tmp_path)
     assert tuned.ok, tuned.message
     declared = declared_deviation(tuned.text)

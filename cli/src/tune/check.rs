@@ -49,6 +49,11 @@ pub struct StepCheck {
     pub cross: f64,
     /// Worst |e| over the segment's last fifth (units of y).
     pub settled: f64,
+    /// Worst |e| while every reference holds after the last step (units of y): a loop that
+    /// settles within its segment and then oscillates again is not stable.
+    pub held: f64,
+    /// How long the references held after the last step (s).
+    pub hold: f64,
     /// Length of the segment (s).
     pub len: f64,
 }
@@ -62,7 +67,8 @@ const SETTLED_PART: f64 = 0.25;
 
 /// Runs the tuned configuration in closed loop on the plant, its external reference stepped
 /// on one output at a time, and returns the evidence lines, or why the loop is not to be
-/// written: it diverged, or a channel's error had not settled by the end of its segment
+/// written: it diverged, or a channel's error had not settled by the end of its segment or
+/// did not stay settled while the references held after the last step
 /// (`noise`: each output's noise std).
 pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
     let (tuned, plant) = (run.tuned, run.plant);
@@ -83,6 +89,16 @@ pub(super) fn check(run: &Check, noise: &[f64]) -> Result<String, String> {
                         secs(c.len),
                         sig(c.step),
                         sig(c.settled),
+                        sig(limit)
+                    ));
+                }
+                if c.held > limit {
+                    return Err(format!(
+                        "the closed-loop check on {}: {} did not stay settled while the references held for {} s after the last segment (|e| {}, more than {}); the identified model's check passed, so the plant is not its ultra-local model here (a lag or damping as fast as its dead time?)",
+                        plant.display(),
+                        channel_label(tuned, j),
+                        secs(c.hold),
+                        sig(c.held),
                         sig(limit)
                     ));
                 }
@@ -241,14 +257,15 @@ fn check_run(run: &Check) -> Result<Checked, String> {
         .filter(|(_, r)| r.category == "logRunaway")
         .map(|(_, r)| r.message)
         .collect();
+    let held_from = (k0 + m * kl) as f64 * ts;
     let mut checks = Vec::new();
     for j in 0..m {
         let (mut sum, mut sum_p, mut count) = (0.0, 0.0, 0usize);
-        let (mut t_e, mut cross, mut settled) = (f64::NAN, 0.0f64, 0.0f64);
+        let (mut t_e, mut cross, mut settled, mut held) = (f64::NAN, 0.0f64, 0.0f64, 0.0f64);
         let n = cfg.channel[j].order;
         for k in 0..trace.len() {
             let t = trace.time[k];
-            if t < at[j] - 1e-6 * ts || t >= at[j] + len - 1e-6 * ts {
+            if t < at[j] - 1e-6 * ts {
                 continue;
             }
             let r = trace.row(k);
@@ -258,6 +275,13 @@ fn check_run(run: &Check) -> Result<Checked, String> {
                     "{} is not finite at t = {t} s: the closed loop diverged",
                     trace.columns[j]
                 ));
+            }
+            if t >= held_from - 1e-6 * ts {
+                held = held.max(e.abs());
+                continue;
+            }
+            if t >= at[j] + len - 1e-6 * ts {
+                continue;
             }
             let ep = tune::ideal_error(
                 n,
@@ -293,6 +317,8 @@ fn check_run(run: &Check) -> Result<Checked, String> {
             rms: ((sum_p / c).sqrt(), (sum / c).sqrt()),
             cross,
             settled,
+            held,
+            hold: hold as f64 * ts,
             len,
         });
     }

@@ -79,16 +79,31 @@ impl Design {
                 }
                 let degree = relative_degree(o.r1, o.r2, self.onset_age_ratio(j, &o), snr1);
                 let n = degree.min(2);
-                let alpha = self.alpha_of(j, n, o.r1, o.r2);
-                let (theta, sd) = deadtime::estimate(&self.templates[j], n, &o, alpha);
-                // What followed the onset (a lag, a damping) made the measured gain smaller than
-                // the jump's own, which times the onset: timed again with the jump's gain.
-                let (lag, gain) = self.onset_lag(j, &o, theta, n);
-                let (theta, sd) = if gain > 1.0 {
-                    deadtime::estimate(&self.templates[j], n, &o, alpha * gain)
-                } else {
-                    (theta, sd)
+                let (theta, sd, lag, gain) = self.timed(j, n, &o);
+                // The gain the onset is timed with is measured too (r1, r2, each within its noise
+                // over √ΣΔu²): the crossing moves with it, most for an order-2 response
+                // (∝ gain^(−1/2)) whose damping correction divides by r2 − r1.
+                let (sr1, sr2) = (
+                    noise1 / libm::sqrt(o.jumps_uu),
+                    noise2 / libm::sqrt(o.jumps_uu),
+                );
+                let moved = |o1: Onset| {
+                    let (t1, ..) = self.timed(j, n, &o1);
+                    (t1 - theta).abs()
                 };
+                let by_r = |r1: f64, r2: f64| {
+                    let (a, b) = (
+                        Onset { r1, r2, ..o },
+                        Onset {
+                            r1: 2.0 * o.r1 - r1,
+                            r2: 2.0 * o.r2 - r2,
+                            ..o
+                        },
+                    );
+                    moved(a).max(moved(b))
+                };
+                let (d1, d2) = (by_r(o.r1 + sr1, o.r2), by_r(o.r1, o.r2 + sr2));
+                let sd = libm::sqrt(sd * sd + d1 * d1 + d2 * d2);
                 match dead {
                     Some(d) if d.theta <= theta => {}
                     _ => {
@@ -281,6 +296,22 @@ impl Design {
             p.time_constant_asked[j] = settings.time_constant[j];
         }
         slowed_down(&self.cfg, p, false).map(|_| ())
+    }
+
+    /// A pair's dead time (samples), its crossing's uncertainty (samples), and the lag and gain
+    /// that followed its onset, for a degree-n response: what followed the onset (a lag, a
+    /// damping) made the measured gain smaller than the jump's own, which times the onset, so
+    /// it is timed again with the jump's gain.
+    fn timed(&self, j: usize, n: usize, o: &Onset) -> (f64, f64, f64, f64) {
+        let alpha = self.alpha_of(j, n, o.r1, o.r2);
+        let (theta, sd) = deadtime::estimate(&self.templates[j], n, o, alpha);
+        let (lag, gain) = self.onset_lag(j, o, theta, n);
+        let (theta, sd) = if gain > 1.0 {
+            deadtime::estimate(&self.templates[j], n, o, alpha * gain)
+        } else {
+            (theta, sd)
+        };
+        (theta, sd, lag, gain)
     }
 
     /// dy's change per unit u one and three windows after a jump (r1, r2) as the high-frequency
