@@ -157,7 +157,7 @@ fn siso(order: usize, alpha: f64, window: f64, ts: f64) -> ControllerConfig {
 
 fn report(c: &Controller) -> String {
     let mut s = String::new();
-    tune::describe(c.tune_state(), c.design_period(), &mut s).unwrap();
+    tune::describe(c.tune_state(), c.design_period(), &tune::by_key, &mut s).unwrap();
     s
 }
 
@@ -391,7 +391,10 @@ fn no_room_for_the_excitation_is_refused_at_the_first_sample() {
         s.failure
     );
     assert_eq!(s.status.code(&s.failure), -1);
-    assert!(s.failure.to_string().contains("tune_amplitude[1]"));
+    assert!(s
+        .failure
+        .to_string()
+        .contains("or lower input[1].tune_amplitude"));
 }
 
 #[test]
@@ -680,7 +683,9 @@ fn a_deviation_limit_stops_the_experiment_with_u_back_at_its_held_value() {
     );
     assert_eq!(s.status.code(&s.failure), -11);
     assert!(
-        s.failure.to_string().contains("tune_deviation_limit[1]"),
+        s.failure
+            .to_string()
+            .contains("past channel[1].tune_deviation_limit = "),
         "{}",
         s.failure
     );

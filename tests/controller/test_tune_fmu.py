@@ -259,3 +259,22 @@ def test_the_fmu_log_of_a_refusal_names_the_variable_to_set(tmp_path, plant_fmus
     run_tune(loop)
     assert loop.status() == 2, loop.status()
     c.close(), p.close()
+
+
+def test_a_refused_setting_is_named_by_its_variable_and_keeps_its_value(tmp_path):
+    """Core's rule refuses the value (0 is inside the declared range [0, inf], which the generic
+    layer checks first); the FMU's message names the variable the host set, not the
+    configuration key core would use, and the variable keeps what it held."""
+    fmu = tmp_path / "linear2x2.fmu"
+    assert package(EXAMPLES / "linear2x2.toml", fmu).returncode == 0
+    for name, why in [("tune_amplitude[2]", "must be a finite number > 0 (units of u)"),
+                      ("tune_time_constant[1]", "must be a finite number > 0 s")]:
+        log: list = []
+        c = FmuComponent(fmu, f"ctrl_{name[:-3]}", {"mode": 1}, log=log)
+        before = c.get([name])
+        with pytest.raises(Exception):
+            c.set({name: 0.0})
+        assert any(f"{name} = 0: {why}" in text for _, _, text in log), log
+        assert not any("input[" in text or "channel[" in text for _, _, text in log), log
+        assert c.get([name]) == before
+        c.close()

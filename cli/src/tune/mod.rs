@@ -8,6 +8,7 @@ use modelfree_core::controller::config::channel_label;
 use modelfree_core::controller::{ControllerConfig, Validated};
 use modelfree_core::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
 use modelfree_core::tune::{self, offline};
+use modelfree_fmu::variables::setting_name;
 
 mod check;
 pub mod plant;
@@ -183,14 +184,16 @@ fn tau_of(cfg: &ControllerConfig, j: usize) -> f64 {
 /// A refusal as the command line says it: the reason, and the start value that would let the
 /// experiment run where one can be computed.
 pub fn refusal(f: &tune::Failure) -> String {
+    // The settings named as `--start-value` takes them: the controller FMU's variables.
+    let message = f.named(&setting_name);
     match f.remedy() {
         Some(r) => format!(
-            "{f}; add --start-value controller.{} {} ({})",
-            r.variable,
+            "{message}; add --start-value controller.{} {} ({})",
+            setting_name(r.setting),
             exact(r.value),
             r.why
         ),
-        None => f.to_string(),
+        None => message,
     }
 }
 

@@ -3,6 +3,7 @@
 //! schema; the FMU's variable table and documentation are derived from it.
 
 use crate::estimator::{Correction, EstimatorSpec, KernelSpec, Rule, Theta, Window};
+use crate::tune::Setting;
 use alloc::format;
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
@@ -511,12 +512,8 @@ impl ControllerConfig {
                 finite(&key("expected_plant_gain"), g)?;
             }
             if let Some(t) = c.tune_time_constant {
-                if !(t.is_finite() && t > 0.0) {
-                    return Err(ConfigError::new(
-                        key("tune_time_constant"),
-                        t,
-                        "must be a finite number > 0 s",
-                    ));
+                if let Some(why) = Setting::TimeConstant(j).refuses(t) {
+                    return Err(ConfigError::new(key("tune_time_constant"), t, why));
                 }
             }
             if let Some(d) = c.dead_time {
@@ -605,12 +602,8 @@ impl ControllerConfig {
             }
             finite(&key("u0"), u.u0)?;
             if let Some(a) = u.tune_amplitude {
-                if !(a.is_finite() && a > 0.0) {
-                    return Err(ConfigError::new(
-                        key("tune_amplitude"),
-                        a,
-                        "must be a finite number > 0 (units of u)",
-                    ));
+                if let Some(why) = Setting::Amplitude(i).refuses(a) {
+                    return Err(ConfigError::new(key("tune_amplitude"), a, why));
                 }
             }
             if u.u_min >= u.u_max {

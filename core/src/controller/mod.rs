@@ -107,6 +107,29 @@ pub enum ControllerError {
     NonFiniteInput(&'static str),
     /// A tunable value out of range.
     Parameter(String),
+    /// A value an experiment's setting does not take ([`crate::tune::Setting::refuses`]).
+    Setting {
+        /// Which setting.
+        setting: crate::tune::Setting,
+        /// The value refused.
+        value: f64,
+        /// Why.
+        why: &'static str,
+    },
+}
+
+impl ControllerError {
+    /// The message, a setting named by `name` (the configuration's keys in `Display`).
+    pub fn named(&self, name: crate::tune::Namer) -> String {
+        match self {
+            ControllerError::Setting {
+                setting,
+                value,
+                why,
+            } => alloc::format!("{} = {value}: {why}", name(*setting)),
+            e => alloc::string::ToString::to_string(e),
+        }
+    }
 }
 
 impl fmt::Display for ControllerError {
@@ -123,6 +146,7 @@ impl fmt::Display for ControllerError {
             ControllerError::Alpha(why) => write!(f, "alpha {why}; the previous alpha is kept"),
             ControllerError::NonFiniteInput(what) => write!(f, "`{what}` is NaN or infinite"),
             ControllerError::Parameter(why) => f.write_str(why),
+            ControllerError::Setting { .. } => f.write_str(&self.named(&crate::tune::by_key)),
         }
     }
 }

@@ -2,7 +2,7 @@
 //! manual, running it inside [`Controller::step`], and applying its proposal.
 
 use super::{Controller, ControllerError, Mode};
-use crate::tune::{self, Status};
+use crate::tune::{self, Setting, Status};
 use alloc::string::String;
 
 impl Controller {
@@ -21,50 +21,30 @@ impl Controller {
         &self.design.tune
     }
 
-    /// Set `tune_amplitude[i]` (units of u_i, > 0); used by the next experiment.
+    /// Set input i's excitation amplitude ([`Setting::Amplitude`]); used by the next experiment.
     pub fn set_tune_amplitude(&mut self, i: usize, v: f64) -> Result<(), ControllerError> {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "tune_amplitude[{}] = {v}: must be > 0 (units of u)",
-                i + 1
-            )));
-        }
+        setting(Setting::Amplitude(i), v)?;
         self.tunables.tune.amplitude[i] = v;
         Ok(())
     }
 
-    /// Set `tune_time_constant[j]` (s, > 0); used by the next experiment.
+    /// Set channel j's requested τ ([`Setting::TimeConstant`]); used by the next experiment.
     pub fn set_tune_time_constant(&mut self, j: usize, v: f64) -> Result<(), ControllerError> {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "tune_time_constant[{}] = {v}: must be > 0 s",
-                j + 1
-            )));
-        }
+        setting(Setting::TimeConstant(j), v)?;
         self.tunables.tune.time_constant[j] = v;
         Ok(())
     }
 
-    /// Set `tune_deviation_limit[j]` (units of y, >= 0; 0: no limit); used from the next sample.
+    /// Set channel j's deviation limit ([`Setting::DeviationLimit`]); used from the next sample.
     pub fn set_tune_deviation_limit(&mut self, j: usize, v: f64) -> Result<(), ControllerError> {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "tune_deviation_limit[{}] = {v}: must be >= 0 (units of y; 0: no limit)",
-                j + 1
-            )));
-        }
+        setting(Setting::DeviationLimit(j), v)?;
         self.tunables.tune.deviation_limit[j] = v;
         Ok(())
     }
 
-    /// Set `tune_rest_time` (s, >= 0; 0: as long as the experiment); used by the next
-    /// experiment.
+    /// Set the rest before the experiment ([`Setting::RestTime`]); used by the next experiment.
     pub fn set_tune_rest_time(&mut self, v: f64) -> Result<(), ControllerError> {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(ControllerError::Parameter(alloc::format!(
-                "tune_rest_time = {v}: must be >= 0 s (0: as long as the experiment)"
-            )));
-        }
+        setting(Setting::RestTime, v)?;
         self.tunables.tune.rest_time = v;
         Ok(())
     }
@@ -236,5 +216,17 @@ impl Controller {
         self.tunables.tune.applied = s.started;
         self.tunables.mode = Mode::Automatic;
         Ok(())
+    }
+}
+
+/// The setting's rule ([`Setting::refuses`]) as the controller's error, which its caller names.
+fn setting(setting: Setting, value: f64) -> Result<(), ControllerError> {
+    match setting.refuses(value) {
+        Some(why) => Err(ControllerError::Setting {
+            setting,
+            value,
+            why,
+        }),
+        None => Ok(()),
     }
 }

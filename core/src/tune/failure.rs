@@ -1,6 +1,6 @@
 //! Why an experiment could not conclude, with the code `tune_status` shows for each.
 
-use super::MIN_SNR;
+use super::{by_key, Namer, Setting, MIN_SNR};
 use crate::numbers::{round_down, round_up, sig};
 use alloc::format;
 use alloc::string::String;
@@ -130,8 +130,8 @@ pub enum Failure {
 /// that value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Remedy {
-    /// The FMU variable (`tune_amplitude[2]`).
-    pub variable: String,
+    /// The setting to change.
+    pub setting: Setting,
     /// Its value.
     pub value: f64,
     /// Why that value (`signal/noise 0.88 at 1, needs 5`).
@@ -162,9 +162,9 @@ impl Failure {
 
     /// The variable to set and a value that would work, where one can be computed.
     pub fn remedy(&self) -> Option<Remedy> {
-        let remedy = |variable: String, value: f64, why: String| {
+        let remedy = |setting: Setting, value: f64, why: String| {
             Some(Remedy {
-                variable,
+                setting,
                 value,
                 why,
             })
@@ -180,7 +180,7 @@ impl Failure {
                 let room = (u0 - u_min).min(u_max - u0);
                 if room >= 0.2 * amplitude {
                     remedy(
-                        format!("tune_amplitude[{}]", input + 1),
+                        Setting::Amplitude(input),
                         round_down(room),
                         format!("u0 = {} leaves room for ±{}", sig(u0), sig(room)),
                     )
@@ -189,7 +189,7 @@ impl Failure {
                     let mid = 0.5 * (u_min + u_max);
                     let value = if mid > 0.0 { round_up(mid) } else { mid };
                     remedy(
-                        format!("u_manual[{}]", input + 1),
+                        Setting::OperatingPoint(input),
                         value.clamp(u_min + amplitude, u_max - amplitude),
                         format!(
                             "an operating point with room for ±{} inside [{}, {}]",
@@ -212,7 +212,7 @@ impl Failure {
                 // threshold so that the next run's scatter does not fall short again.
                 let value = round_up(amplitude * 1.2 * MIN_SNR / own_snr);
                 remedy(
-                    format!("tune_amplitude[{}]", channel + 1),
+                    Setting::Amplitude(channel),
                     value,
                     format!(
                         "signal/noise {} at {}, needs {MIN_SNR}",
@@ -226,12 +226,12 @@ impl Failure {
                 tau_needed,
                 ..
             } => remedy(
-                format!("tune_time_constant[{}]", channel + 1),
+                Setting::TimeConstant(channel),
                 round_up(tau_needed),
                 String::from("blocks long enough to see the response"),
             ),
             Failure::NotAtRest { waited, needed, .. } if needed > waited => remedy(
-                String::from("tune_rest_time"),
+                Setting::RestTime,
                 round_up(needed),
                 String::from(
                     "when the drift's decay between the last two checks brings it below still",
@@ -244,36 +244,50 @@ impl Failure {
 
 impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.write(f, &by_key)
+    }
+}
+
+impl Failure {
+    /// The message, the settings it asks for named by `name` (`Display`: the configuration's
+    /// keys).
+    pub fn named(&self, name: Namer) -> String {
+        let mut s = String::new();
+        let _ = self.write(&mut s, name);
+        s
+    }
+
+    fn write(&self, f: &mut impl fmt::Write, name: Namer) -> fmt::Result {
         match self {
             Failure::None => f.write_str("no failure"),
             Failure::Saturated { input, u0, amplitude, u_min, u_max } => write!(
                 f,
-                "input {}: the experiment needs u0 ± tune_amplitude = {} ± {} inside [u_min, u_max] = [{}, {}] and an actuator that follows: move the operating point (u_manual[{}]) or lower tune_amplitude[{}]",
+                "input {}: the experiment needs u0 ± tune_amplitude = {} ± {} inside [u_min, u_max] = [{}, {}] and an actuator that follows: move the operating point ({}) or lower {}",
                 input + 1,
                 sig(*u0),
                 sig(*amplitude),
                 sig(*u_min),
                 sig(*u_max),
-                input + 1,
-                input + 1
+                name(Setting::OperatingPoint(*input)),
+                name(Setting::Amplitude(*input))
             ),
             Failure::NoResponse { channel, snr, own_snr, .. } => write!(
                 f,
-                "channel {}: no measurable response to any input (best signal/noise {} < {MIN_SNR}; {} with its own input {}): raise tune_amplitude[{}] (or, if the plant has a dead time longer than the experiment's blocks, raise tune_time_constant[{}])",
+                "channel {}: no measurable response to any input (best signal/noise {} < {MIN_SNR}; {} with its own input {}): raise {} (or, if the plant has a dead time longer than the experiment's blocks, raise {})",
                 channel + 1,
                 sig(*snr),
                 sig(*own_snr),
                 channel + 1,
-                channel + 1,
-                channel + 1
+                name(Setting::Amplitude(*channel)),
+                name(Setting::TimeConstant(*channel))
             ),
             Failure::NoiseTooLarge { channel, noise, window } => write!(
                 f,
-                "channel {}: noise too large for the amplitude: with noise std {} the estimator would need a window of {} s (over 8 times the configured one) to keep u's noise below tune_amplitude: raise tune_amplitude[{}] or reduce the noise",
+                "channel {}: noise too large for the amplitude: with noise std {} the estimator would need a window of {} s (over 8 times the configured one) to keep u's noise below tune_amplitude: raise {} or reduce the noise",
                 channel + 1,
                 sig(*noise),
                 sig(*window),
-                channel + 1
+                name(Setting::Amplitude(*channel))
             ),
             Failure::WrongDirection { channel, input, wrong, right } => write!(
                 f,
@@ -298,35 +312,37 @@ impl fmt::Display for Failure {
             Failure::Settings(why) => f.write_str(why),
             Failure::DeviationLimit { channel, deviation, limit } => write!(
                 f,
-                "channel {}: y moved {} from its start, past tune_deviation_limit[{}] = {}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
+                "channel {}: y moved {} from its start, past {} = {}: the experiment stopped there, u back at its held value (an open-loop-unstable plant drifts on; stabilise it first)",
                 channel + 1,
                 sig(*deviation),
-                channel + 1,
+                name(Setting::DeviationLimit(*channel)),
                 sig(*limit)
             ),
             Failure::DeadTimeTooLong { channel, input, dead_time, tau_needed } => write!(
                 f,
-                "channel {}: it responds to input {} only after a dead time of more than {} s, too late to measure its response before the next change of u: a dead time longer than the experiment sees; raise tune_time_constant[{}] to at least {} s (the experiment's blocks are at least that long)",
+                "channel {}: it responds to input {} only after a dead time of more than {} s, too late to measure its response before the next change of u: a dead time longer than the experiment sees; raise {} to at least {} s (the experiment's blocks are at least that long)",
                 channel + 1,
                 input + 1,
                 sig(*dead_time),
-                channel + 1,
+                name(Setting::TimeConstant(*channel)),
                 sig(*tau_needed)
             ),
             Failure::NotShownStable { channel, dead_time, tau, why } => write!(
                 f,
-                "channel {}: with the measured dead time {} s no tuned loop could be shown stable and well damped on the identified model, up to tune_time_constant = {} s ({why}); nothing was applied",
+                "channel {}: with the measured dead time {} s no tuned loop could be shown stable and well damped on the identified model, up to {} = {} s ({why}); nothing was applied",
                 channel + 1,
                 sig(*dead_time),
+                name(Setting::TimeConstant(*channel)),
                 sig(*tau)
             ),
             Failure::NotAtRest { channel, drift, still, waited, .. } => write!(
                 f,
-                "not at rest: y{} drifts at {} per s after u was held for {} s (still is below {} per s, what the excitation itself would move it by): start the plant at rest at the operating point, or wait longer (tune_rest_time)",
+                "not at rest: y{} drifts at {} per s after u was held for {} s (still is below {} per s, what the excitation itself would move it by): start the plant at rest at the operating point, or wait longer ({})",
                 channel + 1,
                 sig(*drift),
                 sig(*waited),
-                sig(*still)
+                sig(*still),
+                name(Setting::RestTime)
             ),
         }
     }

@@ -33,6 +33,7 @@ mod poles;
 pub mod propose;
 mod report;
 mod rest;
+mod setting;
 pub mod verify;
 
 pub use failure::{Failure, Remedy};
@@ -43,6 +44,7 @@ pub use poles::{
 };
 pub use report::{describe, track_deviation, Exceeded, DEVIATION_NOISE_BAND};
 pub use rest::REST_SIGMAS;
+pub use setting::{by_key, Namer, Setting};
 
 use crate::controller::{ControllerConfig, Limits};
 use alloc::string::String;
@@ -120,36 +122,15 @@ impl Settings {
         {
             return Err(String::from("tune settings of another number of channels"));
         }
-        for (i, a) in self.amplitude.iter().enumerate() {
-            if !(a.is_finite() && *a > 0.0) {
-                return Err(alloc::format!(
-                    "tune_amplitude[{}] = {a}: must be > 0 (units of u)",
-                    i + 1
-                ));
-            }
-        }
-        for (j, t) in self.time_constant.iter().enumerate() {
-            if !(t.is_finite() && *t > 0.0) {
-                return Err(alloc::format!(
-                    "tune_time_constant[{}] = {t}: must be > 0 s",
-                    j + 1
-                ));
-            }
-        }
-        if !(self.rest_time.is_finite() && self.rest_time >= 0.0) {
-            return Err(alloc::format!(
-                "tune_rest_time = {}: must be >= 0 s (0: as long as the experiment)",
-                self.rest_time
-            ));
-        }
-        for (j, d) in self.deviation_limit.iter().enumerate() {
-            if !(d.is_finite() && *d >= 0.0) {
-                return Err(alloc::format!(
-                    "tune_deviation_limit[{}] = {d}: must be >= 0 (units of y; 0: no limit)",
-                    j + 1
-                ));
-            }
-        }
+        let each = |v: &[f64], s: fn(usize) -> Setting| {
+            v.iter()
+                .enumerate()
+                .try_for_each(|(k, &x)| s(k).check(x, &by_key))
+        };
+        each(&self.amplitude, Setting::Amplitude)?;
+        each(&self.time_constant, Setting::TimeConstant)?;
+        Setting::RestTime.check(self.rest_time, &by_key)?;
+        each(&self.deviation_limit, Setting::DeviationLimit)?;
         Ok(())
     }
 }

@@ -96,14 +96,20 @@ impl fmt::Display for Exceeded {
 }
 
 /// The readable block a log or a report shows for an outcome: settings exact, estimates at
-/// four significant digits; a refusal with the variable to set where a value can be computed.
-pub fn describe(s: &State, ts: f64, out: &mut impl fmt::Write) -> fmt::Result {
+/// four significant digits; a refusal with the setting to change (named by `name`) where a
+/// value can be computed.
+pub fn describe(s: &State, ts: f64, name: super::Namer, out: &mut impl fmt::Write) -> fmt::Result {
     use crate::numbers::{exact, sig, Nums, ESTIMATE_DIGITS};
     match s.status {
         Status::Failed => {
-            write!(out, "tune: refused, nothing changed: {}", s.failure)?;
+            write!(
+                out,
+                "tune: refused, nothing changed: {}",
+                s.failure.named(name)
+            )?;
             if let Some(r) = s.failure.remedy() {
-                write!(out, "; set {} = {} ({})", r.variable, exact(r.value), r.why)?;
+                let n = name(r.setting);
+                write!(out, "; set {n} = {} ({})", exact(r.value), r.why)?;
             }
             Ok(())
         }

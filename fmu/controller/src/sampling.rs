@@ -10,8 +10,8 @@ use modelfree_core::controller::{
     Sample, StepStatus,
 };
 
-use crate::variables::Binding;
-use crate::{err, ControllerFmu};
+use crate::variables::{setting_name, Binding};
+use crate::ControllerFmu;
 
 /// Where the sample of the current instant stands.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -289,7 +289,8 @@ impl ControllerFmu {
                 tunables_recorded: true,
             };
         }
-        f(&mut self.ctrl).map_err(err)
+        // A setting the controller refuses is named as the host knows it: its variable.
+        f(&mut self.ctrl).map_err(|e| ModelError::Error(e.named(&setting_name)))
     }
 
     /// Change one gain of channel j.

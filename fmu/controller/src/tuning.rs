@@ -7,7 +7,7 @@ use fmi2_slave::{LogStatus, ModelResult};
 use modelfree_core::controller::Mode;
 use modelfree_core::tune::{self, Status};
 
-use crate::variables::Binding;
+use crate::variables::{setting_name, Binding};
 use crate::ControllerFmu;
 use fmi2_slave::model_description::Named;
 
@@ -16,7 +16,7 @@ struct Block<'a>(&'a tune::State, f64);
 
 impl fmt::Display for Block<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        tune::describe(self.0, self.1, f)
+        tune::describe(self.0, self.1, &setting_name, f)
     }
 }
 

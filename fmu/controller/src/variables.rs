@@ -13,6 +13,7 @@ use modelfree_core::controller::{ControllerConfig, Mode, ReferenceSource};
 mod names;
 /// What names a variable: `Binding::U(1).name()` is `u[2]`.
 pub use fmi2_slave::model_description::Named;
+pub use names::setting_name;
 mod tune;
 use tune::tune_variables;
 

@@ -4,6 +4,8 @@
 
 use fmi2_slave::model_description::{element_name, Named};
 
+use modelfree_core::tune::Setting;
+
 use super::Binding;
 
 impl Binding {
@@ -75,4 +77,23 @@ impl Named for Binding {
         let one_based: Vec<usize> = ix.iter().map(|k| k + 1).collect();
         element_name(base, &one_based)
     }
+}
+
+impl From<Setting> for Binding {
+    /// The variable that holds an experiment's setting.
+    fn from(s: Setting) -> Binding {
+        match s {
+            Setting::Amplitude(i) => Binding::TuneAmplitude(i),
+            Setting::TimeConstant(j) => Binding::TuneTimeConstant(j),
+            Setting::DeviationLimit(j) => Binding::TuneDeviationLimit(j),
+            Setting::RestTime => Binding::TuneRestTime,
+            Setting::OperatingPoint(i) => Binding::UManual(i),
+        }
+    }
+}
+
+/// The FMU's name of an experiment's setting (`tune_amplitude[2]`): the core's messages name
+/// settings through this ([`modelfree_core::tune::Namer`]).
+pub fn setting_name(s: Setting) -> String {
+    Binding::from(s).name()
 }
