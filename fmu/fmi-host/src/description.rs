@@ -157,6 +157,21 @@ impl ModelDescription {
         self.by_name.get(name).map(|&i| &self.variables[i])
     }
 
+    /// The names of 1-D array `base`'s elements of `causality`, in index order: `u` gives
+    /// `u[1]`, `u[2]`, as the description declares them (a master's way to address a
+    /// vector without spelling its elements).
+    pub fn elements(&self, base: &str, causality: Causality) -> Vec<&str> {
+        let mut found: Vec<(usize, &str)> = (self.variables.iter())
+            .filter(|v| v.causality == causality)
+            .filter_map(|v| match model_description::parse_element(&v.name) {
+                (b, ix) if b == base && ix.len() == 1 => Some((ix[0], v.name.as_str())),
+                _ => None,
+            })
+            .collect();
+        found.sort_unstable();
+        found.into_iter().map(|(_, n)| n).collect()
+    }
+
     /// The co-simulation model identifier, or an error saying the FMU has none.
     pub fn co_simulation_id(&self) -> Result<&str, String> {
         self.co_simulation.as_deref().ok_or_else(|| {
@@ -181,6 +196,7 @@ mod tests {
     <ScalarVariable name="mode" valueReference="3" causality="parameter" variability="tunable"><Integer start="2"/></ScalarVariable>
     <ScalarVariable name="u[1]" valueReference="7" causality="output"><Real/></ScalarVariable>
     <ScalarVariable name="colour" valueReference="1" causality="parameter" variability="fixed" description="which"><Enumeration declaredType="C" start="1"/></ScalarVariable>
+    <ScalarVariable name="y[10]" valueReference="9" causality="input"><Real/></ScalarVariable>
   </ModelVariables>
   <ModelStructure><Outputs><Unknown index="3"/></Outputs></ModelStructure>
 </fmiModelDescription>"#;
@@ -222,6 +238,8 @@ mod tests {
             Some(Initial::Calculated)
         );
         assert!(md.variable("nope").is_none());
+        assert_eq!(md.elements("y", Causality::Input), ["y[1]", "y[10]"]);
+        assert!(md.elements("y", Causality::Output).is_empty());
         let colour = md.variable("colour").unwrap();
         assert_eq!(
             (colour.scalar_type, colour.description.as_str()),

@@ -28,6 +28,7 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from modelfree_py import names
 from modelfree_py.closed_loop import ControllerFmu, PlantFmu, run
 
 H = 0.01
@@ -86,10 +87,12 @@ def minimal_master(fmus: Path) -> tuple[float, np.ndarray, np.ndarray]:
             p.setReal([pvr[k]], [float(v)])
     for s in (c, p):
         s.exitInitializationMode()
-    c_in = [cvr[n] for n in ("y[1]", "y[2]", "setpoint[1]", "setpoint[2]")]
-    c_out = [cvr["u[1]"], cvr["u[2]"]]
-    p_in = [pvr["u[1]"], pvr["u[2]"]]
-    p_out = [pvr["y[1]"], pvr["y[2]"]]
+    # The elements as each modelDescription.xml declares them.
+    cn, pn = names.of_fmu(fmus / "controller_linear2x2.fmu"), names.of_fmu(fmus / "linear2x2.fmu")
+    c_in = [cvr[n] for n in names.elements(cn, "y", "input") + names.elements(cn, "setpoint", "input")]
+    c_out = [cvr[n] for n in names.elements(cn, "u", "output")]
+    p_in = [pvr[n] for n in names.elements(pn, "u", "input")]
+    p_out = [pvr[n] for n in names.elements(pn, "y", "output")]
     ys, us = [], []
     t0 = time.perf_counter()
     for k in range(STEPS):

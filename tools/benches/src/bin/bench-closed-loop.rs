@@ -20,6 +20,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
+use fmi_host::description::Causality;
 use fmi_host::Fmu;
 use modelfree_fmu::variables::{
     Binding::{Setpoint, U, Y},
@@ -39,7 +40,17 @@ fn setpoints(tt: f64) -> [f64; 2] {
     ]
 }
 
+/// The plant's start values: measurement noise 0.01, seed 1 (its documented parameters).
 const PLANT_START: [(&str, f64); 2] = [("noise_std", 0.01), ("noise_seed", 1.0)];
+
+/// The plant's `u` inputs and `y` outputs, as its model description declares them.
+fn plant_io(pfmu: &Fmu) -> (Vec<u32>, Vec<u32>) {
+    let md = &pfmu.description;
+    (
+        pfmu.vrs(&md.elements("u", Causality::Input)),
+        pfmu.vrs(&md.elements("y", Causality::Output)),
+    )
+}
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -51,8 +62,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn scenario(cfmu: &Fmu, pfmu: &Fmu, record: bool) -> (f64, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let c_in = cfmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name()));
     let c_out = cfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
-    let p_in = pfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
-    let p_out = pfmu.vrs(&[Y(0), Y(1)].map(|b| b.name()));
+    let (p_in, p_out) = plant_io(pfmu);
     let mut ctrl = cfmu.instance("controller", &[]).expect("controller");
     let mut plant = pfmu.instance("plant", &PLANT_START).expect("plant");
     let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
@@ -100,8 +110,7 @@ fn main() {
     let pfmu = Fmu::load(&dir.join("linear2x2.fmu")).expect("plant FMU");
     let c_in = cfmu.vrs(&[Y(0), Y(1), Setpoint(0), Setpoint(1)].map(|b| b.name()));
     let c_out = cfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
-    let p_in = pfmu.vrs(&[U(0), U(1)].map(|b| b.name()));
-    let p_out = pfmu.vrs(&[Y(0), Y(1)].map(|b| b.name()));
+    let (p_in, p_out) = plant_io(&pfmu);
     let steps = per_run * SCENARIO_STEPS;
 
     let (_, trace_y, trace_u) = scenario(&cfmu, &pfmu, true);
