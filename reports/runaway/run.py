@@ -67,7 +67,7 @@ def detection(work: Path) -> tuple[list, dict]:
         _, u, at, settled, rate, doubling = u2[0].groups()
         t = col["time"]
         win = (t >= 8.0) & (t <= float(at))
-        err = np.max(np.abs(col["plant.y_true[2]"][win] - 0.5))
+        err = np.max(np.abs(col[names.elements(col, "plant.y_true")[1]][win] - 0.5))
         rows.append(f"| {seed} | {at} | {u} | {settled} | {rate} | {doubling} | {'yes' if u1 else 'no'} | {err:.3g} |")
         if seed == 1:
             shown = dict(col=col, at=float(at))
@@ -79,7 +79,7 @@ def limits(work: Path) -> tuple[list, dict]:
     runs = {}
     for lim in (10.0, 30.0, 100.0, 300.0, 1000.0):
         col, lines = linear_run(work, f"lim{lim:g}", 60.0, 1, {"u_min[2]": -lim, "u_max[2]": lim})
-        t, u2, y2 = col["time"], col["controller.u[2]"], col["plant.y_true[2]"]
+        t, u2, y2 = col["time"], col[names.elements(col, "controller.u")[1]], col[names.elements(col, "plant.y_true")[1]]
         warned = [WARNING.search(ln) for ln in lines]
         at = next((float(w.group(3)) for w in warned if w and w.group(1) == "2"), None)
         sat = first(t, np.abs(u2) >= lim * (1 - 1e-12))
@@ -123,13 +123,14 @@ def plot(shown: dict, runs: dict, path: Path) -> None:
     fig, ax = plt.subplots(3, 1, figsize=(10, 10), sharex=True)
     col, at = shown["col"], shown["at"]
     t = col["time"]
-    ax[0].plot(t, col["plant.y_true[1]"], label="y1 (noise-free)")
-    ax[0].plot(t, col["plant.y_true[2]"], label="y2 (noise-free)")
-    ax[0].plot(t, col["controller.y_ref_used[2]"], "k--", lw=0.8, label="y2*")
+    y, ref, u = (names.elements(col, b) for b in ("plant.y_true", "controller.y_ref_used", "controller.u"))
+    ax[0].plot(t, col[y[0]], label="y1 (noise-free)")
+    ax[0].plot(t, col[y[1]], label="y2 (noise-free)")
+    ax[0].plot(t, col[ref[1]], "k--", lw=0.8, label="y2*")
     ax[0].set_ylabel("y")
     ax[0].set_title("The linear example, no u limits: y tracks while u2 grows without bound")
-    ax[1].plot(t, col["controller.u[1]"], label="u1")
-    ax[1].plot(t, col["controller.u[2]"], label="u2")
+    ax[1].plot(t, col[u[0]], label="u1")
+    ax[1].plot(t, col[u[1]], label="u2")
     ax[1].axvline(at, color="r", lw=1, label=f"u_runaway[2] set ({at:g} s)")
     ax[1].set_yscale("symlog", linthresh=5)
     ax[1].set_ylabel("u (symlog)")

@@ -20,6 +20,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "python"))
+from modelfree_py import names  # noqa: E402
 from modelfree_py import tuning as T  # noqa: E402
 
 OUT = Path(__file__).resolve().parent
@@ -41,11 +42,13 @@ def plot(case, tuned, base, new, path):
     if exp:
         t = exp["time"]
         a2 = ax[0].twinx()
+        # The recorded columns, element by element (names.elements of the CSV's header).
+        y, u = names.elements(exp, "controller.y"), names.elements(exp, "controller.u")
+        true = names.elements(exp, "plant.y_true") or y
         for j in range(m):
-            key = f"plant.y_true[{j + 1}]" if f"plant.y_true[{j + 1}]" in exp else f"controller.y[{j + 1}]"
-            ax[0].plot(t, exp[f"controller.y[{j + 1}]"], lw=0.4, alpha=0.5)
-            ax[0].plot(t, exp[key], lw=1.2, label=f"y{j + 1}")
-            a2.step(t, exp[f"controller.u[{j + 1}]"], "--", lw=0.8, where="post", label=f"u{j + 1}")
+            ax[0].plot(t, exp[y[j]], lw=0.4, alpha=0.5)
+            ax[0].plot(t, exp[true[j]], lw=1.2, label=f"y{j + 1}")
+            a2.step(t, exp[u[j]], "--", lw=0.8, where="post", label=f"u{j + 1}")
         ax[0].set_ylabel("y (noisy, and noise-free)")
         a2.set_ylabel("u (dashed)")
         ax[0].legend(loc="upper left", fontsize=7)
@@ -63,10 +66,11 @@ def plot(case, tuned, base, new, path):
     ax[1].set_title("identified values and the tuner's evidence", fontsize=9)
     if new is not None:
         c0, c1 = base["col"], new["col"]
+        ref, y0, y1 = names.elements(c1, "controller.y_ref_used"), names.elements(c0, "plant.y_true"), names.elements(c1, "plant.y_true")
         for j in range(m):
-            ax[2].plot(c1["time"], c1[f"controller.y_ref_used[{j + 1}]"], "k", lw=0.8)
-            ax[2].plot(c0["time"], c0[f"plant.y_true[{j + 1}]"], ":", lw=1, label=f"y{j + 1}, {case.baseline_name} (RMS {base['rms'][j]:.3g})")
-            ax[2].plot(c1["time"], c1[f"plant.y_true[{j + 1}]"], lw=1, label=f"y{j + 1}, tuned (RMS {new['rms'][j]:.3g})")
+            ax[2].plot(c1["time"], c1[ref[j]], "k", lw=0.8)
+            ax[2].plot(c0["time"], c0[y0[j]], ":", lw=1, label=f"y{j + 1}, {case.baseline_name} (RMS {base['rms'][j]:.3g})")
+            ax[2].plot(c1["time"], c1[y1[j]], lw=1, label=f"y{j + 1}, tuned (RMS {new['rms'][j]:.3g})")
         ax[2].legend(fontsize=7)
         ax[2].set_title("closed loop on the scenario: reference (black), reference configuration (dotted), tuned", fontsize=9)
         ax[2].set_xlabel("t (s)")
@@ -153,8 +157,9 @@ def deviation_rows(case, tuned) -> list:
     flagged = " ".join(ln for ln in ev if ln.startswith("WARNING"))
     cfg = T.tomllib.loads(tuned.text)
     rows = []
+    true = names.elements(tuned.experiment, "plant.y_true")
     for j, c in enumerate(cfg["channel"]):
-        y = tuned.experiment[f"plant.y_true[{j + 1}]"]
+        y = tuned.experiment[true[j]]
         own = float(np.max(np.abs(y - y[0])))
         mark = "**flagged**" if f"channel {j + 1}: y moved" in flagged else "no"
         rows.append(f"| {case.title} | {c.get('name', j + 1)} | {decl[j]:.3g} | {meas[j]:.3g} | {own:.3g} | {mark} |")
