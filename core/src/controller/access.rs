@@ -184,9 +184,7 @@ impl Controller {
 
     /// Set the manual value of input i (used in manual mode; limits and rate still apply).
     pub fn set_manual(&mut self, i: usize, v: f64) -> Result<(), ControllerError> {
-        if !v.is_finite() {
-            return Err(ControllerError::NonFiniteInput("u_manual"));
-        }
+        super::tuning::setting(crate::tune::Setting::OperatingPoint(i), v)?;
         self.tunables.manual[i] = v;
         Ok(())
     }

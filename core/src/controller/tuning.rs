@@ -220,7 +220,7 @@ impl Controller {
 }
 
 /// The setting's rule ([`Setting::refuses`]) as the controller's error, which its caller names.
-fn setting(setting: Setting, value: f64) -> Result<(), ControllerError> {
+pub(super) fn setting(setting: Setting, value: f64) -> Result<(), ControllerError> {
     match setting.refuses(value) {
         Some(why) => Err(ControllerError::Setting {
             setting,
