@@ -77,11 +77,11 @@ def test_plants_nothing_was_tuned_for_are_identified_and_track_better_than_the_g
             assert 0.8 < ratio < 1.25, ln
 
 
-# Seed 4 reads relative degree 1 and a dead time of 0.12 s (its r2/r1 is the lowest of the six),
-# and the PI written for it oscillates around a unit step (|e| about 0.44 to the end) on this
-# lightly damped plant; the tuner's own check stepped by 2.2 into u's limit, where the
-# oscillation is clipped, and passed it. A known gap, kept visible (issue 26's note).
-MSD_SEEDS = [1, 2, 3, pytest.param(4, marks=pytest.mark.xfail(strict=True, reason="misidentified as relative degree 1; its loop oscillates")), 5, 6]
+# Seed 4 reads relative degree 1 and a dead time of 0.12 s (its r2/r1 is the lowest of the six).
+# The PI written for it is stable but poorly damped on this plant: after a unit step |e| is still
+# about 0.44 at 35 s, decaying slowly. The tuner's own check stepped by 2.2, into u's limit, and
+# warned that its error RMS was 1.52x the prediction. A known gap, kept visible (issue 26's note).
+MSD_SEEDS = [1, 2, 3, pytest.param(4, marks=pytest.mark.xfail(strict=True, reason="misidentified as relative degree 1; its loop is poorly damped")), 5, 6]
 
 
 @pytest.mark.parametrize("seed", MSD_SEEDS)
