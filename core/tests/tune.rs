@@ -157,7 +157,13 @@ fn siso(order: usize, alpha: f64, window: f64, ts: f64) -> ControllerConfig {
 
 fn report(c: &Controller) -> String {
     let mut s = String::new();
-    tune::describe(c.tune_state(), c.design_period(), &tune::by_key, &mut s).unwrap();
+    tune::describe(
+        c.tune_state(),
+        c.design_period(),
+        &tune::Setting::key,
+        &mut s,
+    )
+    .unwrap();
     s
 }
 

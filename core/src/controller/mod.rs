@@ -126,7 +126,7 @@ impl ControllerError {
                 setting,
                 value,
                 why,
-            } => alloc::format!("{} = {value}: {why}", name(*setting)),
+            } => setting.refusal(*value, why, name),
             e => alloc::string::ToString::to_string(e),
         }
     }
@@ -146,7 +146,7 @@ impl fmt::Display for ControllerError {
             ControllerError::Alpha(why) => write!(f, "alpha {why}; the previous alpha is kept"),
             ControllerError::NonFiniteInput(what) => write!(f, "`{what}` is NaN or infinite"),
             ControllerError::Parameter(why) => f.write_str(why),
-            ControllerError::Setting { .. } => f.write_str(&self.named(&crate::tune::by_key)),
+            ControllerError::Setting { .. } => f.write_str(&self.named(&crate::tune::Setting::key)),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Why an experiment could not conclude, with the code `tune_status` shows for each.
 
-use super::{by_key, Namer, Setting, MIN_SNR};
+use super::{Namer, Setting, MIN_SNR};
 use crate::numbers::{round_down, round_up, sig};
 use alloc::format;
 use alloc::string::String;
@@ -244,7 +244,7 @@ impl Failure {
 
 impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.write(f, &by_key)
+        self.write(f, &Setting::key)
     }
 }
 

@@ -44,7 +44,7 @@ pub use poles::{
 };
 pub use report::{describe, track_deviation, Exceeded, DEVIATION_NOISE_BAND};
 pub use rest::REST_SIGMAS;
-pub use setting::{by_key, Namer, Setting};
+pub use setting::{Namer, Setting};
 
 use crate::controller::{ControllerConfig, Limits};
 use alloc::string::String;
@@ -125,11 +125,11 @@ impl Settings {
         let each = |v: &[f64], s: fn(usize) -> Setting| {
             v.iter()
                 .enumerate()
-                .try_for_each(|(k, &x)| s(k).check(x, &by_key))
+                .try_for_each(|(k, &x)| s(k).check(x, &Setting::key))
         };
         each(&self.amplitude, Setting::Amplitude)?;
         each(&self.time_constant, Setting::TimeConstant)?;
-        Setting::RestTime.check(self.rest_time, &by_key)?;
+        Setting::RestTime.check(self.rest_time, &Setting::key)?;
         each(&self.deviation_limit, Setting::DeviationLimit)?;
         Ok(())
     }

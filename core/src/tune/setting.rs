@@ -48,12 +48,17 @@ impl Setting {
     /// `name = v: why`, if the rule refuses `v`; the setting named by `name`.
     pub fn check(self, v: f64, name: Namer) -> Result<(), String> {
         match self.refuses(v) {
-            Some(why) => Err(format!("{} = {v}: {why}", name(self))),
+            Some(why) => Err(self.refusal(v, why, name)),
             None => Ok(()),
         }
     }
 
-    /// Core's name for it: the configuration's key.
+    /// The message for a value `v` this setting refused, and why.
+    pub fn refusal(self, v: f64, why: &str, name: Namer) -> String {
+        format!("{} = {v}: {why}", name(self))
+    }
+
+    /// Core's name for it: the configuration's key (a [`Namer`] as `&Setting::key`).
     pub fn key(self) -> String {
         match self {
             Setting::Amplitude(i) => format!("input[{}].tune_amplitude", i + 1),
@@ -69,11 +74,6 @@ impl fmt::Display for Setting {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.key())
     }
-}
-
-/// [`Setting::key`] as a [`Namer`].
-pub fn by_key(s: Setting) -> String {
-    s.key()
 }
 
 #[cfg(test)]
@@ -93,7 +93,9 @@ mod tests {
         assert!(Setting::OperatingPoint(0).refuses(f64::NAN).is_some());
         assert_eq!(Setting::OperatingPoint(0).refuses(-3.0), None);
         assert_eq!(
-            Setting::Amplitude(1).check(-2.0, &by_key).unwrap_err(),
+            Setting::Amplitude(1)
+                .check(-2.0, &Setting::key)
+                .unwrap_err(),
             "input[2].tune_amplitude = -2: must be a finite number > 0 (units of u)"
         );
         let fmu = |s: Setting| format!("<{s:?}>");
